@@ -1,0 +1,29 @@
+cmake_minimum_required(VERSION 3.18)
+project(hfao LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+find_package(Python 3.9 COMPONENTS Interpreter Development.Module REQUIRED)
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+execute_process(
+  COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
+  OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE nanobind_ROOT)
+find_package(nanobind CONFIG REQUIRED)
+
+# The compute core: the one sweep (src/core, header-only) and its CPU backend,
+# plus the brute-force oracle. Knows nothing of Python.
+add_library(hfao_core STATIC src/cpu/compute_cpu.cpp src/reference/brute_force.cpp)
+target_include_directories(hfao_core PUBLIC include)
+target_link_libraries(hfao_core PUBLIC OpenMP::OpenMP_CXX)
+set_target_properties(hfao_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  target_compile_options(hfao_core PRIVATE -O3 -Wall -Wextra -fno-math-errno)
+endif()
+
+nanobind_add_module(_core STABLE_ABI NB_STATIC src/bindings/module.cpp)
+target_link_libraries(_core PRIVATE hfao_core)
+install(TARGETS _core LIBRARY DESTINATION hfao)

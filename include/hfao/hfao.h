@@ -1,0 +1,59 @@
+// hfao: exact horizon-based lighting of height fields (sky-view factor, ambient
+// occlusion, openness, bent normals, horizon angles, sun visibility).
+//
+// Conventions: a height field is a row-major rows x cols float32 grid; row 0 is
+// north, the last column east. Cell sizes dx (east-west) and dy (north-south) are in
+// map units and heights are in the same units (apply any vertical scale first).
+// Azimuths are radians clockwise from north. NaN cells are nodata: they block
+// nothing and their outputs are NaN.
+#pragma once
+
+#include <cstdint>
+
+namespace hfao {
+
+struct HeightField {
+    const float* z = nullptr;  // rows * cols heights, map units
+    int64_t rows = 0;          // >= 2
+    int64_t cols = 0;          // >= 2
+    double dx = 1.0;           // column spacing, map units, > 0
+    double dy = 1.0;           // row spacing, map units, > 0
+};
+
+// One azimuth of a sweep and how it contributes.
+struct Direction {
+    double azimuth = 0.0;     // radians clockwise from north
+    float weight = 0.0f;      // share of the azimuth integral (uniform sets: 1/D)
+    float sun_low = 0.0f;     // sun-disk chord in this azimuth, elevation radians (sun only)
+    float sun_high = 0.0f;    //   equal to sun_low for a point sun
+    float sun_weight = 0.0f;  // share of the sun-disk area in this azimuth (sun only)
+};
+
+// Output buffers; a null pointer is not computed. Planes are rows*cols floats.
+struct Outputs {
+    float* horizon = nullptr;            // n_directions planes: horizon elevation g (rad)
+    float* sky_view_factor = nullptr;    // 1 plane
+    float* ambient_occlusion = nullptr;  // 1 plane
+    float* openness = nullptr;           // 1 plane, mean (pi/2 - g), rad
+    float* bent_normals = nullptr;       // rows*cols*3: unit (east, north, up)
+    float* sun_visibility = nullptr;     // 1 plane, visible fraction of the sun disk
+};
+
+struct SweepOptions {
+    int near_field = 4;  // major steps marched exactly from each texel centre (>= 0)
+    int threads = 0;     // OpenMP threads; 0 = the OpenMP default
+};
+
+// The convex-hull line sweep on the CPU (OpenMP). Cost O(rows * cols * n_directions).
+// Releases no locks itself: safe to call from several threads on different outputs.
+void compute_cpu(const HeightField& field, const Direction* directions, int n_directions,
+                 const SweepOptions& options, const Outputs& outputs);
+
+// Brute-force oracle: for every texel and azimuth, marches from the texel centre over
+// the bilinear surface in steps of 1/substeps texel (along the faster-moving axis)
+// and keeps the steepest rise. Writes n_directions planes of g (rad) in float64.
+// Cost O(rows * cols * n_directions * length * substeps): small fields only.
+void horizon_reference(const HeightField& field, const double* azimuths, int n_directions,
+                       int substeps, int threads, double* horizon);
+
+}  // namespace hfao

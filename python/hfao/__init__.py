@@ -1,0 +1,34 @@
+"""hfao: exact, fast horizon-based lighting of height fields.
+
+Sky-view factor, ambient occlusion, openness, bent normals, horizon angles and sun
+shadows from one convex-hull line sweep per azimuth, on the CPU (OpenMP) and on
+CUDA GPUs.
+"""
+
+from .api import (
+    DEFAULT_NEAR_FIELD,
+    QUANTITIES,
+    ambient_occlusion,
+    bent_normals,
+    compute,
+    horizon_angles,
+    openness,
+    sky_view_factor,
+    sun_shadow,
+)
+from ._backends import cuda_available
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "DEFAULT_NEAR_FIELD",
+    "QUANTITIES",
+    "ambient_occlusion",
+    "bent_normals",
+    "compute",
+    "cuda_available",
+    "horizon_angles",
+    "openness",
+    "sky_view_factor",
+    "sun_shadow",
+]

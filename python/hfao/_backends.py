@@ -1,0 +1,130 @@
+"""The one dispatch table: every public function reaches a backend through `run`.
+
+A backend takes a validated float32 height field (vertical scale applied), the cell
+size, one sweep's directions and the set of outputs wanted, and returns float32
+arrays. Each sweep is a `Sweep`: the azimuths and their per-direction terms.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _core, _reference
+
+#: Outputs one sweep can accumulate, by their names in the C++ core.
+SWEEP_OUTPUTS = {
+    "horizon": "horizon",
+    "svf": "sky_view_factor",
+    "ao": "ambient_occlusion",
+    "openness": "openness",
+    "bent_normals": "bent_normals",
+    "sun": "sun_visibility",
+}
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """The directions of one sweep. Arrays of equal length D."""
+
+    azimuths: np.ndarray  # float64, radians clockwise from north
+    weights: np.ndarray  # float32, share of the azimuth integral
+    sun_low: np.ndarray  # float32, sun-disk chord per azimuth (rad)
+    sun_high: np.ndarray
+    sun_weight: np.ndarray
+
+    @staticmethod
+    def uniform(count: int) -> Sweep:
+        az = 2.0 * np.pi * np.arange(count) / count
+        zeros = np.zeros(count, np.float32)
+        return Sweep(az, np.full(count, 1.0 / count, np.float32), zeros, zeros, zeros)
+
+    @staticmethod
+    def sun_disk(azimuth: float, elevation: float, radius: float, strips: int = 16) -> Sweep:
+        """Vertical strips of the sun disk, each an azimuth with its chord and area share."""
+        if radius == 0.0:
+            one = np.ones(1, np.float32)
+            e = np.full(1, elevation, np.float32)
+            return Sweep(np.array([azimuth]), np.zeros(1, np.float32), e, e, one)
+        x = -radius + (np.arange(strips) + 0.5) * (2.0 * radius / strips)
+        half = np.sqrt(np.maximum(radius**2 - x**2, 0.0))
+        # Azimuth spread of a horizontal angle x at this elevation (bounded near zenith).
+        az = azimuth + x / max(np.cos(elevation), 1e-3)
+        weight = (half / half.sum()).astype(np.float32)
+        return Sweep(
+            az % (2 * np.pi),
+            np.zeros(strips, np.float32),
+            (elevation - half).astype(np.float32),
+            (elevation + half).astype(np.float32),
+            weight,
+        )
+
+
+def _allocate(shape: tuple, outputs: set, n_dirs: int) -> dict:
+    rows, cols = shape
+    buffers = {}
+    for name in outputs:
+        if name == "horizon":
+            buffers[name] = np.empty((n_dirs, rows, cols), np.float32)
+        elif name == "bent_normals":
+            buffers[name] = np.empty((rows, cols, 3), np.float32)
+        else:
+            buffers[name] = np.empty((rows, cols), np.float32)
+    return buffers
+
+
+def cpu(z, dx, dy, sweep: Sweep, outputs: set, *, threads: int, near_field: int) -> dict:
+    buffers = _allocate(z.shape, outputs, len(sweep.azimuths))
+    _core.sweep_cpu(
+        z,
+        dx,
+        dy,
+        sweep.azimuths,
+        sweep.weights,
+        sweep.sun_low,
+        sweep.sun_high,
+        sweep.sun_weight,
+        **{SWEEP_OUTPUTS[k]: buffers.get(k) for k in SWEEP_OUTPUTS},
+        near_field=near_field,
+        threads=threads,
+    )
+    return buffers
+
+
+def reference(z, dx, dy, sweep: Sweep, outputs: set, *, threads: int, near_field: int,
+              substeps: int = 4) -> dict:
+    del near_field  # the oracle marches every ray in full
+    g = _core.horizon_reference(z, dx, dy, sweep.azimuths, substeps, threads)
+    result = _reference.quantities(z, g, sweep.azimuths, dx, dy, outputs - {"sun"})
+    if "sun" in outputs:
+        sun = _reference.sun_visibility(g, sweep.sun_low, sweep.sun_high, sweep.sun_weight)
+        result["sun"] = np.where(np.isnan(z), np.nan, sun)
+    return {k: np.asarray(v, np.float32) for k, v in result.items()}
+
+
+def cuda_available() -> bool:
+    return bool(getattr(_core, "has_cuda", False))
+
+
+BACKENDS = {"cpu": cpu, "reference": reference}
+
+
+def resolve(name: str) -> str:
+    """The backend that `name` means here, or a ValueError naming the choices."""
+    if not isinstance(name, str):
+        raise TypeError(f"backend must be a string, got {name!r}")
+    if name == "auto":
+        return "cuda" if cuda_available() and "cuda" in BACKENDS else "cpu"
+    if name == "cuda" and name not in BACKENDS:
+        raise ValueError(
+            "backend='cuda' is not available: this build of hfao has no CUDA backend "
+            "(build it on a machine with nvcc) or no GPU is usable"
+        )
+    if name not in BACKENDS:
+        raise ValueError(f"unknown backend {name!r}; choose from auto, {', '.join(BACKENDS)}, cuda")
+    return name
+
+
+def run(backend: str, z, dx, dy, sweep: Sweep, outputs: set, **options) -> dict:
+    return BACKENDS[resolve(backend)](z, dx, dy, sweep, outputs, **options)

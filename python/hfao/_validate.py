@@ -1,0 +1,65 @@
+"""Input checks shared by every public function: one place, one wording."""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+
+
+def height_field(z, z_scale: float) -> np.ndarray:
+    """Return a new C-contiguous float32 copy of `z` times `z_scale`, or raise."""
+    arr = np.asarray(z)
+    if arr.dtype.kind not in "iuf":
+        raise TypeError(f"height field must be a real numeric array, got dtype {arr.dtype}")
+    if arr.ndim != 2:
+        raise ValueError(f"height field must be 2-D (rows, cols), got shape {arr.shape}")
+    if arr.size == 0:
+        raise ValueError(f"height field is empty (shape {arr.shape})")
+    if arr.shape[0] < 2 or arr.shape[1] < 2:
+        raise ValueError(f"height field must be at least 2x2 texels, got shape {arr.shape}")
+    out = np.ascontiguousarray(arr, dtype=np.float64) * float(z_scale)
+    if np.isinf(out).any():
+        raise ValueError("height field contains infinite values (use NaN for nodata)")
+    finite = np.isfinite(out)
+    if not finite.any():
+        raise ValueError("height field has no valid cells (all NaN)")
+    if np.abs(out[finite]).max() > 1e30:
+        raise ValueError("height field values overflow float32 (undeclared nodata value?)")
+    return out.astype(np.float32)
+
+
+def positive_number(value, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a number, got {value!r}")
+    value = float(value)
+    if not np.isfinite(value) or value <= 0:
+        raise ValueError(f"{name} must be positive and finite, got {value!r}")
+    return value
+
+
+def cell_size(value) -> tuple[float, float]:
+    """(dx, dy) in map units from a number or a pair."""
+    if isinstance(value, (tuple, list, np.ndarray)):
+        if len(value) != 2:
+            raise ValueError(f"cell_size must be a number or a pair (dx, dy), got {value!r}")
+        return positive_number(value[0], "cell_size dx"), positive_number(value[1], "cell_size dy")
+    size = positive_number(value, "cell_size")
+    return size, size
+
+
+def count(value, name: str, minimum: int = 1) -> int:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name} must be an integer, got {value!r}")
+    if value < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {value}")
+    return int(value)
+
+
+def angle(value, name: str, low: float, high: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a number (radians), got {value!r}")
+    value = float(value)
+    if not (low <= value <= high):
+        raise ValueError(f"{name} must lie in [{low:.6g}, {high:.6g}] radians, got {value!r}")
+    return value

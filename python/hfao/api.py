@@ -1,0 +1,191 @@
+"""Public functions: one entry point (`compute`) and a thin wrapper per quantity."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+
+from . import _backends, _validate
+from ._backends import Sweep
+
+#: Quantities `compute` knows, with what each returns.
+QUANTITIES = {
+    "svf": "sky-view factor, visible fraction of the sky hemisphere (0..1)",
+    "ao": "ambient occlusion, cosine-weighted visible sky relative to the surface normal (0..1)",
+    "openness": "positive openness, mean (pi/2 - horizon elevation) over azimuths (rad)",
+    "negative_openness": "negative openness: openness of the inverted field -z (rad)",
+    "horizon": "horizon elevation angle per azimuth, shape (directions, rows, cols) (rad)",
+    "bent_normals": "unit bent normal (east, north, up), shape (rows, cols, 3)",
+    "shadow": "visible fraction of the sun disk (0..1); 0/1 for a point sun",
+}
+
+#: Texels marched exactly from each texel centre before the hulls take over.
+DEFAULT_NEAR_FIELD = 4
+
+
+def _quantity_names(quantities) -> tuple:
+    if isinstance(quantities, str):
+        quantities = (quantities,)
+    if not isinstance(quantities, Iterable):
+        raise TypeError(f"quantities must be a name or a sequence of names, got {quantities!r}")
+    names = []
+    for q in quantities:
+        name = str(q).replace("-", "_")
+        if name not in QUANTITIES:
+            raise ValueError(f"unknown quantity {q!r}; choose from {', '.join(QUANTITIES)}")
+        if name not in names:
+            names.append(name)
+    if not names:
+        raise ValueError("no quantity requested")
+    return tuple(names)
+
+
+def compute(
+    z,
+    quantities=("svf", "ao"),
+    *,
+    cell_size=1.0,
+    directions: int = 64,
+    z_scale: float = 1.0,
+    backend: str = "auto",
+    threads: int | None = None,
+    sun_azimuth: float | None = None,
+    sun_elevation: float | None = None,
+    sun_radius: float = 0.0,
+    near_field: int = DEFAULT_NEAR_FIELD,
+) -> dict:
+    """Compute several horizon quantities of a height field in one sweep.
+
+    Parameters
+    ----------
+    z : array_like, shape (rows, cols)
+        Heights (any real dtype; cast to float32, never modified). Row 0 is north,
+        the last column east. NaN cells are nodata: they block nothing and their
+        outputs are NaN.
+    quantities : str or sequence of str
+        Names from ``hfao.QUANTITIES``. All but ``negative_openness`` and ``shadow``
+        come from one sweep; those two add a sweep each (of ``-z``, and of the sun's
+        azimuths).
+    cell_size : float or (dx, dy)
+        Texel size in map units (dx east-west, dy north-south).
+    directions : int
+        Number of azimuths D, at ``2*pi*k/D`` clockwise from north.
+    z_scale : float
+        Multiplies heights into map units.
+    backend : {"auto", "cpu", "reference", "cuda"}
+        ``"reference"`` is the brute-force float64 ray march (slow; for checking).
+    threads : int, optional
+        CPU threads; default the OpenMP default (``OMP_NUM_THREADS``).
+    sun_azimuth, sun_elevation, sun_radius : float
+        Sun direction and angular radius in radians, for ``shadow``.
+    near_field : int
+        Texels marched exactly from each texel centre before the line hulls take
+        over (accuracy against speed; 0 uses the hulls alone).
+
+    Returns
+    -------
+    dict of str to numpy.ndarray (float32)
+
+    Examples
+    --------
+    >>> import numpy as np, hfao
+    >>> out = hfao.compute(np.zeros((8, 8)), ("svf", "ao"), directions=16)
+    >>> float(out["svf"].min()), float(out["ao"].min())
+    (1.0, 1.0)
+    """
+    names = _quantity_names(quantities)
+    dx, dy = _validate.cell_size(cell_size)
+    n_dirs = _validate.count(directions, "directions")
+    scale = _validate.positive_number(z_scale, "z_scale")
+    near = _validate.count(near_field, "near_field", minimum=0)
+    n_threads = 0 if threads is None else _validate.count(threads, "threads")
+    field = _validate.height_field(z, scale)
+    options = dict(threads=n_threads, near_field=near)
+
+    result = {}
+    main = {q for q in names if q in _backends.SWEEP_OUTPUTS}
+    if main:
+        result.update(_backends.run(backend, field, dx, dy, Sweep.uniform(n_dirs), main, **options))
+    if "negative_openness" in names:
+        inverted = _backends.run(
+            backend, -field, dx, dy, Sweep.uniform(n_dirs), {"openness"}, **options
+        )
+        result["negative_openness"] = inverted["openness"]
+    if "shadow" in names:
+        if sun_azimuth is None or sun_elevation is None:
+            raise ValueError("shadow needs sun_azimuth and sun_elevation (radians)")
+        az = _validate.angle(sun_azimuth, "sun_azimuth", -4 * np.pi, 4 * np.pi) % (2 * np.pi)
+        el = _validate.angle(sun_elevation, "sun_elevation", -np.pi / 2, np.pi / 2)
+        radius = _validate.angle(sun_radius, "sun_radius", 0.0, np.pi / 4)
+        sun = _backends.run(backend, field, dx, dy, Sweep.sun_disk(az, el, radius), {"sun"}, **options)
+        result["shadow"] = sun["sun"]
+    return {q: result[q] for q in names}
+
+
+def _one(quantity: str, z, kwargs: dict) -> np.ndarray:
+    return compute(z, (quantity,), **kwargs)[quantity]
+
+
+def horizon_angles(z, **kwargs) -> np.ndarray:
+    """Horizon elevation angle g (rad) per azimuth, float32 (directions, rows, cols).
+
+    g is the steepest elevation of the terrain seen from the texel centre along the
+    azimuth ``2*pi*k/D`` (clockwise from north), signed; -pi/2 where nothing lies
+    ahead (looking out over the edge). Keywords as for `compute`.
+    """
+    return _one("horizon", z, kwargs)
+
+
+def sky_view_factor(z, **kwargs) -> np.ndarray:
+    """Sky-view factor ``1 - mean_phi sin(max(g, 0))`` (Zaksek et al. 2011, as RVT).
+
+    The visible fraction of the sky hemisphere: 1 on open flat ground, lower in
+    valleys and pits. Keywords as for `compute`.
+
+    Examples
+    --------
+    >>> import numpy as np, hfao
+    >>> float(hfao.sky_view_factor(np.zeros((4, 4)), directions=8)[1, 1])
+    1.0
+    """
+    return _one("svf", z, kwargs)
+
+
+def ambient_occlusion(z, **kwargs) -> np.ndarray:
+    """Cosine-weighted ambient occlusion relative to the surface normal (0..1).
+
+    ``(1/2pi) sum_phi dphi [(n_h.u)(pi/2 - a - sin(2a)/2) + n_z cos^2 a]`` with
+    ``a = max(g, tangent-plane elevation)``, n the normal from central differences.
+    1 on any unobstructed plane, ``cos(beta)`` in a V-valley of side slope beta.
+    Keywords as for `compute`.
+    """
+    return _one("ao", z, kwargs)
+
+
+def openness(z, *, negative: bool = False, **kwargs) -> np.ndarray:
+    """Yokoyama openness ``mean_phi (pi/2 - g)`` in radians; `negative` uses ``-z``.
+
+    Keywords as for `compute`.
+    """
+    return _one("negative_openness" if negative else "openness", z, kwargs)
+
+
+def bent_normals(z, **kwargs) -> np.ndarray:
+    """Bent normals: the unit cosine-weighted mean unoccluded direction.
+
+    float32 (rows, cols, 3) as (east, north, up). Keywords as for `compute`.
+    """
+    return _one("bent_normals", z, kwargs)
+
+
+def sun_shadow(z, azimuth: float, elevation: float, sun_radius: float = 0.0, **kwargs):
+    """Visible fraction (0..1) of the sun disk at (azimuth, elevation), radians.
+
+    With ``sun_radius=0`` a hard shadow mask: 1 where the sun is above the horizon
+    in its azimuth, else 0. Keywords as for `compute` (``directions`` is unused).
+    """
+    return compute(
+        z, ("shadow",), sun_azimuth=azimuth, sun_elevation=elevation, sun_radius=sun_radius,
+        **kwargs
+    )["shadow"]

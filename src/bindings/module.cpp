@@ -1,0 +1,123 @@
+// Python bindings (nanobind) of the compute core: hfao._core. Private: the public
+// API is the Python package, which validates inputs and allocates outputs.
+#include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
+#include <nanobind/stl/optional.h>
+
+#include <cmath>
+#include <vector>
+
+#include "../core/hull_stack.h"
+#include "hfao/hfao.h"
+
+namespace nb = nanobind;
+using namespace nb::literals;
+
+namespace {
+
+using Field = nb::ndarray<const float, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
+using Plane = nb::ndarray<float, nb::c_contig, nb::device::cpu>;
+using F64 = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+using F32 = nb::ndarray<const float, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+
+float* data_or_null(const std::optional<Plane>& p, size_t expected, const char* name) {
+    if (!p) return nullptr;
+    if (p->size() != expected)
+        throw nb::value_error((std::string(name) + ": output buffer has the wrong size").c_str());
+    return p->data();
+}
+
+hfao::HeightField make_field(const Field& z, double dx, double dy) {
+    hfao::HeightField f;
+    f.z = z.data();
+    f.rows = static_cast<int64_t>(z.shape(0));
+    f.cols = static_cast<int64_t>(z.shape(1));
+    f.dx = dx;
+    f.dy = dy;
+    if (f.rows < 2 || f.cols < 2) throw nb::value_error("height field must be at least 2x2");
+    if (!(dx > 0) || !(dy > 0)) throw nb::value_error("cell sizes must be positive");
+    return f;
+}
+
+void sweep_cpu(const Field& z, double dx, double dy, const F64& azimuths, const F32& weights,
+               const F32& sun_low, const F32& sun_high, const F32& sun_weight,
+               std::optional<Plane> horizon, std::optional<Plane> sky_view_factor,
+               std::optional<Plane> ambient_occlusion, std::optional<Plane> openness,
+               std::optional<Plane> bent_normals, std::optional<Plane> sun_visibility,
+               int near_field, int threads) {
+    const hfao::HeightField field = make_field(z, dx, dy);
+    const size_t n = azimuths.shape(0);
+    if (weights.shape(0) != n || sun_low.shape(0) != n || sun_high.shape(0) != n ||
+        sun_weight.shape(0) != n)
+        throw nb::value_error("per-direction arrays differ in length");
+    std::vector<hfao::Direction> dirs(n);
+    for (size_t i = 0; i < n; ++i)
+        dirs[i] = {azimuths.data()[i], weights.data()[i], sun_low.data()[i], sun_high.data()[i],
+                   sun_weight.data()[i]};
+    const size_t plane = static_cast<size_t>(field.rows * field.cols);
+    hfao::Outputs out;
+    out.horizon = data_or_null(horizon, plane * n, "horizon");
+    out.sky_view_factor = data_or_null(sky_view_factor, plane, "sky_view_factor");
+    out.ambient_occlusion = data_or_null(ambient_occlusion, plane, "ambient_occlusion");
+    out.openness = data_or_null(openness, plane, "openness");
+    out.bent_normals = data_or_null(bent_normals, plane * 3, "bent_normals");
+    out.sun_visibility = data_or_null(sun_visibility, plane, "sun_visibility");
+    hfao::SweepOptions options;
+    options.near_field = near_field;
+    options.threads = threads;
+    nb::gil_scoped_release release;
+    hfao::compute_cpu(field, dirs.data(), static_cast<int>(n), options, out);
+}
+
+nb::ndarray<nb::numpy, double> horizon_reference(const Field& z, double dx, double dy,
+                                                 const F64& azimuths, int substeps,
+                                                 int threads) {
+    const hfao::HeightField field = make_field(z, dx, dy);
+    if (substeps < 1) throw nb::value_error("substeps must be >= 1");
+    const size_t n = azimuths.shape(0);
+    const size_t count = n * static_cast<size_t>(field.rows * field.cols);
+    double* buffer = new double[count];
+    nb::capsule owner(buffer, [](void* p) noexcept { delete[] static_cast<double*>(p); });
+    {
+        nb::gil_scoped_release release;
+        hfao::horizon_reference(field, azimuths.data(), static_cast<int>(n), substeps, threads,
+                                buffer);
+    }
+    return nb::ndarray<nb::numpy, double>(
+        buffer, {n, static_cast<size_t>(field.rows), static_cast<size_t>(field.cols)}, owner);
+}
+
+// The hull on its own, for exactness tests: profile samples sit at positions
+// 0..n-1 (NaN = no sample); query i sees from (i, query[i]) the samples at positions
+// >= i + 1 + skip. Returns the steepest rise per unit position (-inf: none).
+nb::ndarray<nb::numpy, float> hull_horizons(const F32& profile, const F32& query, int skip) {
+    const int64_t n = static_cast<int64_t>(profile.shape(0));
+    if (static_cast<int64_t>(query.shape(0)) != n)
+        throw nb::value_error("profile and query differ in length");
+    if (skip < 0) throw nb::value_error("skip must be >= 0");
+    std::vector<float> pos(n + 1), height(n + 1);
+    hfao::HullStack hull{pos.data(), height.data(), 0, static_cast<int>(n + 1)};
+    float* result = new float[n > 0 ? n : 1];
+    nb::capsule owner(result, [](void* p) noexcept { delete[] static_cast<float*>(p); });
+    const float* h = profile.data();
+    for (int64_t i = n - 1; i >= 0; --i) {
+        const int64_t j = i + 1 + skip;  // the sample that enters the window now
+        if (j < n && h[j] == h[j]) hull.push(static_cast<float>(j), h[j]);
+        result[i] = hull.horizon_slope(static_cast<float>(i), query.data()[i]);
+    }
+    return nb::ndarray<nb::numpy, float>(result, {static_cast<size_t>(n)}, owner);
+}
+
+}  // namespace
+
+NB_MODULE(_core, m) {
+    m.doc() = "hfao compute core (private; use the hfao package)";
+    m.def("sweep_cpu", &sweep_cpu, "z"_a, "dx"_a, "dy"_a, "azimuths"_a, "weights"_a, "sun_low"_a,
+          "sun_high"_a, "sun_weight"_a, "horizon"_a.none(), "sky_view_factor"_a.none(),
+          "ambient_occlusion"_a.none(), "openness"_a.none(), "bent_normals"_a.none(),
+          "sun_visibility"_a.none(), "near_field"_a, "threads"_a);
+    m.def("horizon_reference", &horizon_reference, "z"_a, "dx"_a, "dy"_a, "azimuths"_a,
+          "substeps"_a, "threads"_a);
+    m.def("hull_horizons", &hull_horizons, "profile"_a, "query"_a, "skip"_a);
+    m.attr("has_cuda") = false;
+}

@@ -1,0 +1,77 @@
+// Maps one azimuth onto a canonical sweep frame in which every ray steps +1 along
+// the major index `a` and +s (0 <= s <= 1) along the minor index `b`.
+//
+// Grid convention: row 0 is north, the last column is east; azimuth is clockwise
+// from north in radians. World x points east, world y points north.
+#pragma once
+
+#include <cmath>
+#include <cstdint>
+
+#include "hd.h"
+
+namespace hfao {
+
+struct SweepFrame {
+    int64_t n_major = 0;       // number of texels along a
+    int64_t n_minor = 0;       // number of texels along b
+    int64_t origin = 0;        // element offset of texel (a=0, b=0) in the row-major field
+    int64_t stride_major = 0;  // element step for a += 1 (may be negative)
+    int64_t stride_minor = 0;  // element step for b += 1 (may be negative)
+    double slope = 0.0;        // s: minor texels advanced per major step, in [0, 1]
+    double step_length = 0.0;  // world distance of one major step along the ray (map units)
+    double east = 0.0;         // world unit direction of the ray, east component
+    double north = 0.0;        // world unit direction of the ray, north component
+    bool major_is_col = true;  // a runs along columns (else along rows)
+    bool flip_major = false;   // a = n_major-1-index
+    bool flip_minor = false;   // b = n_minor-1-index
+
+    HFAO_HD int64_t offset(int64_t a, int64_t b) const {
+        return origin + a * stride_major + b * stride_minor;
+    }
+    // Row and column of canonical texel (a, b).
+    HFAO_HD void to_grid(int64_t a, int64_t b, int64_t* row, int64_t* col) const {
+        const int64_t ia = flip_major ? n_major - 1 - a : a;
+        const int64_t ib = flip_minor ? n_minor - 1 - b : b;
+        *col = major_is_col ? ia : ib;
+        *row = major_is_col ? ib : ia;
+    }
+};
+
+// Directions within this of an axis or a diagonal are snapped onto it, so that
+// rays along the grid do not drift off it by rounding (and leave the grid early).
+constexpr double kAxisSnap = 1e-12;
+
+HFAO_HD SweepFrame make_sweep_frame(double azimuth, int64_t rows, int64_t cols, double dx,
+                                    double dy) {
+    SweepFrame f;
+    double east = std::sin(azimuth);
+    double north = std::cos(azimuth);
+    if (std::fabs(east) < kAxisSnap) east = 0.0;
+    if (std::fabs(north) < kAxisSnap) north = 0.0;
+    f.east = east;
+    f.north = north;
+    // Texels advanced per unit of world distance; rows grow southwards.
+    const double dcol = east / dx;
+    const double drow = -north / dy;
+    f.major_is_col = std::fabs(dcol) >= std::fabs(drow);
+    const double dmajor = f.major_is_col ? dcol : drow;
+    const double dminor = f.major_is_col ? drow : dcol;
+    f.n_major = f.major_is_col ? cols : rows;
+    f.n_minor = f.major_is_col ? rows : cols;
+    const int64_t step_major = f.major_is_col ? 1 : cols;
+    const int64_t step_minor = f.major_is_col ? cols : 1;
+    f.flip_major = dmajor < 0;
+    f.flip_minor = dminor < 0;
+    f.stride_major = f.flip_major ? -step_major : step_major;
+    f.stride_minor = f.flip_minor ? -step_minor : step_minor;
+    f.origin = (f.flip_major ? (f.n_major - 1) * step_major : 0) +
+               (f.flip_minor ? (f.n_minor - 1) * step_minor : 0);
+    double s = std::fabs(dminor) / std::fabs(dmajor);
+    if (s > 1.0 - kAxisSnap) s = 1.0;
+    f.slope = s;
+    f.step_length = 1.0 / std::fabs(dmajor);
+    return f;
+}
+
+}  // namespace hfao

@@ -1,0 +1,75 @@
+// The oracle: brute-force ray marching over the bilinear surface, in float64.
+// Deliberately simple and independent of the sweep (shares none of its code), so
+// that tests can hold the sweep against it.
+#include <omp.h>
+
+#include <cmath>
+#include <limits>
+
+#include "hfao/hfao.h"
+
+namespace hfao {
+namespace {
+
+// Height of the bilinear surface at fractional (row, col); false outside the grid or
+// where a corner with non-zero weight is NaN.
+bool bilinear(const float* z, int64_t rows, int64_t cols, double r, double c, double* out) {
+    const double eps = 1e-9;  // rounding at the last row/column is still inside
+    if (r < -eps || c < -eps || r > rows - 1 + eps || c > cols - 1 + eps) return false;
+    r = std::fmin(std::fmax(r, 0.0), static_cast<double>(rows - 1));
+    c = std::fmin(std::fmax(c, 0.0), static_cast<double>(cols - 1));
+    int64_t r0 = static_cast<int64_t>(std::floor(r)), c0 = static_cast<int64_t>(std::floor(c));
+    if (r0 == rows - 1) --r0;
+    if (c0 == cols - 1) --c0;
+    const double wr = r - r0, wc = c - c0;
+    double sum = 0.0;
+    const double weights[4] = {(1 - wr) * (1 - wc), (1 - wr) * wc, wr * (1 - wc), wr * wc};
+    const int64_t idx[4] = {r0 * cols + c0, r0 * cols + c0 + 1, (r0 + 1) * cols + c0,
+                            (r0 + 1) * cols + c0 + 1};
+    for (int i = 0; i < 4; ++i) {
+        if (weights[i] == 0.0) continue;
+        const double v = z[idx[i]];
+        if (std::isnan(v)) return false;
+        sum += weights[i] * v;
+    }
+    *out = sum;
+    return true;
+}
+
+}  // namespace
+
+void horizon_reference(const HeightField& field, const double* azimuths, int n_directions,
+                       int substeps, int threads, double* horizon) {
+    const int64_t rows = field.rows, cols = field.cols, plane = rows * cols;
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    for (int d = 0; d < n_directions; ++d) {
+        double east = std::sin(azimuths[d]), north = std::cos(azimuths[d]);
+        if (std::fabs(east) < 1e-12) east = 0.0;
+        if (std::fabs(north) < 1e-12) north = 0.0;
+        const double dcol = east / field.dx, drow = -north / field.dy;  // texels per map unit
+        const double step = 1.0 / (substeps * std::fmax(std::fabs(dcol), std::fabs(drow)));
+        double* out = horizon + d * plane;
+#pragma omp parallel for schedule(dynamic, 16) num_threads(threads > 0 ? threads : omp_get_max_threads())
+        for (int64_t t = 0; t < plane; ++t) {
+            const int64_t row = t / cols, col = t % cols;
+            const double z0 = field.z[t];
+            if (std::isnan(z0)) {
+                out[t] = nan;
+                continue;
+            }
+            double best = -std::numeric_limits<double>::infinity();
+            // The first sample sits just off the centre: there the slope tends to the
+            // surface's own derivative in this direction, often the steepest of all.
+            for (int64_t i = 0;; ++i) {
+                const double dist = i == 0 ? 1e-6 * step : i * step;
+                double v;
+                const double r = row + drow * dist, c = col + dcol * dist;
+                if (r < -1e-9 || c < -1e-9 || r > rows - 1 + 1e-9 || c > cols - 1 + 1e-9) break;
+                if (bilinear(field.z, rows, cols, r, c, &v)) best = std::fmax(best, (v - z0) / dist);
+            }
+            out[t] = std::atan(best);  // -pi/2 when nothing blocks
+        }
+    }
+}
+
+}  // namespace hfao
