@@ -42,6 +42,7 @@ struct Outputs {
 struct SweepOptions {
     int near_field = 4;  // major steps marched exactly from each texel centre (>= 0)
     int threads = 0;     // OpenMP threads; 0 = the OpenMP default
+    bool simd = true;    // use the widest lanes the processor has (false: scalar lanes)
 };
 
 // The convex-hull line sweep on the CPU (OpenMP). Cost O(rows * cols * n_directions).

@@ -92,8 +92,9 @@ def cpu(z, dx, dy, sweep: Sweep, outputs: set, *, threads: int, near_field: int)
     return buffers
 
 
-def reference(z, dx, dy, sweep: Sweep, outputs: set, *, threads: int, near_field: int,
-              substeps: int = 4) -> dict:
+def reference(
+    z, dx, dy, sweep: Sweep, outputs: set, *, threads: int, near_field: int, substeps: int = 4
+) -> dict:
     del near_field  # the oracle marches every ray in full
     g = _core.horizon_reference(z, dx, dy, sweep.azimuths, substeps, threads)
     result = _reference.quantities(z, g, sweep.azimuths, dx, dy, outputs - {"sun"})

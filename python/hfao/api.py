@@ -118,7 +118,9 @@ def compute(
         az = _validate.angle(sun_azimuth, "sun_azimuth", -4 * np.pi, 4 * np.pi) % (2 * np.pi)
         el = _validate.angle(sun_elevation, "sun_elevation", -np.pi / 2, np.pi / 2)
         radius = _validate.angle(sun_radius, "sun_radius", 0.0, np.pi / 4)
-        sun = _backends.run(backend, field, dx, dy, Sweep.sun_disk(az, el, radius), {"sun"}, **options)
+        sun = _backends.run(
+            backend, field, dx, dy, Sweep.sun_disk(az, el, radius), {"sun"}, **options
+        )
         result["shadow"] = sun["sun"]
     return {q: result[q] for q in names}
 
@@ -186,6 +188,10 @@ def sun_shadow(z, azimuth: float, elevation: float, sun_radius: float = 0.0, **k
     in its azimuth, else 0. Keywords as for `compute` (``directions`` is unused).
     """
     return compute(
-        z, ("shadow",), sun_azimuth=azimuth, sun_elevation=elevation, sun_radius=sun_radius,
-        **kwargs
+        z,
+        ("shadow",),
+        sun_azimuth=azimuth,
+        sun_elevation=elevation,
+        sun_radius=sun_radius,
+        **kwargs,
     )["shadow"]

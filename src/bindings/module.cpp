@@ -44,7 +44,7 @@ void sweep_cpu(const Field& z, double dx, double dy, const F64& azimuths, const 
                std::optional<Plane> horizon, std::optional<Plane> sky_view_factor,
                std::optional<Plane> ambient_occlusion, std::optional<Plane> openness,
                std::optional<Plane> bent_normals, std::optional<Plane> sun_visibility,
-               int near_field, int threads) {
+               int near_field, int threads, bool simd) {
     const hfao::HeightField field = make_field(z, dx, dy);
     const size_t n = azimuths.shape(0);
     if (weights.shape(0) != n || sun_low.shape(0) != n || sun_high.shape(0) != n ||
@@ -65,6 +65,7 @@ void sweep_cpu(const Field& z, double dx, double dy, const F64& azimuths, const 
     hfao::SweepOptions options;
     options.near_field = near_field;
     options.threads = threads;
+    options.simd = simd;
     nb::gil_scoped_release release;
     hfao::compute_cpu(field, dirs.data(), static_cast<int>(n), options, out);
 }
@@ -96,14 +97,17 @@ nb::ndarray<nb::numpy, float> hull_horizons(const F32& profile, const F32& query
         throw nb::value_error("profile and query differ in length");
     if (skip < 0) throw nb::value_error("skip must be >= 0");
     std::vector<float> pos(n + 1), height(n + 1);
-    hfao::HullStack hull{pos.data(), height.data(), 0, static_cast<int>(n + 1)};
+    hfao::HullStack<hfao::ScalarLanes> hull;
+    hull.pos = pos.data();
+    hull.height = height.data();
+    hull.clear();
     float* result = new float[n > 0 ? n : 1];
     nb::capsule owner(result, [](void* p) noexcept { delete[] static_cast<float*>(p); });
     const float* h = profile.data();
     for (int64_t i = n - 1; i >= 0; --i) {
         const int64_t j = i + 1 + skip;  // the sample that enters the window now
-        if (j < n && h[j] == h[j]) hull.push(static_cast<float>(j), h[j]);
-        result[i] = hull.horizon_slope(static_cast<float>(i), query.data()[i]);
+        if (j < n && h[j] == h[j]) hull.push(static_cast<float>(j), h[j], true);
+        result[i] = hull.horizon_slope(static_cast<float>(i), query.data()[i], true);
     }
     return nb::ndarray<nb::numpy, float>(result, {static_cast<size_t>(n)}, owner);
 }
@@ -115,7 +119,7 @@ NB_MODULE(_core, m) {
     m.def("sweep_cpu", &sweep_cpu, "z"_a, "dx"_a, "dy"_a, "azimuths"_a, "weights"_a, "sun_low"_a,
           "sun_high"_a, "sun_weight"_a, "horizon"_a.none(), "sky_view_factor"_a.none(),
           "ambient_occlusion"_a.none(), "openness"_a.none(), "bent_normals"_a.none(),
-          "sun_visibility"_a.none(), "near_field"_a, "threads"_a);
+          "sun_visibility"_a.none(), "near_field"_a, "threads"_a, "simd"_a = true);
     m.def("horizon_reference", &horizon_reference, "z"_a, "dx"_a, "dy"_a, "azimuths"_a,
           "substeps"_a, "threads"_a);
     m.def("hull_horizons", &hull_horizons, "profile"_a, "query"_a, "skip"_a);

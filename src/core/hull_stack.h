@@ -1,5 +1,6 @@
 // The upper convex hull of the samples ahead of a sweep line, kept as a stack, and
-// the tangent query that finds the horizon of any point behind it.
+// the tangent query that finds the horizon of any point behind it. Written against
+// the Lanes interface (lanes.h): one line per lane.
 //
 // Based on: the convex-hull line sweep of Stewart, "Fast horizon computation at all
 // points of a terrain with visibility and shading applications" (IEEE TVCG 1998),
@@ -7,80 +8,113 @@
 #pragma once
 
 #include "hd.h"
+#include "lanes.h"
 
 namespace hfao {
 
-// Vertices are stored farthest first: index 0 is the farthest sample, `size-1` the
-// nearest. Positions are major-axis texel indices, heights are in height units.
-// `capacity` must be at least the number of samples pushed: the stack never drops
-// a vertex, so a line of n samples needs room for n.
+// Vertices are stored farthest first: slot 0 holds the farthest sample, size-1 the
+// nearest; slot j of lane l lives at L::slot(j) in `pos` and `height`. Positions are
+// major-axis texel indices, heights are in height units. Each lane needs room for
+// every sample its line pushes: the stack never drops a vertex. The two nearest
+// vertices are also kept in registers, where most pushes and queries end.
+template <class L>
 struct HullStack {
+    using F = typename L::F;
+    using I = typename L::I;
+    using M = typename L::M;
+
     float* pos = nullptr;
     float* height = nullptr;
-    int size = 0;
-    int capacity = 0;
+    I size;
+    F top_pos, top_height;    // vertex size-1, when size >= 1
+    F next_pos, next_height;  // vertex size-2, when size >= 2
 
-    HFAO_HD void clear() { size = 0; }
-
-    // Adds a sample nearer than every vertex (pos < pos[size-1]) and removes the
-    // vertices it hides: B is hidden from C when slope(C,B) <= slope(C,A), A being the
-    // vertex beyond B. Cross-multiplied, so no division; amortised O(1).
-    HFAO_HD void push(float p, float z) {
-        int n = size;
-        while (n >= 2) {
-            const float da_b = pos[n - 1] - p, dz_b = height[n - 1] - z;
-            const float da_a = pos[n - 2] - p, dz_a = height[n - 2] - z;
-            if (dz_b * da_a > dz_a * da_b) break;
-            --n;
-        }
-        pos[n] = p;
-        height[n] = z;
-        size = n + 1;
+    HFAO_HD void clear() {
+        size = L::splat_int(0);
+        top_pos = top_height = next_pos = next_height = L::splat(0.0f);
     }
 
-    // True when, seen from (p, z), vertex i-1 lies above the ray through vertex i.
-    HFAO_HD bool farther_is_higher(int i, float p, float z) const {
-        const float da_i = pos[i] - p, dz_i = height[i] - z;
-        const float da_j = pos[i - 1] - p, dz_j = height[i - 1] - z;
-        return dz_j * da_i > dz_i * da_j;
-    }
-
-    // Index of the vertex of steepest slope seen from (p, z), where p is nearer than
-    // every vertex; -1 when the hull is empty. Slopes along an upper hull seen from
-    // outside are unimodal, so the search gallops from the nearest vertex (the
-    // horizon is usually close) and then bisects: O(log d), d the vertices skipped.
-    HFAO_HD int tangent(float p, float z) const {
-        const int top = size - 1;
-        if (top <= 0 || !farther_is_higher(top, p, z)) return top;
-        int known_higher = top;  // farther_is_higher(known_higher) holds
-        int step = 1;
-        int lo = 0;
+    // Adds a sample nearer than every vertex (p < top_pos) in the lanes of `valid`,
+    // after removing the vertices it hides: B is hidden from C when
+    // slope(C,B) <= slope(C,A), A being the vertex beyond B. Cross-multiplied, so no
+    // division; amortised O(1) per sample.
+    HFAO_HD void push(float p, F z, M valid) {
+        const F P = L::splat(p);
+        const I two = L::splat_int(2), one = L::splat_int(1);
         for (;;) {
-            const int probe = known_higher - step;
-            if (probe <= 0) break;
-            if (!farther_is_higher(probe, p, z)) {
-                lo = probe;
-                break;
-            }
-            known_higher = probe;
-            step *= 2;
+            const M keep = (top_height - z) * (next_pos - P) > (next_height - z) * (top_pos - P);
+            const M pop = L::mask_and(L::mask_and(valid, size >= two), L::mask_not(keep));
+            if (!L::any(pop)) break;
+            size = L::select_int(pop, size - one, size);
+            top_pos = L::select(pop, next_pos, top_pos);
+            top_height = L::select(pop, next_height, top_height);
+            const M refill = L::mask_and(pop, size >= two);
+            const I below = L::slot(size - two);
+            next_pos = L::gather(pos, below, refill, next_pos);
+            next_height = L::gather(height, below, refill, next_height);
         }
-        int hi = known_higher - 1;  // the answer lies in [lo, hi]
-        while (lo < hi) {
-            const int mid = (lo + hi + 1) / 2;
-            if (farther_is_higher(mid, p, z))
-                hi = mid - 1;
-            else
-                lo = mid;
-        }
-        return lo;
+        const I at = L::slot(size);
+        L::scatter(pos, at, valid, P);
+        L::scatter(height, at, valid, z);
+        next_pos = L::select(valid, top_pos, next_pos);
+        next_height = L::select(valid, top_height, next_height);
+        top_pos = L::select(valid, P, top_pos);
+        top_height = L::select(valid, z, top_height);
+        size = L::select_int(valid, size + one, size);
     }
 
-    // Steepest rise per major step seen from (p, z); -inf when the hull is empty.
-    HFAO_HD float horizon_slope(float p, float z) const {
-        const int i = tangent(p, z);
-        if (i < 0) return kNoHorizon;
-        return (height[i] - z) / (pos[i] - p);
+    // Seen from (p, z): is vertex i-1 above the ray through vertex i (i >= 1)?
+    HFAO_HD M farther_is_higher(I i, float p, F z, M m) const {
+        const F P = L::splat(p);
+        const I si = L::slot(i), sj = L::slot(i - L::splat_int(1));
+        const F zero = L::splat(0.0f);
+        const F pi = L::gather(pos, si, m, zero) - P, zi = L::gather(height, si, m, zero) - z;
+        const F pj = L::gather(pos, sj, m, zero) - P, zj = L::gather(height, sj, m, zero) - z;
+        return L::mask_and(m, zj * pi > zi * pj);
+    }
+
+    // Steepest rise per major step seen from (p, z), p nearer than every vertex;
+    // kNoHorizon where the hull is empty or outside `valid`. Slopes along an upper
+    // hull seen from outside are unimodal, so each lane gallops from the nearest
+    // vertex (the horizon is usually close) and then bisects: O(log d) for d
+    // vertices skipped.
+    HFAO_HD F horizon_slope(float p, F z, M valid) const {
+        const F P = L::splat(p);
+        const I zero = L::splat_int(0), one = L::splat_int(1), two = L::splat_int(2);
+        // Vertex size-2 beats the top: the lanes that must search deeper.
+        const M beyond_top = L::mask_and(
+            L::mask_and(valid, size >= two),
+            (next_height - z) * (top_pos - P) > (top_height - z) * (next_pos - P));
+        F slope = L::select(L::mask_and(valid, size >= one), (top_height - z) / (top_pos - P),
+                            L::splat(kNoHorizon));
+        if (!L::any(beyond_top)) return slope;
+
+        // Gallop: farther_is_higher(known) holds; probe known-1, known-3, known-7, ...
+        I known = size - one, step = one, lo = zero;
+        M gallop = beyond_top;
+        while (L::any(gallop)) {
+            const I probe = known - step;
+            const M inside = L::mask_and(gallop, probe > zero);
+            const M higher = farther_is_higher(probe, p, z, inside);
+            lo = L::select_int(L::mask_and(inside, L::mask_not(higher)), probe, lo);
+            known = L::select_int(higher, probe, known);
+            step = L::select_int(higher, step + step, step);
+            gallop = higher;
+        }
+        // Bisect [lo, known-1] for the last vertex that no farther one beats.
+        I hi = known - one;
+        M bisect = L::mask_and(beyond_top, lo < hi);
+        while (L::any(bisect)) {
+            const I mid = L::half(lo + hi + one);
+            const M higher = farther_is_higher(mid, p, z, bisect);
+            hi = L::select_int(higher, mid - one, hi);
+            lo = L::select_int(L::mask_and(bisect, L::mask_not(higher)), mid, lo);
+            bisect = L::mask_and(bisect, lo < hi);
+        }
+        const I at = L::slot(lo);
+        const F best_pos = L::gather(pos, at, beyond_top, top_pos);
+        const F best_height = L::gather(height, at, beyond_top, top_height);
+        return L::select(beyond_top, (best_height - z) / (best_pos - P), slope);
     }
 };
 

@@ -10,10 +10,11 @@
 //   sun visibility         sum over sun-disk strips of the visible chord fraction
 #pragma once
 
-#include <cmath>
-#include <cstdint>
+#include <math.h>
+#include <stdint.h>
 
 #include "hd.h"
+#include "lanes.h"
 
 namespace hfao {
 
@@ -26,24 +27,27 @@ struct DirectionTerms {
     float sun_low = 0.f;            // sun-disk chord in this azimuth: lowest elevation (rad)
     float sun_high = 0.f;           // highest elevation (rad); equal to sun_low for a point sun
     float sun_weight = 0.f;         // share of the disk area in this azimuth strip
-    int index = 0;                  // plane of the horizon output
 };
 
-// Output planes, each rows*cols floats (bent: rows*cols*3, east/north/up interleaved).
-// A null pointer means "not requested". Sums start at zero and are finished by
-// finish_texel once every direction has been accumulated.
+// Per-texel planes in the layout of the sweep frame (so that a group of lanes finds
+// its texels side by side). A null pointer means "not requested". Sums start at zero.
 struct QuantityBuffers {
-    float* horizon = nullptr;  // n_directions planes of g (rad)
-    float* sky_view = nullptr;
+    float* horizon = nullptr;  // this direction's plane of g (rad)
+    float* sky_view = nullptr;  // sum of w sin(max(g, 0))
     float* occlusion = nullptr;
     float* openness = nullptr;
-    float* bent = nullptr;
+    float* bent_east = nullptr;  // bent-normal sums, one plane per component
+    float* bent_north = nullptr;
+    float* bent_up = nullptr;
     float* sun = nullptr;
-    const float* grad_east = nullptr;   // dz/dx (east), per texel, height units per map unit
+    const float* grad_east = nullptr;   // dz/dx (east), height units per map unit
     const float* grad_north = nullptr;  // dz/dy (north)
-    int64_t plane = 0;                  // rows * cols
+    const float* normal_up = nullptr;   // n_z = 1 / sqrt(1 + |grad|^2)
 
-    HFAO_HD bool needs_normal() const { return occlusion != nullptr || bent != nullptr; }
+    HFAO_HD bool needs_normal() const { return occlusion != nullptr || bent_east != nullptr; }
+    HFAO_HD bool needs_angle() const {
+        return horizon != nullptr || openness != nullptr || sun != nullptr;
+    }
 };
 
 // Surface gradient at (row, col) by central differences, one-sided at the border
@@ -66,87 +70,78 @@ HFAO_HD void surface_gradient(const float* z, int64_t rows, int64_t cols, double
 
 // atan in float32 to within 2e-7 rad: an odd minimax polynomial on [0, 1] (fitted
 // for hfao), with atan(x) = pi/2 - atan(1/x) beyond. atan(-inf) = -pi/2.
-HFAO_HD float fast_atan(float m) {
-    const float x = fabsf(m);
-    const bool big = x > 1.0f;
-    const float t = big ? 1.0f / x : x;
-    const float u = t * t;
-    float p = -0.00405455008149147f;
-    p = p * u + 0.021862903609871864f;
-    p = p * u - 0.055912263691425323f;
-    p = p * u + 0.09642193466424942f;
-    p = p * u - 0.1390862911939621f;
-    p = p * u + 0.19946566224098206f;
-    p = p * u - 0.33329859375953674f;
-    p = p * u + 0.9999993443489075f;
-    const float r = p * t;
-    return copysignf(big ? kHalfPi - r : r, m);
+template <class L>
+HFAO_HD typename L::F fast_atan(typename L::F m) {
+    using F = typename L::F;
+    const F x = L::abs(m);
+    const typename L::M big = x > L::splat(1.0f);
+    const F t = L::select(big, L::splat(1.0f) / x, x);
+    const F u = t * t;
+    F p = L::splat(-0.00405455008149147f);
+    p = p * u + L::splat(0.021862903609871864f);
+    p = p * u - L::splat(0.055912263691425323f);
+    p = p * u + L::splat(0.09642193466424942f);
+    p = p * u - L::splat(0.1390862911939621f);
+    p = p * u + L::splat(0.19946566224098206f);
+    p = p * u - L::splat(0.33329859375953674f);
+    p = p * u + L::splat(0.9999993443489075f);
+    const F r = p * t;
+    return L::copysign(L::select(big, L::splat(kHalfPi) - r, r), m);
 }
 
+// Adds one direction's contribution at the texels texel + l * step (lanes `valid`),
+// m = tan(g) the horizon slope (kNoHorizon: nothing blocks).
+template <class L>
 HFAO_HD void accumulate(const QuantityBuffers& q, const DirectionTerms& d, int64_t texel,
-                        float m) {
-    const float g = fast_atan(m);  // -pi/2 for m = -inf
-    if (q.horizon) q.horizon[d.index * q.plane + texel] = g;
-    if (q.sky_view && m > 0.f) q.sky_view[texel] += d.weight * (m / sqrtf(1.f + m * m));
-    if (q.openness) q.openness[texel] += d.weight * (kHalfPi - g);
+                        int64_t step, typename L::M valid, typename L::F m) {
+    using F = typename L::F;
+    const F zero = L::splat(0.0f), one = L::splat(1.0f), w = L::splat(d.weight);
+    auto add = [&](float* plane, F v) {
+        float* p = plane + texel;
+        L::store(p, step, valid, L::load(p, step, valid, 0.0f) + v);
+    };
+    F g = zero;
+    if (q.needs_angle()) g = fast_atan<L>(m);  // -pi/2 for m = -inf
+    if (q.horizon) L::store(q.horizon + texel, step, valid, g);
+    if (q.sky_view) {
+        const F mp = L::max(m, zero);
+        add(q.sky_view, w * (mp / L::sqrt(one + mp * mp)));
+    }
+    if (q.openness) add(q.openness, w * (L::splat(kHalfPi) - g));
     if (q.needs_normal()) {
-        const float gx = q.grad_east[texel], gy = q.grad_north[texel];
-        const float tangent = gx * d.east + gy * d.north;  // tangent-plane slope along u
-        const float ma = fmaxf(m, tangent);
-        const float inv = 1.f / (1.f + ma * ma);  // cos^2 a
-        const float nz = 1.f / sqrtf(1.f + gx * gx + gy * gy);
-        const float nhu = -tangent * nz;  // n_h . u
+        const F gx = L::load(q.grad_east + texel, step, valid, 0.0f);
+        const F gy = L::load(q.grad_north + texel, step, valid, 0.0f);
+        const F nz = L::load(q.normal_up + texel, step, valid, 1.0f);
+        const F tangent = gx * L::splat(d.east) + gy * L::splat(d.north);  // along u
+        const F ma = L::max(m, tangent);
+        const F inv = one / (one + ma * ma);  // cos^2 a
+        const F nhu = -(tangent * nz);        // n_h . u
         if (q.occlusion) {
-            const float a = fast_atan(ma);
-            q.occlusion[texel] += d.weight * (nhu * (kHalfPi - a - ma * inv) + nz * inv);
+            const F a = fast_atan<L>(ma);
+            add(q.occlusion, w * (nhu * (L::splat(kHalfPi) - a - ma * inv) + nz * inv));
         }
-        if (q.bent) {
-            const float ca = sqrtf(inv), sa = ma * ca;
-            const float c3 = ca * ca * ca, s3 = sa * sa * sa;
-            // integral over e in [a, pi/2] of w (n.w) cos e de, w the unit direction
-            const float horiz = nhu * (2.f / 3.f - sa + s3 / 3.f) + nz * c3 / 3.f;
-            const float up = nhu * c3 / 3.f + nz * (1.f - s3) / 3.f;
-            float* b = q.bent + 3 * texel;
-            b[0] += d.weight * d.east * horiz;
-            b[1] += d.weight * d.north * horiz;
-            b[2] += d.weight * up;
+        if (q.bent_east) {
+            const F ca = L::sqrt(inv), sa = ma * ca;
+            const F c3 = ca * ca * ca, s3 = sa * sa * sa;
+            const F third = L::splat(1.0f / 3.0f);
+            // integral over e in [a, pi/2] of omega (n.omega) cos e de
+            const F horiz = nhu * (L::splat(2.0f / 3.0f) - sa + s3 * third) + nz * c3 * third;
+            const F up = nhu * c3 * third + nz * (one - s3) * third;
+            add(q.bent_east, w * L::splat(d.east) * horiz);
+            add(q.bent_north, w * L::splat(d.north) * horiz);
+            add(q.bent_up, w * up);
         }
     }
     if (q.sun) {
-        float visible;
+        F visible;
         if (d.sun_high > d.sun_low) {
-            visible = (d.sun_high - fmaxf(g, d.sun_low)) / (d.sun_high - d.sun_low);
-            visible = fminf(fmaxf(visible, 0.f), 1.f);
+            const F lo = L::splat(d.sun_low), hi = L::splat(d.sun_high);
+            visible = (hi - L::max(g, lo)) / (hi - lo);
+            visible = L::min(L::max(visible, zero), one);
         } else {
-            visible = d.sun_low > g ? 1.f : 0.f;
+            visible = L::select(L::splat(d.sun_low) > g, one, zero);
         }
-        q.sun[texel] += d.sun_weight * visible;
-    }
-}
-
-// Turns the sums of one texel into the quantities; NaN input texels give NaN.
-HFAO_HD void finish_texel(const QuantityBuffers& q, int64_t texel, bool is_nodata,
-                          int n_directions) {
-    const float nan = NAN;
-    if (is_nodata) {
-        if (q.horizon)
-            for (int d = 0; d < n_directions; ++d) q.horizon[d * q.plane + texel] = nan;
-        if (q.sky_view) q.sky_view[texel] = nan;
-        if (q.occlusion) q.occlusion[texel] = nan;
-        if (q.openness) q.openness[texel] = nan;
-        if (q.sun) q.sun[texel] = nan;
-        if (q.bent) q.bent[3 * texel] = q.bent[3 * texel + 1] = q.bent[3 * texel + 2] = nan;
-        return;
-    }
-    if (q.sky_view) q.sky_view[texel] = 1.f - q.sky_view[texel];
-    if (q.bent) {
-        float* b = q.bent + 3 * texel;
-        const float len = sqrtf(b[0] * b[0] + b[1] * b[1] + b[2] * b[2]);
-        if (len > 0.f) {
-            b[0] /= len;
-            b[1] /= len;
-            b[2] /= len;
-        }
+        add(q.sun, L::splat(d.sun_weight) * visible);
     }
 }
 

@@ -5,8 +5,8 @@
 // from north in radians. World x points east, world y points north.
 #pragma once
 
-#include <cmath>
-#include <cstdint>
+#include <math.h>
+#include <stdint.h>
 
 #include "hd.h"
 
@@ -25,6 +25,21 @@ struct SweepFrame {
     bool major_is_col = true;  // a runs along columns (else along rows)
     bool flip_major = false;   // a = n_major-1-index
     bool flip_minor = false;   // b = n_minor-1-index
+
+    // The same frame over the transposed copy of the field (element (row, col) at
+    // col * rows + row), where a major-is-column frame finds its minor axis contiguous.
+    HFAO_HD SweepFrame over_transposed(int64_t rows, int64_t cols) const {
+        SweepFrame t = *this;
+        const int64_t step_row = 1, step_col = rows;
+        const int64_t step_major = major_is_col ? step_col : step_row;
+        const int64_t step_minor = major_is_col ? step_row : step_col;
+        t.stride_major = flip_major ? -step_major : step_major;
+        t.stride_minor = flip_minor ? -step_minor : step_minor;
+        t.origin = (flip_major ? (n_major - 1) * step_major : 0) +
+                   (flip_minor ? (n_minor - 1) * step_minor : 0);
+        (void)cols;
+        return t;
+    }
 
     HFAO_HD int64_t offset(int64_t a, int64_t b) const {
         return origin + a * stride_major + b * stride_minor;
@@ -45,16 +60,16 @@ constexpr double kAxisSnap = 1e-12;
 HFAO_HD SweepFrame make_sweep_frame(double azimuth, int64_t rows, int64_t cols, double dx,
                                     double dy) {
     SweepFrame f;
-    double east = std::sin(azimuth);
-    double north = std::cos(azimuth);
-    if (std::fabs(east) < kAxisSnap) east = 0.0;
-    if (std::fabs(north) < kAxisSnap) north = 0.0;
+    double east = sin(azimuth);
+    double north = cos(azimuth);
+    if (fabs(east) < kAxisSnap) east = 0.0;
+    if (fabs(north) < kAxisSnap) north = 0.0;
     f.east = east;
     f.north = north;
     // Texels advanced per unit of world distance; rows grow southwards.
     const double dcol = east / dx;
     const double drow = -north / dy;
-    f.major_is_col = std::fabs(dcol) >= std::fabs(drow);
+    f.major_is_col = fabs(dcol) >= fabs(drow);
     const double dmajor = f.major_is_col ? dcol : drow;
     const double dminor = f.major_is_col ? drow : dcol;
     f.n_major = f.major_is_col ? cols : rows;
@@ -67,10 +82,10 @@ HFAO_HD SweepFrame make_sweep_frame(double azimuth, int64_t rows, int64_t cols, 
     f.stride_minor = f.flip_minor ? -step_minor : step_minor;
     f.origin = (f.flip_major ? (f.n_major - 1) * step_major : 0) +
                (f.flip_minor ? (f.n_minor - 1) * step_minor : 0);
-    double s = std::fabs(dminor) / std::fabs(dmajor);
+    double s = fabs(dminor) / fabs(dmajor);
     if (s > 1.0 - kAxisSnap) s = 1.0;
     f.slope = s;
-    f.step_length = 1.0 / std::fabs(dmajor);
+    f.step_length = 1.0 / fabs(dmajor);
     return f;
 }
 

@@ -1,11 +1,14 @@
-// The one sweep: samples along a line, the exact near field of a texel, and the loop
-// that walks one line from far to near keeping the hull of the samples ahead.
-// Every backend calls these; they differ only in how lines are scheduled, where the
-// hull lives and how per-texel results are combined and accumulated.
+// The one sweep, per group of adjacent lines: samples along the lines, the exact
+// near field of each texel, and the blend of the two lines' hull tangents. Every
+// backend calls these; backends differ only in how lines are scheduled, where the
+// hulls live and how per-texel results are combined and accumulated.
+//
+// Lane l of a group works on line k0 + l (lines.h): in a given column its sample,
+// and the texel of its gap, sit at minor positions that grow by one per lane.
 #pragma once
 
-#include <cmath>
-#include <cstdint>
+#include <math.h>
+#include <stdint.h>
 
 #include "hd.h"
 #include "hull_stack.h"
@@ -13,87 +16,25 @@
 
 namespace hfao {
 
-// Height of the bilinear surface at integer major index `a` and minor position `b`
-// (linear between the two texels of column `a` that straddle `b`). Returns false
-// outside the grid or where a contributing texel is NaN: such samples block nothing.
-HFAO_HD bool sample_at(const float* z, const SweepFrame& f, int64_t a, double b, float* out) {
-    if (!(b >= 0.0) || b > static_cast<double>(f.n_minor - 1)) return false;
-    const double fb = std::floor(b);
-    const int64_t b0 = static_cast<int64_t>(fb);
-    const float w = static_cast<float>(b - fb);
-    const float* p = z + f.offset(a, b0);
-    const float z0 = p[0];
-    const float v = (w == 0.0f) ? z0 : z0 + w * (p[f.stride_minor] - z0);
-    *out = v;
-    return v == v;
-}
+// Column a of the sweep, shared by every line: s*a split into floor and fraction
+// for the samples, and ceil(s*a) for the gap texels (gap k holds texel k + ceil(s*a),
+// `above` minor texels above line k).
+struct ColumnStep {
+    int64_t floor_sa = 0;
+    float frac_sa = 0.0f;
+    int64_t ceil_sa = 0;
+    float above = 0.0f;
+};
 
-// Same, along minor row `b` between major indices a0 and a0+1 at fraction w.
-HFAO_HD bool sample_row(const float* z, const SweepFrame& f, int64_t a0, int64_t b, float w,
-                        float* out) {
-    const float* p = z + f.offset(a0, b);
-    const float z0 = p[0];
-    const float v = (w == 0.0f) ? z0 : z0 + w * (p[f.stride_major] - z0);
-    *out = v;
-    return v == v;
-}
-
-// Steepest rise per major step from the centre of texel (a, b) at height zt along
-// its own ray over the first `near` major steps, sampling the bilinear surface
-// exactly where the ray crosses a grid line (column lines and minor lines). This is
-// the part of the horizon the hulls of the neighbouring lines would get wrong.
-HFAO_HD float near_field_slope(const float* z, const SweepFrame& f, int64_t a, int64_t b,
-                               float zt, int near) {
-    float best = kNoHorizon;
-    const double s = f.slope;
-    // Just off the centre the slope tends to the derivative of the cell the ray enters;
-    // along that first cell it changes linearly, so this and the first column sample
-    // bound it exactly.
-    if (near > 0 && a + 1 < f.n_major && (s == 0.0 || b + 1 < f.n_minor)) {
-        const float* p = z + f.offset(a, b);
-        const float along = p[f.stride_major] - zt;
-        const float across = s == 0.0 ? 0.0f : p[f.stride_minor] - zt;
-        const float derivative = along + static_cast<float>(s) * across;
-        if (derivative == derivative) best = derivative;
-    }
-    int64_t m = 1;  // the next minor line to cross lies at b + m, after m / s major steps
-    double t_cross = s > 0.0 ? 1.0 / s : INFINITY;
-    for (int j = 1; j <= near; ++j) {
-        const int64_t aj = a + j;
-        if (aj >= f.n_major) break;
-        for (; t_cross < static_cast<double>(j); t_cross = static_cast<double>(++m) / s) {
-            if (b + m > f.n_minor - 1) return best;  // the ray has left the grid
-            float v;
-            if (sample_row(z, f, aj - 1, b + m, static_cast<float>(t_cross - (j - 1)), &v))
-                best = fmaxf(best, (v - zt) / static_cast<float>(t_cross));
-        }
-        if (t_cross == static_cast<double>(j)) t_cross = static_cast<double>(++m) / s;
-        const double bj = static_cast<double>(b) + s * j;
-        if (bj > static_cast<double>(f.n_minor - 1)) break;
-        float v;
-        if (sample_at(z, f, aj, bj, &v)) best = fmaxf(best, (v - zt) / static_cast<float>(j));
-    }
-    return best;
-}
-
-// The texel of gap k (between lines k and k+1) in column a, and its distance above
-// line k in minor texels (0 when it lies on line k).
-HFAO_HD int64_t gap_texel(const SweepFrame& f, int64_t k, int64_t a, float* above_k) {
+HFAO_HD ColumnStep column_step(const SweepFrame& f, int64_t a) {
     const double sa = f.slope * static_cast<double>(a);
-    const double c = std::ceil(sa);
-    *above_k = static_cast<float>(c - sa);
-    return k + static_cast<int64_t>(c);
-}
-
-// Far-field horizon of a texel between two lines from each line's tangent slope:
-// interpolated by the texel's position. Where one line has no samples, the other
-// stands in only when the texel's own ray is still inside the grid.
-HFAO_HD float blend_far(float slope_below, float slope_above, float above_k, bool ray_inside) {
-    const bool has_below = slope_below != kNoHorizon;
-    const bool has_above = slope_above != kNoHorizon;
-    if (has_below && has_above) return slope_below + above_k * (slope_above - slope_below);
-    if (!ray_inside) return kNoHorizon;
-    return has_below ? slope_below : slope_above;
+    ColumnStep c;
+    const double fl = floor(sa), cl = ceil(sa);
+    c.floor_sa = static_cast<int64_t>(fl);
+    c.frac_sa = static_cast<float>(sa - fl);
+    c.ceil_sa = static_cast<int64_t>(cl);
+    c.above = static_cast<float>(cl - sa);
+    return c;
 }
 
 // Columns [*first, *last] in which line k is the lower line of a gap texel (gap k)
@@ -108,33 +49,103 @@ HFAO_HD void line_columns(const SweepFrame& f, int64_t k, int64_t* first, int64_
         *last = hit ? n - 1 : -1;
         return;
     }
-    const double lo = std::floor(static_cast<double>(-k - 1) / s);
-    const double hi = std::floor(static_cast<double>(f.n_minor - k) / s) + 1.0;
+    const double lo = floor(static_cast<double>(-k - 1) / s);
+    const double hi = floor(static_cast<double>(f.n_minor - k) / s) + 1.0;
     *first = lo <= 0.0 ? 0 : (lo >= static_cast<double>(n) ? n : static_cast<int64_t>(lo));
     *last = hi >= static_cast<double>(n - 1) ? n - 1 : (hi < 0.0 ? -1 : static_cast<int64_t>(hi));
 }
 
-// Adds the sample of line k in column a to the line's hull, if it lies on the grid
-// and on valid data. `floor_sa` and `frac_sa` split s*a, shared by every line.
-HFAO_HD void push_sample(const float* z, const SweepFrame& f, int64_t k, int64_t a,
-                         int64_t floor_sa, float frac_sa, HullStack& hull) {
-    const int64_t b0 = k + floor_sa;
-    if (b0 < 0 || b0 > f.n_minor - 1 || (frac_sa != 0.0f && b0 == f.n_minor - 1)) return;
-    const float* p = z + f.offset(a, b0);
-    const float v = frac_sa == 0.0f ? p[0] : p[0] + frac_sa * (p[f.stride_minor] - p[0]);
-    if (v == v) hull.push(static_cast<float>(a), v);
+// Lanes whose minor position b0 + l lies in [lo, hi].
+template <class L>
+HFAO_HD typename L::M minor_range(int64_t b0, int64_t lo, int64_t hi) {
+    return L::lane_range(lo - b0, hi - b0);
 }
 
-// Horizon slope, per major step, of the texel (a, b) at height zt that lies `above_k`
-// minor texels above the lower of its two lines: the exact near field, then the
-// lines' hull tangents blended by position.
-HFAO_HD float texel_slope(const float* z, const SweepFrame& f, int near, int64_t a, int64_t b,
-                          float zt, float slope_below, float slope_above, float above_k) {
-    const bool ray_inside =
-        a + near + 1 < f.n_major &&
-        static_cast<double>(b) + f.slope * (near + 1) <= static_cast<double>(f.n_minor - 1);
-    const float far = blend_far(slope_below, slope_above, above_k, ray_inside);
-    return fmaxf(far, near_field_slope(z, f, a, b, zt, near));
+// Bilinear-surface heights at the minor positions b0 + l + frac of column a (linear
+// between the two texels of the column that straddle them). Lanes off the grid or on
+// NaN texels are invalid: such samples block nothing.
+template <class L>
+HFAO_HD typename L::F column_heights(const float* z, const SweepFrame& f, int64_t a, int64_t b0,
+                                     float frac, typename L::M* valid) {
+    const typename L::M inside =
+        minor_range<L>(b0, 0, f.n_minor - 1 - (frac != 0.0f ? 1 : 0));
+    const float* p = z + f.offset(a, b0);
+    const typename L::F z0 = L::load(p, f.stride_minor, inside, 0.0f);
+    if (frac == 0.0f) {
+        *valid = L::mask_and(inside, L::is_valid(z0));
+        return z0;
+    }
+    const typename L::F z1 = L::load(p + f.stride_minor, f.stride_minor, inside, 0.0f);
+    const typename L::F v = z0 + L::splat(frac) * (z1 - z0);
+    *valid = L::mask_and(inside, L::is_valid(v));
+    return v;
+}
+
+// The samples of lines k0 + l in column a, pushed onto their hulls.
+template <class L>
+HFAO_HD void push_samples(const float* z, const SweepFrame& f, int64_t k0, int64_t a,
+                          const ColumnStep& c, HullStack<L>& hull) {
+    typename L::M valid;
+    const typename L::F v = column_heights<L>(z, f, a, k0 + c.floor_sa, c.frac_sa, &valid);
+    hull.push(static_cast<float>(a), v, valid);
+}
+
+// Steepest rise per major step from the centres of texels (a, b0 + l) at heights zt
+// along their own rays over the first `near` major steps, on the bilinear surface:
+// just off the centre (where the slope tends to the derivative of the cell the ray
+// enters, exact along that first cell, where the slope is linear), then wherever the
+// ray crosses a column or a minor grid line. This is the part of the horizon that
+// the hulls of the neighbouring lines would get wrong.
+template <class L>
+HFAO_HD typename L::F near_field_slope(const float* z, const SweepFrame& f, int64_t a, int64_t b0,
+                                       typename L::F zt, typename L::M texels, int near) {
+    using F = typename L::F;
+    using M = typename L::M;
+    F best = L::splat(kNoHorizon);
+    if (near <= 0 || a + 1 >= f.n_major) return best;
+    const double s = f.slope;
+    const float* centre = z + f.offset(a, b0);
+    {
+        const M ok = s == 0.0 ? texels : L::mask_and(texels, minor_range<L>(b0, 0, f.n_minor - 2));
+        const F along = L::load(centre + f.stride_major, f.stride_minor, ok, 0.0f) - zt;
+        const F across =
+            s == 0.0 ? L::splat(0.0f) : L::load(centre + f.stride_minor, f.stride_minor, ok, 0.0f) - zt;
+        const F derivative = along + L::splat(static_cast<float>(s)) * across;
+        best = L::select(L::mask_and(ok, L::is_valid(derivative)), derivative, best);
+    }
+    int64_t m = 1;  // the next minor line to cross lies at b + m, after m / s major steps
+    double t_cross = s > 0.0 ? 1.0 / s : INFINITY;
+    for (int j = 1; j <= near && a + j < f.n_major; ++j) {
+        const int64_t aj = a + j;
+        for (; t_cross < static_cast<double>(j); t_cross = static_cast<double>(++m) / s) {
+            // Row b + m between columns aj-1 and aj.
+            const M ok = L::mask_and(texels, minor_range<L>(b0 + m, 0, f.n_minor - 1));
+            const float w = static_cast<float>(t_cross - (j - 1));
+            const float* p = z + f.offset(aj - 1, b0 + m);
+            const F v0 = L::load(p, f.stride_minor, ok, 0.0f);
+            const F v1 = L::load(p + f.stride_major, f.stride_minor, ok, 0.0f);
+            const F rise = (v0 + L::splat(w) * (v1 - v0) - zt) / L::splat(static_cast<float>(t_cross));
+            best = L::select(L::mask_and(ok, L::is_valid(rise)), L::max(best, rise), best);
+        }
+        if (t_cross == static_cast<double>(j)) t_cross = static_cast<double>(++m) / s;
+        const double sj = s * j;
+        const int64_t fl = static_cast<int64_t>(floor(sj));
+        M ok;
+        const F v = column_heights<L>(z, f, aj, b0 + fl, static_cast<float>(sj - floor(sj)), &ok);
+        const F rise = (v - zt) / L::splat(static_cast<float>(j));
+        best = L::select(L::mask_and(ok, texels), L::max(best, rise), best);
+    }
+    return best;
+}
+
+// Horizon slope per major step of texels (a, b0 + l) at heights zt: the larger of
+// the exact near field and `far`, the hull tangent of the nearer of the two lines
+// between which each texel lies (at most half a texel off its own ray).
+template <class L>
+HFAO_HD typename L::F texel_slope(const float* z, const SweepFrame& f, int near, int64_t a,
+                                  int64_t b0, typename L::F zt, typename L::M texels,
+                                  typename L::F far) {
+    return L::max(far, near_field_slope<L>(z, f, a, b0, zt, texels, near));
 }
 
 }  // namespace hfao

@@ -1,105 +1,52 @@
-// CPU backend: schedules the sweep's lines over OpenMP threads in bands of adjacent
-// lines, so that each texel is finished by exactly one thread (no atomics, and the
-// result does not depend on the thread count).
+// CPU backend: lays the field out so that every direction finds its minor axis
+// contiguous (the field as given, or transposed), runs the band schedule over
+// OpenMP threads with the widest lanes the processor has, and assembles the sums
+// of both layouts into the outputs.
 #include <omp.h>
 
 #include <algorithm>
 #include <cmath>
 #include <vector>
 
-#include "../core/hull_stack.h"
 #include "../core/quantities.h"
 #include "../core/sweep_frame.h"
-#include "../core/sweep_line.h"
 #include "hfao/hfao.h"
+#include "sweep_bands.h"
+#include "sweep_cpu.h"
 
 namespace hfao {
 namespace {
 
-// Gaps (texel rows between two lines) per band. A band sweeps one line more than it
-// has gaps, so wider bands waste less; narrower ones balance better and keep the
-// band's hulls in cache.
-constexpr int64_t kGapsPerBand = 32;
-
-// Per-thread scratch, allocated once per call, never inside the line loop.
-struct Scratch {
-    int64_t capacity;                // samples per line, at most
-    std::vector<float> pos, height;  // hull storage: `capacity` slots per line of a band
-    std::vector<HullStack> hulls;
-    explicit Scratch(int64_t n_major)
-        : capacity(n_major + 1),
-          pos(capacity * (kGapsPerBand + 1)),
-          height(capacity * (kGapsPerBand + 1)),
-          hulls(kGapsPerBand + 1) {
-        for (int64_t i = 0; i <= kGapsPerBand; ++i)
-            hulls[i] = HullStack{&pos[i * capacity], &height[i * capacity], 0,
-                                 static_cast<int>(capacity)};
-    }
+// The per-texel planes of one storage layout.
+struct LayoutPlanes {
+    std::vector<float> z, grad_east, grad_north, normal_up;  // z empty: use the input
+    std::vector<float> sums[7];  // sky, occlusion, openness, bent e/n/u, sun
+    QuantityBuffers buffers(bool horizon_unused) const;
 };
 
-// One band of gaps [gap_begin, gap_end) of one direction. Its lines gap_begin ..
-// gap_end advance in lockstep, column by column from the far end: consecutive lines
-// touch neighbouring texels, and the slope the lower line of a gap leaves for the
-// upper one is handed over in a register. Line k is the lower line of gap k and the
-// upper line of gap k-1.
-void sweep_band(const float* z, const SweepFrame& f, const DirectionTerms& terms,
-                const QuantityBuffers& q, int near, int64_t gap_begin, int64_t gap_end,
-                Scratch& scratch) {
-    const int64_t n_lines = gap_end - gap_begin + 1;
-    HullStack* hulls = scratch.hulls.data();
-    int64_t first = f.n_major, last = -1;  // the columns any line of the band visits
-    for (int64_t i = 0; i < n_lines; ++i) {
-        hulls[i].clear();
-        int64_t lo, hi;
-        line_columns(f, gap_begin + i, &lo, &hi);
-        if (lo < first) first = lo;
-        if (hi > last) last = hi;
-    }
-    if (first > last) return;
-    const float per_step_to_slope = static_cast<float>(1.0 / f.step_length);
-    const double s = f.slope;
-    for (int64_t a = f.n_major - 1 + near + 1; a >= first + near + 1; --a) {
-        if (a <= f.n_major - 1) {
-            const double sa = s * static_cast<double>(a);
-            const double fl = std::floor(sa);
-            const int64_t floor_sa = static_cast<int64_t>(fl);
-            const float frac_sa = static_cast<float>(sa - fl);
-            for (int64_t i = 0; i < n_lines; ++i)
-                push_sample(z, f, gap_begin + i, a, floor_sa, frac_sa, hulls[i]);
-        }
-        const int64_t ap = a - near - 1;  // the column whose far field is now complete
-        if (ap > last) continue;
-        const float pa = static_cast<float>(ap);
-        float above_k;
-        const int64_t c = gap_texel(f, 0, ap, &above_k);  // texel of gap k: b = k + c
-        float carried = kNoHorizon;  // lower line's slope for the current gap's texel
-        for (int64_t i = 0; i < n_lines; ++i) {
-            const int64_t k = gap_begin + i;
-            if (i > 0) {  // upper line of gap k-1: finish its texel
-                const int64_t b = k - 1 + c;
-                if (b >= 0 && b < f.n_minor) {
-                    const int64_t texel = f.offset(ap, b);
-                    const float zt = z[texel];
-                    if (zt == zt) {
-                        const float m = texel_slope(z, f, near, ap, b, zt, carried,
-                                                    hulls[i].horizon_slope(pa, zt), above_k);
-                        accumulate(q, terms, texel, m * per_step_to_slope);
-                    }
-                }
-            }
-            carried = kNoHorizon;
-            if (i < n_lines - 1) {  // lower line of gap k
-                const int64_t b = k + c;
-                if (b >= 0 && b < f.n_minor) {
-                    const float zt = z[f.offset(ap, b)];
-                    if (zt == zt) carried = hulls[i].horizon_slope(pa, zt);
-                }
-            }
-        }
-    }
+enum Sum { kSky, kOcclusion, kOpenness, kBentEast, kBentNorth, kBentUp, kSun };
+
+void transpose(const float* src, int64_t rows, int64_t cols, float* dst) {
+    // Tiles keep both sides in cache.
+    constexpr int64_t kTile = 32;
+#pragma omp for schedule(static) collapse(2)
+    for (int64_t r0 = 0; r0 < rows; r0 += kTile)
+        for (int64_t c0 = 0; c0 < cols; c0 += kTile)
+            for (int64_t r = r0; r < std::min(r0 + kTile, rows); ++r)
+                for (int64_t c = c0; c < std::min(c0 + kTile, cols); ++c)
+                    dst[c * rows + r] = src[r * cols + c];
 }
 
 }  // namespace
+
+bool cpu_has_wide_lanes() {
+#if HFAO_HAVE_AVX512
+    return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
+           __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512vl");
+#else
+    return false;
+#endif
+}
 
 void compute_cpu(const HeightField& field, const Direction* directions, int n_directions,
                  const SweepOptions& options, const Outputs& out) {
@@ -107,39 +54,81 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
     const float* z = field.z;
     const int near = std::max(0, options.near_field);
     const int threads = options.threads > 0 ? options.threads : omp_get_max_threads();
+    const bool wide = options.simd && cpu_has_wide_lanes();
 
-    std::vector<float> grad;
-    QuantityBuffers q;
-    q.horizon = out.horizon;
-    q.sky_view = out.sky_view_factor;
-    q.occlusion = out.ambient_occlusion;
-    q.openness = out.openness;
-    q.bent = out.bent_normals;
-    q.sun = out.sun_visibility;
-    q.plane = plane;
-    if (q.needs_normal()) {
-        grad.resize(2 * plane);
-        q.grad_east = grad.data();
-        q.grad_north = grad.data() + plane;
+    bool any_transposed = false;
+    for (int d = 0; d < n_directions; ++d)
+        any_transposed |= make_sweep_frame(directions[d].azimuth, rows, cols, field.dx, field.dy)
+                              .major_is_col;
+    const bool want[7] = {out.sky_view_factor != nullptr, out.ambient_occlusion != nullptr,
+                          out.openness != nullptr,        out.bent_normals != nullptr,
+                          out.bent_normals != nullptr,    out.bent_normals != nullptr,
+                          out.sun_visibility != nullptr};
+    const bool normals = want[kOcclusion] || want[kBentEast];
+
+    // layout 0: as given (major axis = rows); layout 1: transposed (major axis = cols).
+    LayoutPlanes layout[2];
+    for (int l = 0; l < (any_transposed ? 2 : 1); ++l) {
+        if (l == 1) layout[l].z.resize(plane);
+        if (normals)
+            for (auto* v : {&layout[l].grad_east, &layout[l].grad_north, &layout[l].normal_up})
+                v->resize(plane);
+        for (int s = 0; s < 7; ++s)
+            if (want[s]) layout[l].sums[s].assign(plane, 0.0f);
     }
+    std::vector<float> horizon_transposed(out.horizon && any_transposed ? plane : 0);
 
 #pragma omp parallel num_threads(threads)
     {
-        // Sums start at zero; gradients once per texel.
+        if (normals) {
 #pragma omp for schedule(static)
-        for (int64_t t = 0; t < plane; ++t) {
-            for (float* p : {q.sky_view, q.occlusion, q.openness, q.sun})
-                if (p) p[t] = 0.f;
-            if (q.bent) q.bent[3 * t] = q.bent[3 * t + 1] = q.bent[3 * t + 2] = 0.f;
-            if (q.needs_normal())
-                surface_gradient(z, rows, cols, field.dx, field.dy, t / cols, t % cols,
-                                 &grad[t], &grad[plane + t]);
+            for (int64_t t = 0; t < plane; ++t) {
+                float gx, gy;
+                surface_gradient(z, rows, cols, field.dx, field.dy, t / cols, t % cols, &gx, &gy);
+                layout[0].grad_east[t] = gx;
+                layout[0].grad_north[t] = gy;
+                layout[0].normal_up[t] = 1.0f / std::sqrt(1.0f + gx * gx + gy * gy);
+            }
         }
+        if (any_transposed) {
+            transpose(z, rows, cols, layout[1].z.data());
+            if (normals) {
+                transpose(layout[0].grad_east.data(), rows, cols, layout[1].grad_east.data());
+                transpose(layout[0].grad_north.data(), rows, cols, layout[1].grad_north.data());
+                transpose(layout[0].normal_up.data(), rows, cols, layout[1].normal_up.data());
+            }
+        }
+#pragma omp barrier
 
-        Scratch scratch(std::max(rows, cols));
+        // Hull storage for one band, per thread, for the whole call.
+        BandStorage storage;
+        storage.capacity = std::max(rows, cols) + 1;
+        std::vector<float> hull_pos(storage.capacity * BandStorage::kMaxLines),
+            hull_height(hull_pos.size());
+        storage.pos = hull_pos.data();
+        storage.height = hull_height.data();
+
         for (int d = 0; d < n_directions; ++d) {
             const Direction& dir = directions[d];
-            const SweepFrame f = make_sweep_frame(dir.azimuth, rows, cols, field.dx, field.dy);
+            SweepFrame f = make_sweep_frame(dir.azimuth, rows, cols, field.dx, field.dy);
+            const int l = f.major_is_col ? 1 : 0;
+            if (l == 1) f = f.over_transposed(rows, cols);
+            LayoutPlanes& lp = layout[l];
+            QuantityBuffers q;
+            auto sum = [&](int s) { return want[s] ? lp.sums[s].data() : nullptr; };
+            q.sky_view = sum(kSky);
+            q.occlusion = sum(kOcclusion);
+            q.openness = sum(kOpenness);
+            q.bent_east = sum(kBentEast);
+            q.bent_north = sum(kBentNorth);
+            q.bent_up = sum(kBentUp);
+            q.sun = sum(kSun);
+            if (normals) {
+                q.grad_east = lp.grad_east.data();
+                q.grad_north = lp.grad_north.data();
+                q.normal_up = lp.normal_up.data();
+            }
+            if (out.horizon) q.horizon = l == 1 ? horizon_transposed.data() : out.horizon + d * plane;
             DirectionTerms terms;
             terms.east = static_cast<float>(f.east);
             terms.north = static_cast<float>(f.north);
@@ -147,22 +136,43 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
             terms.sun_low = dir.sun_low;
             terms.sun_high = dir.sun_high;
             terms.sun_weight = dir.sun_weight;
-            terms.index = d;
-            // Gap k holds texel b = k + ceil(s*a) in column a; these k cover the grid.
+            const float* zl = l == 1 ? lp.z.data() : z;
+            // Gap k holds texel k + ceil(s*a) of column a: these gaps cover the grid.
             const int64_t first_gap =
                 -static_cast<int64_t>(std::ceil(f.slope * static_cast<double>(f.n_major - 1)));
             const int64_t n_gaps = f.n_minor - first_gap;
-            const int64_t n_bands = (n_gaps + kGapsPerBand - 1) / kGapsPerBand;
-#pragma omp for schedule(dynamic, 1)
-            for (int64_t band = 0; band < n_bands; ++band) {
-                const int64_t g0 = first_gap + band * kGapsPerBand;
-                const int64_t g1 = std::min(g0 + kGapsPerBand, first_gap + n_gaps);
-                sweep_band(z, f, terms, q, near, g0, g1, scratch);
+            if (wide)
+                sweep_direction_wide(zl, f, terms, q, near, first_gap, n_gaps, storage);
+            else
+                sweep_direction<ScalarLanes>(zl, f, terms, q, near, first_gap, n_gaps, storage);
+            if (out.horizon && l == 1) {
+                // Back from the transposed layout: element (row, col) sits at col*rows+row.
+                transpose(horizon_transposed.data(), cols, rows, out.horizon + d * plane);
             }
         }
 
+        // Assemble both layouts' sums into the outputs.
 #pragma omp for schedule(static)
-        for (int64_t t = 0; t < plane; ++t) finish_texel(q, t, !(z[t] == z[t]), n_directions);
+        for (int64_t t = 0; t < plane; ++t) {
+            const int64_t tt = (t % cols) * rows + t / cols;
+            auto total = [&](int s) {
+                return layout[0].sums[s][t] + (any_transposed ? layout[1].sums[s][tt] : 0.0f);
+            };
+            const bool nodata = !(z[t] == z[t]);
+            const float nan = NAN;
+            if (out.horizon && nodata)
+                for (int d = 0; d < n_directions; ++d) out.horizon[d * plane + t] = nan;
+            if (want[kSky]) out.sky_view_factor[t] = nodata ? nan : 1.0f - total(kSky);
+            if (want[kOcclusion]) out.ambient_occlusion[t] = nodata ? nan : total(kOcclusion);
+            if (want[kOpenness]) out.openness[t] = nodata ? nan : total(kOpenness);
+            if (want[kSun]) out.sun_visibility[t] = nodata ? nan : total(kSun);
+            if (want[kBentEast]) {
+                float b[3] = {total(kBentEast), total(kBentNorth), total(kBentUp)};
+                const float len = std::sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2]);
+                for (int c = 0; c < 3; ++c)
+                    out.bent_normals[3 * t + c] = nodata ? nan : (len > 0 ? b[c] / len : b[c]);
+            }
+        }
     }
 }
 

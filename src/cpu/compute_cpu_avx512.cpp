@@ -1,0 +1,23 @@
+// The CPU sweep with 16 lanes per AVX-512 register. This file alone is compiled
+// with AVX-512 enabled (CMakeLists.txt); compute_cpu.cpp calls it only on
+// processors that have it.
+#include "sweep_cpu.h"
+
+#if HFAO_HAVE_AVX512
+#include "lanes_avx512.h"
+#endif
+
+namespace hfao {
+
+void sweep_direction_wide(const float* z, const SweepFrame& f, const DirectionTerms& terms,
+                          const QuantityBuffers& q, int near, int64_t first_gap, int64_t n_gaps,
+                          const BandStorage& storage) {
+#if HFAO_HAVE_AVX512
+    sweep_direction<Avx512Lanes>(z, f, terms, q, near, first_gap, n_gaps, storage);
+#else
+    (void)z, (void)f, (void)terms, (void)q, (void)near, (void)first_gap, (void)n_gaps,
+        (void)storage;
+#endif
+}
+
+}  // namespace hfao

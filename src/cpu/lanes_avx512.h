@@ -1,0 +1,113 @@
+// AVX-512 lanes for the CPU sweep: 16 lines per register. Only this file and the
+// translation unit that includes it are compiled with AVX-512 enabled; the backend
+// picks it at run time when the processor has it (src/cpu/compute_cpu.cpp).
+#pragma once
+
+#include <immintrin.h>
+#include <stdint.h>
+
+namespace hfao {
+
+struct Avx512Lanes {
+    static constexpr int kWidth = 16;
+    struct F {
+        __m512 v;
+        F() = default;
+        F(__m512 x) : v(x) {}
+        friend F operator+(F a, F b) { return _mm512_add_ps(a.v, b.v); }
+        friend F operator-(F a, F b) { return _mm512_sub_ps(a.v, b.v); }
+        friend F operator*(F a, F b) { return _mm512_mul_ps(a.v, b.v); }
+        friend F operator/(F a, F b) { return _mm512_div_ps(a.v, b.v); }
+        friend F operator-(F a) { return _mm512_xor_ps(a.v, _mm512_set1_ps(-0.0f)); }
+        F& operator+=(F b) { return *this = *this + b; }
+        friend __mmask16 operator>(F a, F b) { return _mm512_cmp_ps_mask(a.v, b.v, _CMP_GT_OQ); }
+        friend __mmask16 operator<(F a, F b) { return _mm512_cmp_ps_mask(a.v, b.v, _CMP_LT_OQ); }
+        friend __mmask16 operator>=(F a, F b) { return _mm512_cmp_ps_mask(a.v, b.v, _CMP_GE_OQ); }
+        friend __mmask16 operator<=(F a, F b) { return _mm512_cmp_ps_mask(a.v, b.v, _CMP_LE_OQ); }
+        friend __mmask16 operator!=(F a, F b) { return _mm512_cmp_ps_mask(a.v, b.v, _CMP_NEQ_UQ); }
+    };
+    struct I {
+        __m512i v;
+        I() = default;
+        I(__m512i x) : v(x) {}
+        friend I operator+(I a, I b) { return _mm512_add_epi32(a.v, b.v); }
+        friend I operator-(I a, I b) { return _mm512_sub_epi32(a.v, b.v); }
+        friend __mmask16 operator>=(I a, I b) { return _mm512_cmpge_epi32_mask(a.v, b.v); }
+        friend __mmask16 operator>(I a, I b) { return _mm512_cmpgt_epi32_mask(a.v, b.v); }
+        friend __mmask16 operator<=(I a, I b) { return _mm512_cmple_epi32_mask(a.v, b.v); }
+        friend __mmask16 operator<(I a, I b) { return _mm512_cmplt_epi32_mask(a.v, b.v); }
+    };
+    using M = __mmask16;
+
+    static F splat(float v) { return _mm512_set1_ps(v); }
+    static I splat_int(int32_t v) { return _mm512_set1_epi32(v); }
+    static I lane_index() {
+        return _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+    }
+    static bool any(M m) { return m != 0; }
+    static F select(M m, F a, F b) { return _mm512_mask_blend_ps(m, b.v, a.v); }
+    static I select_int(M m, I a, I b) { return _mm512_mask_blend_epi32(m, b.v, a.v); }
+    // max/min keep `a` where `b` is NaN, as the scalar ones do.
+    static F max(F a, F b) { return _mm512_mask_blend_ps(b > a, a.v, b.v); }
+    static F min(F a, F b) { return _mm512_mask_blend_ps(b < a, a.v, b.v); }
+    static F sqrt(F a) { return _mm512_sqrt_ps(a.v); }
+    static F abs(F a) { return _mm512_abs_ps(a.v); }
+    static F copysign(F a, F b) {
+        const __m512 sign = _mm512_set1_ps(-0.0f);
+        return _mm512_or_ps(_mm512_andnot_ps(sign, a.v), _mm512_and_ps(sign, b.v));
+    }
+    static M is_valid(F a) { return _mm512_cmp_ps_mask(a.v, a.v, _CMP_ORD_Q); }
+
+    static __m512i reversed_lanes() {
+        return _mm512_setr_epi32(15, 14, 13, 12, 11, 10, 9, 8, 7, 6, 5, 4, 3, 2, 1, 0);
+    }
+    static M reverse_mask(M m) {
+        uint32_t x = m;  // bit l -> bit 15-l
+        x = ((x & 0x5555u) << 1) | ((x >> 1) & 0x5555u);
+        x = ((x & 0x3333u) << 2) | ((x >> 2) & 0x3333u);
+        x = ((x & 0x0F0Fu) << 4) | ((x >> 4) & 0x0F0Fu);
+        x = ((x & 0x00FFu) << 8) | ((x >> 8) & 0x00FFu);
+        return static_cast<M>(x);
+    }
+    // Masked-off lanes are not read, so a group may hang over the edge of a buffer.
+    static F load(const float* base, int64_t step, M m, float fallback) {
+        const __m512 fb = _mm512_set1_ps(fallback);
+        if (step == 1) return _mm512_mask_loadu_ps(fb, m, base);
+        const __m512 r = _mm512_mask_loadu_ps(fb, reverse_mask(m), base - 15);
+        return _mm512_permutexvar_ps(reversed_lanes(), r);
+    }
+    static void store(float* base, int64_t step, M m, F v) {
+        if (step == 1) return _mm512_mask_storeu_ps(base, m, v.v);
+        _mm512_mask_storeu_ps(base - 15, reverse_mask(m),
+                              _mm512_permutexvar_ps(reversed_lanes(), v.v));
+    }
+    static F gather(const float* base, I slot, M m, F fallback) {
+        return _mm512_mask_i32gather_ps(fallback.v, m, slot.v, base, 4);
+    }
+    static void scatter(float* base, I slot, M m, F v) {
+        _mm512_mask_i32scatter_ps(base, m, slot.v, v.v, 4);
+    }
+    static F shift_in(F v, float first) {
+        // [first, v0, ..., v14]: take lane 15 of `first` then lanes 0..14 of v.
+        return _mm512_castsi512_ps(_mm512_alignr_epi32(
+            _mm512_castps_si512(v.v), _mm512_castps_si512(_mm512_set1_ps(first)), 15));
+    }
+    static float last(F v) {
+        const __m128 hi = _mm512_extractf32x4_ps(v.v, 3);
+        return _mm_cvtss_f32(_mm_shuffle_ps(hi, hi, 0xFF));
+    }
+    static M mask_and(M a, M b) { return static_cast<M>(a & b); }
+    static M mask_or(M a, M b) { return static_cast<M>(a | b); }
+    static M mask_not(M a) { return static_cast<M>(~a); }
+    // Lanes l with first <= l <= last.
+    static M lane_range(int64_t first, int64_t last) {
+        if (first < 0) first = 0;
+        if (last > 15) last = 15;
+        if (first > last) return 0;
+        return static_cast<M>(((1u << (last - first + 1)) - 1u) << first);
+    }
+    static I slot(I j) { return _mm512_add_epi32(_mm512_slli_epi32(j.v, 4), lane_index().v); }
+    static I half(I a) { return _mm512_srli_epi32(a.v, 1); }
+};
+
+}  // namespace hfao

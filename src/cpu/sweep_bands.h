@@ -1,0 +1,141 @@
+// The CPU schedule of the sweep: bands of adjacent lines advance in lockstep, column
+// by column from the far end, in groups of L::kWidth lanes. Each band finishes the
+// texels of the gaps between its own lines, so every texel is finished by exactly
+// one thread (no atomics; the result does not depend on the thread count).
+#pragma once
+
+#include <stdint.h>
+
+#include <vector>
+
+#include "../core/hull_stack.h"
+#include "../core/quantities.h"
+#include "../core/sweep_frame.h"
+#include "../core/sweep_line.h"
+
+namespace hfao {
+
+// Lines per band: wider bands waste less (neighbouring bands share one line),
+// narrower ones balance better and keep the band's hulls in cache.
+template <class L>
+constexpr int64_t lines_per_band() {
+    return L::kWidth == 1 ? 33 : 2 * L::kWidth;
+}
+
+// Per-thread hull storage for one band: room for every sample of every line.
+struct BandStorage {
+    float* pos = nullptr;
+    float* height = nullptr;
+    int64_t capacity = 0;  // samples per line, at most (the longest line + 1)
+    static constexpr int64_t kMaxLines = 33;
+};
+
+// Sweeps lines line_begin .. line_begin + lines_per_band - 1 of frame `f` and
+// finishes the texels of the gaps between them. Line k is the lower line of gap k
+// and the upper line of gap k-1; lane l of group g is line line_begin + g*W + l.
+template <class L>
+void sweep_band(const float* z, const SweepFrame& f, const DirectionTerms& terms,
+                const QuantityBuffers& q, int near, int64_t line_begin,
+                const BandStorage& storage) {
+    using F = typename L::F;
+    using M = typename L::M;
+    constexpr int W = L::kWidth;
+    constexpr int64_t kGroups = lines_per_band<L>() / W;
+    static_assert(lines_per_band<L>() <= BandStorage::kMaxLines, "band storage too small");
+    HullStack<L> hulls[kGroups];
+    int64_t first = f.n_major, last = -1;  // the columns any line of the band visits
+    for (int64_t g = 0; g < kGroups; ++g) {
+        hulls[g].pos = storage.pos + g * storage.capacity * W;
+        hulls[g].height = storage.height + g * storage.capacity * W;
+        hulls[g].clear();
+    }
+    for (int64_t i = 0; i < lines_per_band<L>(); ++i) {
+        int64_t lo, hi;
+        line_columns(f, line_begin + i, &lo, &hi);
+        if (lo < first) first = lo;
+        if (hi > last) last = hi;
+    }
+    if (first > last) return;
+    const float per_step_to_slope = static_cast<float>(1.0 / f.step_length);
+    // Each column step lands on a new row of every plane, a page away from the last:
+    // too far for the hardware prefetcher, so the band fetches a few columns ahead.
+    constexpr int64_t kAhead = 6;
+    const float* planes[] = {z,           q.grad_east, q.grad_north, q.normal_up, q.sky_view,
+                             q.occlusion, q.openness,  q.bent_east,  q.bent_north, q.bent_up,
+                             q.sun,       q.horizon};
+    auto prefetch_column = [&](int64_t a, int64_t b_first) {
+        if (a < 0 || a >= f.n_major) return;
+        const int64_t lo = b_first < 0 ? 0 : b_first;
+        const int64_t hi = b_first + lines_per_band<L>() + 1 > f.n_minor - 1
+                               ? f.n_minor - 1
+                               : b_first + lines_per_band<L>() + 1;
+        if (lo > hi) return;
+        for (const float* plane : planes) {
+            if (!plane) continue;
+            const char* p0 = reinterpret_cast<const char*>(plane + f.offset(a, lo));
+            const char* p1 = reinterpret_cast<const char*>(plane + f.offset(a, hi));
+            const char* from = p0 < p1 ? p0 : p1;
+            const char* to = p0 < p1 ? p1 : p0;
+            for (const char* c = from; c <= to + 63; c += 64) __builtin_prefetch(c);
+        }
+    };
+    for (int64_t a = f.n_major - 1 + near + 1; a >= first + near + 1; --a) {
+        prefetch_column(a - kAhead, line_begin + column_step(f, a - kAhead).floor_sa);
+        prefetch_column(a - near - 1 - kAhead,
+                        line_begin - 1 + column_step(f, a - near - 1 - kAhead).ceil_sa);
+        if (a <= f.n_major - 1) {
+            const ColumnStep cs = column_step(f, a);
+            for (int64_t g = 0; g < kGroups; ++g)
+                push_samples<L>(z, f, line_begin + g * W, a, cs, hulls[g]);
+        }
+        const int64_t ap = a - near - 1;  // the column whose far field is now complete
+        if (ap > last) continue;
+        const float pa = static_cast<float>(ap);
+        const ColumnStep ct = column_step(f, ap);
+        // In this column every texel lies `above` texels above its lower line: all
+        // take the lower line's tangent, or all the upper line's.
+        const bool from_lower = ct.above < 0.5f;
+        float carried = kNoHorizon;  // the previous group's last line: its tangent
+        for (int64_t g = 0; g < kGroups; ++g) {
+            const int64_t k0 = line_begin + g * W;
+            // Lane l finishes the texel of gap k0+l-1, between its line and the one
+            // below; the band's first line has no gap of its own below it.
+            const int64_t b = k0 - 1 + ct.ceil_sa;
+            M texels = minor_range<L>(b, 0, f.n_minor - 1);
+            if (g == 0) texels = L::mask_and(texels, L::lane_range(1, W - 1));
+            const F zt = L::load(z + f.offset(ap, b), f.stride_minor, texels, 0.0f);
+            texels = L::mask_and(texels, L::is_valid(zt));
+            F far;
+            if (from_lower) {
+                // Line k0+l's tangent serves the texel of gap k0+l, one lane up.
+                M next = minor_range<L>(b + 1, 0, f.n_minor - 1);
+                const F zn = L::load(z + f.offset(ap, b + 1), f.stride_minor, next, 0.0f);
+                next = L::mask_and(next, L::is_valid(zn));
+                const F own = hulls[g].horizon_slope(pa, zn, next);
+                far = L::shift_in(own, carried);
+                carried = L::last(own);
+            } else {
+                far = hulls[g].horizon_slope(pa, zt, texels);
+            }
+            if (!L::any(texels)) continue;
+            const F m = texel_slope<L>(z, f, near, ap, b, zt, texels, far);
+            accumulate<L>(q, terms, f.offset(ap, b), f.stride_minor, texels,
+                          m * L::splat(per_step_to_slope));
+        }
+    }
+}
+
+// All bands of one direction, shared out over the threads of the enclosing OpenMP
+// parallel region (an orphaned work-sharing loop; it ends with a barrier).
+template <class L>
+void sweep_direction(const float* z, const SweepFrame& f, const DirectionTerms& terms,
+                     const QuantityBuffers& q, int near, int64_t first_gap, int64_t n_gaps,
+                     const BandStorage& storage) {
+    const int64_t step = lines_per_band<L>() - 1;  // bands share their edge lines
+    const int64_t n_bands = (n_gaps + step - 1) / step;
+#pragma omp for schedule(dynamic, 1)
+    for (int64_t band = 0; band < n_bands; ++band)
+        sweep_band<L>(z, f, terms, q, near, first_gap + band * step, storage);
+}
+
+}  // namespace hfao
