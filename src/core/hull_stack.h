@@ -85,9 +85,9 @@ struct HullStack {
         const M beyond_top = L::mask_and(
             L::mask_and(valid, size >= two),
             (next_height - z) * (top_pos - P) > (top_height - z) * (next_pos - P));
-        F slope = L::select(L::mask_and(valid, size >= one), (top_height - z) / (top_pos - P),
-                            L::splat(kNoHorizon));
-        if (!L::any(beyond_top)) return slope;
+        const M any_vertex = L::mask_and(valid, size >= one);
+        if (!L::any(beyond_top))
+            return L::select(any_vertex, (top_height - z) / (top_pos - P), L::splat(kNoHorizon));
 
         // Gallop: farther_is_higher(known) holds; probe known-1, known-3, known-7, ...
         I known = size - one, step = one, lo = zero;
@@ -114,7 +114,7 @@ struct HullStack {
         const I at = L::slot(lo);
         const F best_pos = L::gather(pos, at, beyond_top, top_pos);
         const F best_height = L::gather(height, at, beyond_top, top_height);
-        return L::select(beyond_top, (best_height - z) / (best_pos - P), slope);
+        return L::select(any_vertex, (best_height - z) / (best_pos - P), L::splat(kNoHorizon));
     }
 };
 

@@ -40,6 +40,10 @@ struct ScalarLanes {
     static HFAO_HD void store(float* base, int64_t /*step*/, M m, F v) {
         if (m) base[0] = v;
     }
+    // Adds v to the per-lane sums at base + l * step. (The CUDA lanes add atomically.)
+    static HFAO_HD void add(float* base, int64_t /*step*/, M m, F v) {
+        if (m) base[0] += v;
+    }
     // Hull storage: slot j of lane l lives at j * kWidth + l.
     static HFAO_HD F gather(const float* base, I slot, M m, F fallback) {
         return m ? base[slot] : fallback;

@@ -96,10 +96,7 @@ HFAO_HD void accumulate(const QuantityBuffers& q, const DirectionTerms& d, int64
                         int64_t step, typename L::M valid, typename L::F m) {
     using F = typename L::F;
     const F zero = L::splat(0.0f), one = L::splat(1.0f), w = L::splat(d.weight);
-    auto add = [&](float* plane, F v) {
-        float* p = plane + texel;
-        L::store(p, step, valid, L::load(p, step, valid, 0.0f) + v);
-    };
+    auto add = [&](float* plane, F v) { L::add(plane + texel, step, valid, v); };
     F g = zero;
     if (q.needs_angle()) g = fast_atan<L>(m);  // -pi/2 for m = -inf
     if (q.horizon) L::store(q.horizon + texel, step, valid, g);

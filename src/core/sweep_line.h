@@ -26,8 +26,14 @@ struct ColumnStep {
     float above = 0.0f;
 };
 
+// Positions within this of a texel centre are on it: rounding in s must not push a
+// ray through texel centres off them (and a sample on the grid's edge off the grid).
+constexpr double kOnTexel = 1e-9;
+
 HFAO_HD ColumnStep column_step(const SweepFrame& f, int64_t a) {
-    const double sa = f.slope * static_cast<double>(a);
+    double sa = f.slope * static_cast<double>(a);
+    const double nearest = floor(sa + 0.5);
+    if (fabs(sa - nearest) < kOnTexel) sa = nearest;
     ColumnStep c;
     const double fl = floor(sa), cl = ceil(sa);
     c.floor_sa = static_cast<int64_t>(fl);
@@ -110,7 +116,14 @@ HFAO_HD typename L::F near_field_slope(const float* z, const SweepFrame& f, int6
         const F along = L::load(centre + f.stride_major, f.stride_minor, ok, 0.0f) - zt;
         const F across =
             s == 0.0 ? L::splat(0.0f) : L::load(centre + f.stride_minor, f.stride_minor, ok, 0.0f) - zt;
-        const F derivative = along + L::splat(static_cast<float>(s)) * across;
+        F derivative = along + L::splat(static_cast<float>(s)) * across;
+        if (s != 0.0) {
+            // The surface is defined on the cell the ray enters only if its far
+            // corner is too (it weighs in at once, however little).
+            const F corner =
+                L::load(centre + f.stride_major + f.stride_minor, f.stride_minor, ok, 0.0f);
+            derivative = derivative + L::splat(0.0f) * corner;  // NaN corner -> NaN
+        }
         best = L::select(L::mask_and(ok, L::is_valid(derivative)), derivative, best);
     }
     int64_t m = 1;  // the next minor line to cross lies at b + m, after m / s major steps
@@ -124,7 +137,8 @@ HFAO_HD typename L::F near_field_slope(const float* z, const SweepFrame& f, int6
             const float* p = z + f.offset(aj - 1, b0 + m);
             const F v0 = L::load(p, f.stride_minor, ok, 0.0f);
             const F v1 = L::load(p + f.stride_major, f.stride_minor, ok, 0.0f);
-            const F rise = (v0 + L::splat(w) * (v1 - v0) - zt) / L::splat(static_cast<float>(t_cross));
+            const F rise = (v0 + L::splat(w) * (v1 - v0) - zt) *
+                           L::splat(static_cast<float>(1.0 / t_cross));
             best = L::select(L::mask_and(ok, L::is_valid(rise)), L::max(best, rise), best);
         }
         if (t_cross == static_cast<double>(j)) t_cross = static_cast<double>(++m) / s;
@@ -132,19 +146,53 @@ HFAO_HD typename L::F near_field_slope(const float* z, const SweepFrame& f, int6
         const int64_t fl = static_cast<int64_t>(floor(sj));
         M ok;
         const F v = column_heights<L>(z, f, aj, b0 + fl, static_cast<float>(sj - floor(sj)), &ok);
-        const F rise = (v - zt) / L::splat(static_cast<float>(j));
+        const F rise = (v - zt) * L::splat(1.0f / static_cast<float>(j));
         best = L::select(L::mask_and(ok, texels), L::max(best, rise), best);
     }
     return best;
 }
 
+// The height to query a line's hull with, for texels lying `offset` minor texels
+// off that line (signed: + when the line is above): the texel moved onto the line
+// along the slope between it and its neighbour on the line's side. A parallel line
+// then sees what the texel's own ray sees wherever the terrain between them is
+// planar: exactly on planes, and at a crease through the texel (a valley floor, a
+// ridge crest) it errs low, by an amount that shrinks with distance, instead of
+// high at the near field's edge as the central slope would.
+template <class L>
+HFAO_HD typename L::F query_height(const float* z, const SweepFrame& f, int64_t a, int64_t b0,
+                                   typename L::F zt, typename L::M texels, float offset) {
+    using F = typename L::F;
+    using M = typename L::M;
+    if (offset == 0.0f) return zt;
+    const int64_t side = offset > 0.0f ? 1 : -1;
+    const float* centre = z + f.offset(a, b0);
+    M toward = L::mask_and(texels, minor_range<L>(b0 + side, 0, f.n_minor - 1));
+    M away = L::mask_and(texels, minor_range<L>(b0 - side, 0, f.n_minor - 1));
+    const F next = L::load(centre + side * f.stride_minor, f.stride_minor, toward, 0.0f);
+    const F prev = L::load(centre - side * f.stride_minor, f.stride_minor, away, 0.0f);
+    toward = L::mask_and(toward, L::is_valid(next));
+    away = L::mask_and(away, L::is_valid(prev));
+    // Beside the edge or a NaN, the slope on the other side stands in.
+    const F rise = L::select(toward, next - zt, L::select(away, zt - prev, L::splat(0.0f)));
+    return zt + L::splat(offset * static_cast<float>(side)) * rise;
+}
+
 // Horizon slope per major step of texels (a, b0 + l) at heights zt: the larger of
 // the exact near field and `far`, the hull tangent of the nearer of the two lines
-// between which each texel lies (at most half a texel off its own ray).
+// between which each texel lies (at most half a texel off its own ray), queried
+// from query_height.
 template <class L>
 HFAO_HD typename L::F texel_slope(const float* z, const SweepFrame& f, int near, int64_t a,
                                   int64_t b0, typename L::F zt, typename L::M texels,
                                   typename L::F far) {
+    // A ray that has left the grid before the far field starts sees no far field,
+    // whatever the neighbouring line (which may run on inside) holds.
+    const int64_t reach = static_cast<int64_t>(ceil(f.slope * (near + 1)));
+    const typename L::M inside = a + near + 1 < f.n_major
+                                     ? minor_range<L>(b0, 0, f.n_minor - 1 - reach)
+                                     : L::lane_range(1, 0);
+    far = L::select(inside, far, L::splat(kNoHorizon));
     return L::max(far, near_field_slope<L>(z, f, a, b0, zt, texels, near));
 }
 

@@ -6,7 +6,14 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <memory>
 #include <vector>
+
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
 
 #include "../core/quantities.h"
 #include "../core/sweep_frame.h"
@@ -17,11 +24,39 @@
 namespace hfao {
 namespace {
 
+// A plane of floats on huge pages where the system offers them: every column step
+// of a sweep lands on a new row of each plane, a page apart, and with 4 KiB pages
+// the address translations (not the data) become the bottleneck.
+class Plane {
+  public:
+    Plane() = default;
+    explicit Plane(int64_t n) : size_(n) {
+        constexpr size_t kHuge = size_t(2) << 20;
+        const size_t bytes = ((static_cast<size_t>(n) * sizeof(float) + kHuge - 1) / kHuge) * kHuge;
+        data_.reset(static_cast<float*>(std::aligned_alloc(kHuge, bytes)));
+        if (!data_) throw std::bad_alloc();
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+        madvise(data_.get(), bytes, MADV_HUGEPAGE);
+#endif
+    }
+    float* data() { return data_.get(); }
+    const float* data() const { return data_.get(); }
+    float& operator[](int64_t i) { return data_.get()[i]; }
+    float operator[](int64_t i) const { return data_.get()[i]; }
+    bool empty() const { return size_ == 0; }
+
+  private:
+    struct Free {
+        void operator()(float* p) const { std::free(p); }
+    };
+    std::unique_ptr<float, Free> data_;
+    int64_t size_ = 0;
+};
+
 // The per-texel planes of one storage layout.
 struct LayoutPlanes {
-    std::vector<float> z, grad_east, grad_north, normal_up;  // z empty: use the input
-    std::vector<float> sums[7];  // sky, occlusion, openness, bent e/n/u, sun
-    QuantityBuffers buffers(bool horizon_unused) const;
+    Plane z, grad_east, grad_north, normal_up;
+    Plane sums[7];  // sky, occlusion, openness, bent e/n/u, sun
 };
 
 enum Sum { kSky, kOcclusion, kOpenness, kBentEast, kBentNorth, kBentUp, kSun };
@@ -69,17 +104,27 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
     // layout 0: as given (major axis = rows); layout 1: transposed (major axis = cols).
     LayoutPlanes layout[2];
     for (int l = 0; l < (any_transposed ? 2 : 1); ++l) {
-        if (l == 1) layout[l].z.resize(plane);
+        layout[l].z = Plane(plane);
         if (normals)
-            for (auto* v : {&layout[l].grad_east, &layout[l].grad_north, &layout[l].normal_up})
-                v->resize(plane);
+            for (Plane* v : {&layout[l].grad_east, &layout[l].grad_north, &layout[l].normal_up})
+                *v = Plane(plane);
         for (int s = 0; s < 7; ++s)
-            if (want[s]) layout[l].sums[s].assign(plane, 0.0f);
+            if (want[s]) layout[l].sums[s] = Plane(plane);
     }
-    std::vector<float> horizon_transposed(out.horizon && any_transposed ? plane : 0);
+    Plane horizon_transposed(out.horizon && any_transposed ? plane : 0);
 
 #pragma omp parallel num_threads(threads)
     {
+        // First touch by the threads that will use them; sums start at zero.
+#pragma omp for schedule(static)
+        for (int64_t t = 0; t < plane; ++t) {
+            layout[0].z[t] = z[t];
+            for (int s = 0; s < 7; ++s)
+                if (want[s]) {
+                    layout[0].sums[s][t] = 0.0f;
+                    if (any_transposed) layout[1].sums[s][t] = 0.0f;
+                }
+        }
         if (normals) {
 #pragma omp for schedule(static)
             for (int64_t t = 0; t < plane; ++t) {
@@ -136,7 +181,7 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
             terms.sun_low = dir.sun_low;
             terms.sun_high = dir.sun_high;
             terms.sun_weight = dir.sun_weight;
-            const float* zl = l == 1 ? lp.z.data() : z;
+            const float* zl = lp.z.data();
             // Gap k holds texel k + ceil(s*a) of column a: these gaps cover the grid.
             const int64_t first_gap =
                 -static_cast<int64_t>(std::ceil(f.slope * static_cast<double>(f.n_major - 1)));

@@ -81,6 +81,9 @@ struct Avx512Lanes {
         _mm512_mask_storeu_ps(base - 15, reverse_mask(m),
                               _mm512_permutexvar_ps(reversed_lanes(), v.v));
     }
+    static void add(float* base, int64_t step, M m, F v) {
+        store(base, step, m, load(base, step, m, 0.0f) + v);
+    }
     static F gather(const float* base, I slot, M m, F fallback) {
         return _mm512_mask_i32gather_ps(fallback.v, m, slot.v, base, 4);
     }

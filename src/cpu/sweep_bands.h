@@ -111,11 +111,13 @@ void sweep_band(const float* z, const SweepFrame& f, const DirectionTerms& terms
                 M next = minor_range<L>(b + 1, 0, f.n_minor - 1);
                 const F zn = L::load(z + f.offset(ap, b + 1), f.stride_minor, next, 0.0f);
                 next = L::mask_and(next, L::is_valid(zn));
-                const F own = hulls[g].horizon_slope(pa, zn, next);
+                const F zq = query_height<L>(z, f, ap, b + 1, zn, next, -ct.above);
+                const F own = hulls[g].horizon_slope(pa, zq, next);
                 far = L::shift_in(own, carried);
                 carried = L::last(own);
             } else {
-                far = hulls[g].horizon_slope(pa, zt, texels);
+                const F zq = query_height<L>(z, f, ap, b, zt, texels, 1.0f - ct.above);
+                far = hulls[g].horizon_slope(pa, zq, texels);
             }
             if (!L::any(texels)) continue;
             const F m = texel_slope<L>(z, f, near, ap, b, zt, texels, far);

@@ -1,0 +1,92 @@
+"""Shared helpers for the hfao tests: the real-DEM crops and their reference results."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import hfao
+import numpy as np
+import pytest
+
+DATA = Path(__file__).resolve().parents[1] / "data"
+
+#: The crops in tests/data (see tests/data/README.md for sources and licences).
+CROPS = (
+    "slovenia_lidar",
+    "slovenia_lidar_nanholes",
+    "minnesota_lidar",
+    "swisstopo_heightmap",
+    "srtm_rainier_voids",
+)
+
+#: Directions of the reference comparisons (the reference is slow).
+REFERENCE_DIRECTIONS = 32
+
+#: Quantities the reference comparisons look at (one reference sweep gives all).
+REFERENCE_QUANTITIES = ("svf", "ao", "openness", "bent_normals")
+
+
+def load_crop(name: str) -> tuple[np.ndarray, tuple[float, float]]:
+    """Heights (float32, NaN = nodata) and (dx, dy) in metres of one crop."""
+    with np.load(DATA / f"{name}.npz", allow_pickle=False) as f:
+        z = f["z"]
+        cell = (float(f["dx"]), float(f["dy"]))
+    assert z.dtype == np.float32 and z.ndim == 2
+    return z, cell
+
+
+@pytest.fixture(scope="session")
+def crop():
+    """crop(name) -> (z, (dx, dy)); each file read once per session."""
+    cache: dict = {}
+
+    def get(name: str):
+        if name not in cache:
+            cache[name] = load_crop(name)
+        z, cell = cache[name]
+        return z.copy(), cell
+
+    return get
+
+
+@pytest.fixture(scope="session")
+def reference_result(crop):
+    """reference_result(name) -> dict of the brute-force reference's quantities.
+
+    Computed once per crop per session: the float64 ray march is slow.
+    """
+    cache: dict = {}
+
+    def get(name: str) -> dict:
+        if name not in cache:
+            z, cell = crop(name)
+            cache[name] = hfao.compute(
+                z,
+                REFERENCE_QUANTITIES,
+                cell_size=cell,
+                directions=REFERENCE_DIRECTIONS,
+                backend="reference",
+            )
+        return cache[name]
+
+    return get
+
+
+@pytest.fixture(scope="session")
+def cpu_result(crop):
+    """cpu_result(name) -> dict of the CPU backend's quantities, same settings."""
+    cache: dict = {}
+
+    def get(name: str) -> dict:
+        if name not in cache:
+            z, cell = crop(name)
+            cache[name] = hfao.compute(
+                z,
+                REFERENCE_QUANTITIES,
+                cell_size=cell,
+                directions=REFERENCE_DIRECTIONS,
+                backend="cpu",
+            )
+        return cache[name]
+
+    return get

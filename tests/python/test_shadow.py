@@ -1,0 +1,161 @@
+"""Sun shadows of walls and steps whose shadow is known from the geometry alone."""
+
+from __future__ import annotations
+
+import hfao
+import numpy as np
+import pytest
+
+ROWS, COLS, WALL_COL, WALL_HEIGHT = 72, 170, 130, 20.0
+
+
+def wall_field(kind: str, dx: float, dy: float) -> np.ndarray:
+    """Flat ground at 0 with a north-south wall (one column) or step up at WALL_COL."""
+    z = np.zeros((ROWS, COLS), np.float32)
+    if kind == "wall":
+        z[:, WALL_COL] = WALL_HEIGHT
+    else:
+        z[:, WALL_COL:] = WALL_HEIGHT
+    return z
+
+
+def wall_geometry(azimuth: float, dx: float, dy: float):
+    """Per texel: distance along the sun's azimuth to the wall top (inf: never reached).
+
+    The field depends on the column only and rises from 0 at WALL_COL-1 to the top at
+    WALL_COL, so the steepest point seen from the ground west of it is the wall top,
+    at horizontal distance (x0 - x) / sin(azimuth) along the ray.
+    """
+    r, c = np.mgrid[0:ROWS, 0:COLS].astype(np.float64)
+    east, north = np.sin(azimuth), np.cos(azimuth)
+    assert east > 0.1
+    run = (WALL_COL - c) * dx  # east distance to the wall
+    dist = run / east
+    row_at_wall = r - north * dist / dy  # rows grow southwards
+    inside = (row_at_wall >= 0) & (row_at_wall <= ROWS - 1)
+    west = c < WALL_COL
+    dist = np.where(west & inside, dist, np.inf)
+    # Texels whose ray leaves the grid close to the wall's row range are ambiguous.
+    clear = (
+        ~west
+        | (row_at_wall >= 2) & (row_at_wall <= ROWS - 3)
+        | (row_at_wall < -2)
+        | (row_at_wall > ROWS + 1)
+    )
+    return dist, clear, west
+
+
+CASES = [
+    # azimuth, elevation, (dx, dy)
+    (np.pi / 2, 0.3, (1.0, 1.0)),
+    (np.pi / 2, 0.6, (1.0, 1.0)),
+    (np.pi / 2 + 0.3, 0.35, (1.0, 1.0)),
+    (np.pi / 2 - 0.4, 0.5, (1.0, 1.0)),
+    (np.pi / 2 + 0.2, 0.3, (2.0, 0.5)),
+    (np.pi / 2 - 0.25, 0.45, (0.5, 1.5)),
+]
+
+
+@pytest.mark.parametrize("kind", ["wall", "step"])
+@pytest.mark.parametrize(("azimuth", "elevation", "cell"), CASES)
+def test_point_sun_shadow_is_zero_exactly_where_the_wall_blocks(kind, azimuth, elevation, cell):
+    dx, dy = cell
+    z = wall_field(kind, dx, dy)
+    shadow = hfao.sun_shadow(z, azimuth, elevation, cell_size=cell)
+    assert shadow.shape == z.shape and shadow.dtype == np.float32
+    assert set(np.unique(shadow)) <= {0.0, 1.0}
+    dist, clear, west = wall_geometry(azimuth, dx, dy)
+    reach = WALL_HEIGHT / np.tan(elevation)  # shadow length along the azimuth
+    blocked = dist < reach
+    # Keep off the shadow's edge by a texel and a half either way.
+    edge_margin = 1.5 * np.hypot(dx, dy)
+    sure = clear & (np.abs(dist - reach) > edge_margin)
+    assert sure.sum() > 0.8 * z.size
+    assert blocked[sure].sum() > 500 and (~blocked[sure]).sum() > 500
+    expected = np.where(blocked, 0.0, 1.0)
+    wrong = sure & (shadow != expected)
+    assert not wrong.any(), (
+        f"{wrong.sum()} texels wrong, e.g. (row, col) {np.argwhere(wrong)[:5].tolist()}"
+    )
+
+
+def test_point_sun_below_the_horizon_of_a_flat_field_is_zero_and_above_is_one():
+    z = np.zeros((30, 40), np.float32)
+    np.testing.assert_array_equal(hfao.sun_shadow(z, 1.0, 0.2)[1:-1, 1:-1], 1.0)
+    np.testing.assert_array_equal(hfao.sun_shadow(z, 1.0, -0.2)[1:-1, 1:-1], 0.0)
+
+
+def disk_fraction_above(horizon: np.ndarray, elevation: float, radius: float) -> np.ndarray:
+    """Share of a disk (centre `elevation`, `radius`) above a level horizon: a circular segment."""
+    t = np.clip((horizon - elevation) / radius, -1.0, 1.0)
+    return (np.arccos(t) - t * np.sqrt(1 - t * t)) / np.pi
+
+
+@pytest.mark.parametrize("kind", ["wall", "step"])
+def test_soft_shadow_is_zero_in_the_umbra_one_in_the_open_and_a_disk_segment_between(kind):
+    azimuth, elevation, radius = np.pi / 2, 0.4, 0.05
+    z = wall_field(kind, 1.0, 1.0)
+    soft = hfao.sun_shadow(z, azimuth, elevation, sun_radius=radius)
+    assert np.isfinite(soft).all()
+    assert soft.min() >= 0.0 and soft.max() <= 1.0
+    row = ROWS // 2
+    c = np.arange(WALL_COL)
+    horizon = np.arctan(WALL_HEIGHT / (WALL_COL - c))  # seen from ground west of the wall
+    line = soft[row, :WALL_COL]
+    # The disk's strips spread over +-radius/cos(elevation) of azimuth; the wall top
+    # is then a little farther away, so widen the umbra / open tests by that.
+    spread = np.cos(radius / np.cos(elevation))
+    umbra = np.arctan(WALL_HEIGHT * spread / (WALL_COL - c)) > elevation + radius + 0.01
+    open_sky = horizon < elevation - radius - 0.01
+    assert umbra.sum() > 10 and open_sky.sum() > 10
+    np.testing.assert_array_equal(line[umbra], 0.0)
+    np.testing.assert_array_equal(line[open_sky], 1.0)
+    penumbra = ~umbra & ~open_sky
+    assert ((line[penumbra] > 0) & (line[penumbra] < 1)).sum() >= 3
+    # The visible share shrinks monotonically towards the wall...
+    assert (np.diff(line) <= 1e-6).all()
+    # ... and is the disk's segment above the wall top (16 strips: within 0.01).
+    np.testing.assert_allclose(line, disk_fraction_above(horizon, elevation, radius), atol=0.01)
+    # East of the wall nothing blocks an eastern sun.
+    np.testing.assert_array_equal(soft[:, WALL_COL + 1 : -1], 1.0)
+
+
+def ridge_field():
+    """Flat ground with a ridge 10 texels east of the centre and one 10 texels north."""
+    z = np.zeros((41, 41), np.float32)
+    z[:, 30] = 15.0  # east of (20, 20)
+    z[10, :] = 15.0  # north of (20, 20)
+    return z
+
+
+def test_sun_azimuth_is_clockwise_from_north_with_north_at_row_zero():
+    z = ridge_field()
+    low = 0.3  # well below the ridges' atan(15/10) ~ 0.98 rad
+    centre = (20, 20)
+    assert hfao.sun_shadow(z, np.pi / 2, low)[centre] == 0.0  # sun in the east: ridge shadows
+    assert hfao.sun_shadow(z, 3 * np.pi / 2, low)[centre] == 1.0  # sun in the west
+    assert hfao.sun_shadow(z, 0.0, low)[centre] == 0.0  # sun in the north: ridge shadows
+    assert hfao.sun_shadow(z, np.pi, low)[centre] == 1.0  # sun in the south
+    # Azimuths outside [0, 2pi) wrap.
+    assert hfao.sun_shadow(z, np.pi / 2 - 2 * np.pi, low)[centre] == 0.0
+    assert hfao.sun_shadow(z, -np.pi / 2, low)[centre] == 1.0
+
+
+def test_horizon_directions_are_clockwise_from_north():
+    z = ridge_field()
+    g = hfao.horizon_angles(z, directions=4)  # north, east, south, west
+    r, c = 20, 20
+    np.testing.assert_allclose(g[0, r, c], np.arctan(15 / 10), atol=1e-5)  # north ridge
+    np.testing.assert_allclose(g[1, r, c], np.arctan(15 / 10), atol=1e-5)  # east ridge
+    np.testing.assert_allclose(g[2, r, c], 0.0, atol=1e-6)
+    np.testing.assert_allclose(g[3, r, c], 0.0, atol=1e-6)
+
+
+def test_shadow_of_nodata_texels_is_nan_and_nodata_casts_no_shadow():
+    z = wall_field("wall", 1.0, 1.0)
+    z[30:40, WALL_COL] = np.nan  # a gap in the wall
+    z[5, 5] = np.nan
+    shadow = hfao.sun_shadow(z, np.pi / 2, 0.3)
+    np.testing.assert_array_equal(np.isnan(shadow), np.isnan(z))
+    assert shadow[35, WALL_COL - 5] == 1.0  # sunlight passes through the gap
+    assert shadow[10, WALL_COL - 5] == 0.0
