@@ -79,25 +79,41 @@ def main() -> None:
     args = ap.parse_args()
     if args.case:
         field, n, d = args.case.split(":")
-        print(json.dumps(run_case(field, int(n), int(d), args.quantities, args.repeat, args.threads)))
+        print(
+            json.dumps(run_case(field, int(n), int(d), args.quantities, args.repeat, args.threads))
+        )
         return
     import hfao
 
-    print(f"hfao {hfao.__version__}, quantities {'+'.join(args.quantities)}, "
-          f"threads {args.threads or 'default'}, best of {args.repeat}\n")
+    print(
+        f"hfao {hfao.__version__}, quantities {'+'.join(args.quantities)}, "
+        f"threads {args.threads or 'default'}, best of {args.repeat}\n"
+    )
     print("| field | size | D | seconds | Msteps/s | peak RSS MiB | over in+out MiB |")
     print("|---|---|---|---|---|---|---|")
     for field in args.fields:
         for n in args.sizes:
             for d in args.directions:
-                cmd = [sys.executable, __file__, "--case", f"{field}:{n}:{d}", "--repeat",
-                       str(args.repeat), "--quantities", *args.quantities]
+                cmd = [
+                    sys.executable,
+                    __file__,
+                    "--case",
+                    f"{field}:{n}:{d}",
+                    "--repeat",
+                    str(args.repeat),
+                    "--quantities",
+                    *args.quantities,
+                ]
                 if args.threads:
                     cmd += ["--threads", str(args.threads)]
-                r = json.loads(subprocess.run(cmd, check=True, capture_output=True,
-                                              text=True).stdout)
-                print(f"| {field} | {n}² | {d} | {r['seconds']:.3f} | {r['msteps']:.0f} | "
-                      f"{r['peak_mib']:.0f} | {r['extra_mib']:.0f} |", flush=True)
+                r = json.loads(
+                    subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+                )
+                print(
+                    f"| {field} | {n}² | {d} | {r['seconds']:.3f} | {r['msteps']:.0f} | "
+                    f"{r['peak_mib']:.0f} | {r['extra_mib']:.0f} |",
+                    flush=True,
+                )
 
 
 if __name__ == "__main__":

@@ -5,6 +5,7 @@ shadows from one convex-hull line sweep per azimuth, on the CPU (OpenMP) and on
 CUDA GPUs.
 """
 
+from ._backends import cuda_available
 from .api import (
     DEFAULT_NEAR_FIELD,
     QUANTITIES,
@@ -16,7 +17,6 @@ from .api import (
     sky_view_factor,
     sun_shadow,
 )
-from ._backends import cuda_available
 
 __version__ = "0.1.0"
 

@@ -61,16 +61,25 @@ class Sweep:
         )
 
 
-def _allocate(shape: tuple, outputs: set, n_dirs: int) -> dict:
+def array_module(z):
+    """numpy, or cupy for CuPy arrays (imported only then)."""
+    if type(z).__module__.split(".")[0] == "cupy":
+        import cupy
+
+        return cupy
+    return np
+
+
+def _allocate(shape: tuple, outputs: set, n_dirs: int, xp=np) -> dict:
     rows, cols = shape
     buffers = {}
     for name in outputs:
         if name == "horizon":
-            buffers[name] = np.empty((n_dirs, rows, cols), np.float32)
+            buffers[name] = xp.empty((n_dirs, rows, cols), xp.float32)
         elif name == "bent_normals":
-            buffers[name] = np.empty((rows, cols, 3), np.float32)
+            buffers[name] = xp.empty((rows, cols, 3), xp.float32)
         else:
-            buffers[name] = np.empty((rows, cols), np.float32)
+            buffers[name] = xp.empty((rows, cols), xp.float32)
     return buffers
 
 
@@ -104,11 +113,35 @@ def reference(
     return {k: np.asarray(v, np.float32) for k, v in result.items()}
 
 
+def cuda(z, dx, dy, sweep: Sweep, outputs: set, *, threads: int, near_field: int) -> dict:
+    """numpy in: copied to the GPU and back. CuPy in: stays on the device, on CuPy's
+    current stream, and CuPy arrays come out."""
+    del threads
+    xp = array_module(z)
+    buffers = _allocate(z.shape, outputs, len(sweep.azimuths), xp)
+    stream = xp.cuda.get_current_stream().ptr if xp is not np else 0
+    _core.sweep_cuda(
+        z,
+        dx,
+        dy,
+        sweep.azimuths,
+        sweep.weights,
+        sweep.sun_low,
+        sweep.sun_high,
+        sweep.sun_weight,
+        **{SWEEP_OUTPUTS[k]: buffers.get(k) for k in SWEEP_OUTPUTS},
+        near_field=near_field,
+        stream=stream,
+    )
+    return buffers
+
+
 def cuda_available() -> bool:
-    return bool(getattr(_core, "has_cuda", False))
+    """True when this build has the CUDA backend and a GPU is usable."""
+    return bool(_core.has_cuda) and bool(_core.cuda_device_available())
 
 
-BACKENDS = {"cpu": cpu, "reference": reference}
+BACKENDS = {"cpu": cpu, "reference": reference, "cuda": cuda}
 
 
 def resolve(name: str) -> str:
@@ -116,11 +149,11 @@ def resolve(name: str) -> str:
     if not isinstance(name, str):
         raise TypeError(f"backend must be a string, got {name!r}")
     if name == "auto":
-        return "cuda" if cuda_available() and "cuda" in BACKENDS else "cpu"
-    if name == "cuda" and name not in BACKENDS:
+        return "cuda" if cuda_available() else "cpu"
+    if name == "cuda" and not cuda_available():
+        why = "no GPU is usable" if _core.has_cuda else "this build of hfao has no CUDA backend"
         raise ValueError(
-            "backend='cuda' is not available: this build of hfao has no CUDA backend "
-            "(build it on a machine with nvcc) or no GPU is usable"
+            f"backend='cuda' is not available: {why} (hfao builds it when nvcc is found)"
         )
     if name not in BACKENDS:
         raise ValueError(f"unknown backend {name!r}; choose from auto, {', '.join(BACKENDS)}, cuda")
@@ -128,4 +161,7 @@ def resolve(name: str) -> str:
 
 
 def run(backend: str, z, dx, dy, sweep: Sweep, outputs: set, **options) -> dict:
-    return BACKENDS[resolve(backend)](z, dx, dy, sweep, outputs, **options)
+    name = resolve(backend if array_module(z) is np else ("cuda" if backend == "auto" else backend))
+    if array_module(z) is not np and name != "cuda":
+        raise TypeError(f"a CuPy array needs backend='cuda' (got {backend!r}); no silent copies")
+    return BACKENDS[name](z, dx, dy, sweep, outputs, **options)

@@ -7,9 +7,16 @@ import numbers
 import numpy as np
 
 
-def height_field(z, z_scale: float) -> np.ndarray:
-    """Return a new C-contiguous float32 copy of `z` times `z_scale`, or raise."""
-    arr = np.asarray(z)
+def height_field(z, z_scale: float):
+    """Return a new C-contiguous float32 copy of `z` times `z_scale`, or raise.
+
+    numpy in, numpy out; a CuPy array is checked and copied on its device.
+    """
+    if type(z).__module__.split(".")[0] == "cupy":
+        import cupy as xp
+    else:
+        xp = np
+    arr = xp.asarray(z) if xp is not np else np.asarray(z)
     if arr.dtype.kind not in "iuf":
         raise TypeError(f"height field must be a real numeric array, got dtype {arr.dtype}")
     if arr.ndim != 2:
@@ -18,15 +25,15 @@ def height_field(z, z_scale: float) -> np.ndarray:
         raise ValueError(f"height field is empty (shape {arr.shape})")
     if arr.shape[0] < 2 or arr.shape[1] < 2:
         raise ValueError(f"height field must be at least 2x2 texels, got shape {arr.shape}")
-    out = np.ascontiguousarray(arr, dtype=np.float64) * float(z_scale)
-    if np.isinf(out).any():
+    out = xp.ascontiguousarray(arr, dtype=xp.float64) * float(z_scale)
+    if bool(xp.isinf(out).any()):
         raise ValueError("height field contains infinite values (use NaN for nodata)")
-    finite = np.isfinite(out)
-    if not finite.any():
+    finite = xp.isfinite(out)
+    if not bool(finite.any()):
         raise ValueError("height field has no valid cells (all NaN)")
-    if np.abs(out[finite]).max() > 1e30:
+    if float(xp.abs(out[finite]).max()) > 1e30:
         raise ValueError("height field values overflow float32 (undeclared nodata value?)")
-    return out.astype(np.float32)
+    return xp.ascontiguousarray(out.astype(xp.float32))
 
 
 def positive_number(value, name: str) -> float:

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "../core/hull_stack.h"
+#include "../cuda/compute_cuda.h"
 #include "hfao/hfao.h"
 
 namespace nb = nanobind;
@@ -17,6 +18,8 @@ namespace {
 
 using Field = nb::ndarray<const float, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
 using Plane = nb::ndarray<float, nb::c_contig, nb::device::cpu>;
+using AnyField = nb::ndarray<const float, nb::ndim<2>, nb::c_contig>;  // host or CUDA
+using AnyPlane = nb::ndarray<float, nb::c_contig>;
 using F64 = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
 using F32 = nb::ndarray<const float, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
 
@@ -39,13 +42,9 @@ hfao::HeightField make_field(const Field& z, double dx, double dy) {
     return f;
 }
 
-void sweep_cpu(const Field& z, double dx, double dy, const F64& azimuths, const F32& weights,
-               const F32& sun_low, const F32& sun_high, const F32& sun_weight,
-               std::optional<Plane> horizon, std::optional<Plane> sky_view_factor,
-               std::optional<Plane> ambient_occlusion, std::optional<Plane> openness,
-               std::optional<Plane> bent_normals, std::optional<Plane> sun_visibility,
-               int near_field, int threads, bool simd) {
-    const hfao::HeightField field = make_field(z, dx, dy);
+std::vector<hfao::Direction> make_directions(const F64& azimuths, const F32& weights,
+                                             const F32& sun_low, const F32& sun_high,
+                                             const F32& sun_weight) {
     const size_t n = azimuths.shape(0);
     if (weights.shape(0) != n || sun_low.shape(0) != n || sun_high.shape(0) != n ||
         sun_weight.shape(0) != n)
@@ -54,6 +53,19 @@ void sweep_cpu(const Field& z, double dx, double dy, const F64& azimuths, const 
     for (size_t i = 0; i < n; ++i)
         dirs[i] = {azimuths.data()[i], weights.data()[i], sun_low.data()[i], sun_high.data()[i],
                    sun_weight.data()[i]};
+    return dirs;
+}
+
+void sweep_cpu(const Field& z, double dx, double dy, const F64& azimuths, const F32& weights,
+               const F32& sun_low, const F32& sun_high, const F32& sun_weight,
+               std::optional<Plane> horizon, std::optional<Plane> sky_view_factor,
+               std::optional<Plane> ambient_occlusion, std::optional<Plane> openness,
+               std::optional<Plane> bent_normals, std::optional<Plane> sun_visibility,
+               int near_field, int threads, bool simd) {
+    const hfao::HeightField field = make_field(z, dx, dy);
+    const std::vector<hfao::Direction> dirs =
+        make_directions(azimuths, weights, sun_low, sun_high, sun_weight);
+    const size_t n = dirs.size();
     const size_t plane = static_cast<size_t>(field.rows * field.cols);
     hfao::Outputs out;
     out.horizon = data_or_null(horizon, plane * n, "horizon");
@@ -68,6 +80,59 @@ void sweep_cpu(const Field& z, double dx, double dy, const F64& azimuths, const 
     options.simd = simd;
     nb::gil_scoped_release release;
     hfao::compute_cpu(field, dirs.data(), static_cast<int>(n), options, out);
+}
+
+// The CUDA sweep. z and the outputs are all host (numpy) arrays, copied to and
+// from the GPU, or all CUDA (CuPy) arrays, computed in place on `stream`.
+nb::dict sweep_cuda(const AnyField& z, double dx, double dy, const F64& azimuths,
+                    const F32& weights, const F32& sun_low, const F32& sun_high,
+                    const F32& sun_weight, std::optional<AnyPlane> horizon,
+                    std::optional<AnyPlane> sky_view_factor,
+                    std::optional<AnyPlane> ambient_occlusion, std::optional<AnyPlane> openness,
+                    std::optional<AnyPlane> bent_normals, std::optional<AnyPlane> sun_visibility,
+                    int near_field, uintptr_t stream) {
+    hfao::HeightField field;
+    field.z = z.data();
+    field.rows = static_cast<int64_t>(z.shape(0));
+    field.cols = static_cast<int64_t>(z.shape(1));
+    field.dx = dx;
+    field.dy = dy;
+    if (field.rows < 2 || field.cols < 2) throw nb::value_error("height field must be at least 2x2");
+    if (!(dx > 0) || !(dy > 0)) throw nb::value_error("cell sizes must be positive");
+    const bool on_device = z.device_type() == nb::device::cuda::value;
+    const std::vector<hfao::Direction> dirs =
+        make_directions(azimuths, weights, sun_low, sun_high, sun_weight);
+    const size_t n = dirs.size(), plane = static_cast<size_t>(field.rows * field.cols);
+    auto buffer = [&](const std::optional<AnyPlane>& p, size_t expected, const char* name) -> float* {
+        if (!p) return nullptr;
+        if (p->size() != expected)
+            throw nb::value_error((std::string(name) + ": output buffer has the wrong size").c_str());
+        if ((p->device_type() == nb::device::cuda::value) != on_device)
+            throw nb::value_error("inputs and outputs must all be on the host or all on the GPU");
+        return p->data();
+    };
+    hfao::Outputs out;
+    out.horizon = buffer(horizon, plane * n, "horizon");
+    out.sky_view_factor = buffer(sky_view_factor, plane, "sky_view_factor");
+    out.ambient_occlusion = buffer(ambient_occlusion, plane, "ambient_occlusion");
+    out.openness = buffer(openness, plane, "openness");
+    out.bent_normals = buffer(bent_normals, plane * 3, "bent_normals");
+    out.sun_visibility = buffer(sun_visibility, plane, "sun_visibility");
+    hfao::SweepOptions options;
+    options.near_field = near_field;
+    hfao::CudaStats stats;
+    {
+        nb::gil_scoped_release release;
+        if (on_device)
+            hfao::compute_cuda(field, dirs.data(), static_cast<int>(n), options, out,
+                               reinterpret_cast<void*>(stream), &stats);
+        else
+            hfao::compute_cuda_host(field, dirs.data(), static_cast<int>(n), options, out, &stats);
+    }
+    nb::dict info;
+    info["direction_batch"] = stats.direction_batch;
+    info["scratch_bytes"] = stats.scratch_bytes;
+    return info;
 }
 
 nb::ndarray<nb::numpy, double> horizon_reference(const Field& z, double dx, double dy,
@@ -123,5 +188,11 @@ NB_MODULE(_core, m) {
     m.def("horizon_reference", &horizon_reference, "z"_a, "dx"_a, "dy"_a, "azimuths"_a,
           "substeps"_a, "threads"_a);
     m.def("hull_horizons", &hull_horizons, "profile"_a, "query"_a, "skip"_a);
-    m.attr("has_cuda") = false;
+    m.def("sweep_cuda", &sweep_cuda, "z"_a, "dx"_a, "dy"_a, "azimuths"_a, "weights"_a,
+          "sun_low"_a, "sun_high"_a, "sun_weight"_a, "horizon"_a.none(),
+          "sky_view_factor"_a.none(), "ambient_occlusion"_a.none(), "openness"_a.none(),
+          "bent_normals"_a.none(), "sun_visibility"_a.none(), "near_field"_a, "stream"_a = 0);
+    m.def("cuda_device_available", &hfao::cuda_device_available,
+          "True when this build has the CUDA backend and a GPU is usable");
+    m.attr("has_cuda") = HFAO_HAVE_CUDA != 0;
 }

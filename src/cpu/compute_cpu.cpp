@@ -15,7 +15,7 @@
 #include <sys/mman.h>
 #endif
 
-#include "../core/quantities.h"
+#include "../core/layouts.h"
 #include "../core/sweep_frame.h"
 #include "hfao/hfao.h"
 #include "sweep_bands.h"
@@ -56,10 +56,9 @@ class Plane {
 // The per-texel planes of one storage layout.
 struct LayoutPlanes {
     Plane z, grad_east, grad_north, normal_up;
-    Plane sums[7];  // sky, occlusion, openness, bent e/n/u, sun
+    Plane sums[kSumPlanes];
+    float* sum_ptrs[kSumPlanes] = {};
 };
-
-enum Sum { kSky, kOcclusion, kOpenness, kBentEast, kBentNorth, kBentUp, kSun };
 
 void transpose(const float* src, int64_t rows, int64_t cols, float* dst) {
     // Tiles keep both sides in cache.
@@ -95,21 +94,23 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
     for (int d = 0; d < n_directions; ++d)
         any_transposed |= make_sweep_frame(directions[d].azimuth, rows, cols, field.dx, field.dy)
                               .major_is_col;
-    const bool want[7] = {out.sky_view_factor != nullptr, out.ambient_occlusion != nullptr,
-                          out.openness != nullptr,        out.bent_normals != nullptr,
-                          out.bent_normals != nullptr,    out.bent_normals != nullptr,
-                          out.sun_visibility != nullptr};
-    const bool normals = want[kOcclusion] || want[kBentEast];
+    bool want[kSumPlanes];
+    wanted_sums(out, want);
+    const bool normals = out.ambient_occlusion || out.bent_normals;
 
     // layout 0: as given (major axis = rows); layout 1: transposed (major axis = cols).
+    const int n_layouts = any_transposed ? 2 : 1;
     LayoutPlanes layout[2];
-    for (int l = 0; l < (any_transposed ? 2 : 1); ++l) {
+    for (int l = 0; l < n_layouts; ++l) {
         layout[l].z = Plane(plane);
         if (normals)
             for (Plane* v : {&layout[l].grad_east, &layout[l].grad_north, &layout[l].normal_up})
                 *v = Plane(plane);
-        for (int s = 0; s < 7; ++s)
-            if (want[s]) layout[l].sums[s] = Plane(plane);
+        for (int s = 0; s < kSumPlanes; ++s)
+            if (want[s]) {
+                layout[l].sums[s] = Plane(plane);
+                layout[l].sum_ptrs[s] = layout[l].sums[s].data();
+            }
     }
     Plane horizon_transposed(out.horizon && any_transposed ? plane : 0);
 
@@ -119,21 +120,12 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
 #pragma omp for schedule(static)
         for (int64_t t = 0; t < plane; ++t) {
             layout[0].z[t] = z[t];
-            for (int s = 0; s < 7; ++s)
-                if (want[s]) {
-                    layout[0].sums[s][t] = 0.0f;
-                    if (any_transposed) layout[1].sums[s][t] = 0.0f;
-                }
-        }
-        if (normals) {
-#pragma omp for schedule(static)
-            for (int64_t t = 0; t < plane; ++t) {
-                float gx, gy;
-                surface_gradient(z, rows, cols, field.dx, field.dy, t / cols, t % cols, &gx, &gy);
-                layout[0].grad_east[t] = gx;
-                layout[0].grad_north[t] = gy;
-                layout[0].normal_up[t] = 1.0f / std::sqrt(1.0f + gx * gx + gy * gy);
-            }
+            for (int l = 0; l < n_layouts; ++l)
+                for (float* sum : layout[l].sum_ptrs)
+                    if (sum) sum[t] = 0.0f;
+            if (normals)
+                texel_normal(z, rows, cols, field.dx, field.dy, t, &layout[0].grad_east[t],
+                             &layout[0].grad_north[t], &layout[0].normal_up[t]);
         }
         if (any_transposed) {
             transpose(z, rows, cols, layout[1].z.data());
@@ -154,70 +146,30 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
         storage.height = hull_height.data();
 
         for (int d = 0; d < n_directions; ++d) {
-            const Direction& dir = directions[d];
-            SweepFrame f = make_sweep_frame(dir.azimuth, rows, cols, field.dx, field.dy);
+            SweepFrame f = make_sweep_frame(directions[d].azimuth, rows, cols, field.dx, field.dy);
             const int l = f.major_is_col ? 1 : 0;
             if (l == 1) f = f.over_transposed(rows, cols);
             LayoutPlanes& lp = layout[l];
-            QuantityBuffers q;
-            auto sum = [&](int s) { return want[s] ? lp.sums[s].data() : nullptr; };
-            q.sky_view = sum(kSky);
-            q.occlusion = sum(kOcclusion);
-            q.openness = sum(kOpenness);
-            q.bent_east = sum(kBentEast);
-            q.bent_north = sum(kBentNorth);
-            q.bent_up = sum(kBentUp);
-            q.sun = sum(kSun);
-            if (normals) {
-                q.grad_east = lp.grad_east.data();
-                q.grad_north = lp.grad_north.data();
-                q.normal_up = lp.normal_up.data();
-            }
-            if (out.horizon) q.horizon = l == 1 ? horizon_transposed.data() : out.horizon + d * plane;
-            DirectionTerms terms;
-            terms.east = static_cast<float>(f.east);
-            terms.north = static_cast<float>(f.north);
-            terms.weight = dir.weight;
-            terms.sun_low = dir.sun_low;
-            terms.sun_high = dir.sun_high;
-            terms.sun_weight = dir.sun_weight;
-            const float* zl = lp.z.data();
-            // Gap k holds texel k + ceil(s*a) of column a: these gaps cover the grid.
-            const int64_t first_gap =
-                -static_cast<int64_t>(std::ceil(f.slope * static_cast<double>(f.n_major - 1)));
-            const int64_t n_gaps = f.n_minor - first_gap;
+            QuantityBuffers q = sum_buffers(lp.sum_ptrs, lp.grad_east.data(),
+                                            lp.grad_north.data(), lp.normal_up.data());
+            if (out.horizon)
+                q.horizon = l == 1 ? horizon_transposed.data() : out.horizon + d * plane;
+            const DirectionTerms terms = direction_terms(f, directions[d]);
+            const int64_t gap0 = first_gap(f), n_gaps = f.n_minor - gap0;
             if (wide)
-                sweep_direction_wide(zl, f, terms, q, near, first_gap, n_gaps, storage);
+                sweep_direction_wide(lp.z.data(), f, terms, q, near, gap0, n_gaps, storage);
             else
-                sweep_direction<ScalarLanes>(zl, f, terms, q, near, first_gap, n_gaps, storage);
-            if (out.horizon && l == 1) {
-                // Back from the transposed layout: element (row, col) sits at col*rows+row.
+                sweep_direction<ScalarLanes>(lp.z.data(), f, terms, q, near, gap0, n_gaps,
+                                             storage);
+            if (out.horizon && l == 1)  // back from the transposed layout
                 transpose(horizon_transposed.data(), cols, rows, out.horizon + d * plane);
-            }
         }
 
-        // Assemble both layouts' sums into the outputs.
+        const float* const none[kSumPlanes] = {};
 #pragma omp for schedule(static)
-        for (int64_t t = 0; t < plane; ++t) {
-            const int64_t tt = (t % cols) * rows + t / cols;
-            auto total = [&](int s) {
-                return layout[0].sums[s][t] + (any_transposed ? layout[1].sums[s][tt] : 0.0f);
-            };
-            const bool nodata = !(z[t] == z[t]);
-            const float nan = NAN;
-            if (out.horizon && nodata)
-                for (int d = 0; d < n_directions; ++d) out.horizon[d * plane + t] = nan;
-            if (want[kSky]) out.sky_view_factor[t] = nodata ? nan : 1.0f - total(kSky);
-            if (want[kOcclusion]) out.ambient_occlusion[t] = nodata ? nan : total(kOcclusion);
-            if (want[kOpenness]) out.openness[t] = nodata ? nan : total(kOpenness);
-            if (want[kSun]) out.sun_visibility[t] = nodata ? nan : total(kSun);
-            if (want[kBentEast]) {
-                float b[3] = {total(kBentEast), total(kBentNorth), total(kBentUp)};
-                const float len = std::sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2]);
-                for (int c = 0; c < 3; ++c)
-                    out.bent_normals[3 * t + c] = nodata ? nan : (len > 0 ? b[c] / len : b[c]);
-            }
-        }
+        for (int64_t t = 0; t < plane; ++t)
+            assemble_texel(z, t, rows, cols, layout[0].sum_ptrs,
+                           any_transposed ? layout[1].sum_ptrs : none, out, n_directions);
     }
 }
 

@@ -9,9 +9,8 @@
 #include <vector>
 
 #include "../core/hull_stack.h"
-#include "../core/quantities.h"
 #include "../core/sweep_frame.h"
-#include "../core/sweep_line.h"
+#include "../core/sweep_column.h"
 
 namespace hfao {
 
@@ -90,39 +89,18 @@ void sweep_band(const float* z, const SweepFrame& f, const DirectionTerms& terms
         }
         const int64_t ap = a - near - 1;  // the column whose far field is now complete
         if (ap > last) continue;
-        const float pa = static_cast<float>(ap);
         const ColumnStep ct = column_step(f, ap);
-        // In this column every texel lies `above` texels above its lower line: all
-        // take the lower line's tangent, or all the upper line's.
-        const bool from_lower = ct.above < 0.5f;
         float carried = kNoHorizon;  // the previous group's last line: its tangent
+        auto from_lane_below = [&](F own) {
+            const F shifted = L::shift_in(own, carried);
+            carried = L::last(own);
+            return shifted;
+        };
         for (int64_t g = 0; g < kGroups; ++g) {
-            const int64_t k0 = line_begin + g * W;
-            // Lane l finishes the texel of gap k0+l-1, between its line and the one
-            // below; the band's first line has no gap of its own below it.
-            const int64_t b = k0 - 1 + ct.ceil_sa;
-            M texels = minor_range<L>(b, 0, f.n_minor - 1);
-            if (g == 0) texels = L::mask_and(texels, L::lane_range(1, W - 1));
-            const F zt = L::load(z + f.offset(ap, b), f.stride_minor, texels, 0.0f);
-            texels = L::mask_and(texels, L::is_valid(zt));
-            F far;
-            if (from_lower) {
-                // Line k0+l's tangent serves the texel of gap k0+l, one lane up.
-                M next = minor_range<L>(b + 1, 0, f.n_minor - 1);
-                const F zn = L::load(z + f.offset(ap, b + 1), f.stride_minor, next, 0.0f);
-                next = L::mask_and(next, L::is_valid(zn));
-                const F zq = query_height<L>(z, f, ap, b + 1, zn, next, -ct.above);
-                const F own = hulls[g].horizon_slope(pa, zq, next);
-                far = L::shift_in(own, carried);
-                carried = L::last(own);
-            } else {
-                const F zq = query_height<L>(z, f, ap, b, zt, texels, 1.0f - ct.above);
-                far = hulls[g].horizon_slope(pa, zq, texels);
-            }
-            if (!L::any(texels)) continue;
-            const F m = texel_slope<L>(z, f, near, ap, b, zt, texels, far);
-            accumulate<L>(q, terms, f.offset(ap, b), f.stride_minor, texels,
-                          m * L::splat(per_step_to_slope));
+            // The band's first line has no gap of its own below it.
+            const M owner = g == 0 ? L::lane_range(1, W - 1) : L::lane_range(0, W - 1);
+            finish_column<L>(z, f, terms, q, near, ap, ct, line_begin + g * W, owner, hulls[g],
+                             per_step_to_slope, from_lane_below);
         }
     }
 }

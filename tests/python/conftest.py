@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import hfao
 import numpy as np
 import pytest
+
+import hfao
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-import hfao
 import numpy as np
 import pytest
+
+import hfao
 
 D = 64
 TOL = 2e-3

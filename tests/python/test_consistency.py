@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-import hfao
 import numpy as np
 import pytest
+
+import hfao
 from hfao import _reference
 
 SWEEP = ("svf", "ao", "openness", "horizon", "bent_normals")

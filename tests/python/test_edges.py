@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-import hfao
 import numpy as np
 import pytest
+
+import hfao
 
 D = 8  # the diagonals are k = 1, 3, 5, 7
 ROWS = COLS = 41  # even last index: both edges lie on ray lines through texel centres

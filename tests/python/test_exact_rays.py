@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-import hfao
 import numpy as np
 import pytest
+
+import hfao
 
 # Azimuth index k of D = 8 -> (row step, col step) of a ray through texel centres.
 STEPS = {

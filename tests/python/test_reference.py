@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-import hfao
 import numpy as np
 import pytest
 from conftest import CROPS, DATA
+
+import hfao
 
 MEAN_LIMIT = 0.003
 P99_LIMIT = 0.02

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-import hfao
 import numpy as np
 import pytest
+
+import hfao
 
 ROWS, COLS, WALL_COL, WALL_HEIGHT = 72, 170, 130, 20.0
 

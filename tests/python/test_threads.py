@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-import hfao
 import numpy as np
 import pytest
+
+import hfao
 
 QUANTITIES = ("svf", "ao", "openness", "negative_openness", "horizon", "bent_normals", "shadow")
 

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-import hfao
 import numpy as np
 import pytest
+
+import hfao
 
 GOOD = np.arange(64, dtype=np.float32).reshape(8, 8) % 5
 

@@ -1,0 +1,101 @@
+// The two storage layouts of a sweep (the field as given, and transposed, so that
+// every direction finds its minor axis contiguous) and the per-texel steps before
+// and after the sweep that every backend shares: normals in, outputs out.
+#pragma once
+
+#include <math.h>
+#include <stdint.h>
+
+#include "hd.h"
+#include "hfao/hfao.h"
+#include "quantities.h"
+#include "sweep_frame.h"
+
+namespace hfao {
+
+// Per-texel sums a sweep accumulates, one plane each (null: not requested).
+enum SumPlane { kSkyView, kOcclusion, kOpenness, kBentEast, kBentNorth, kBentUp, kSun, kSumPlanes };
+
+// Which sums the requested outputs need.
+HFAO_HD void wanted_sums(const Outputs& out, bool want[kSumPlanes]) {
+    want[kSkyView] = out.sky_view_factor != nullptr;
+    want[kOcclusion] = out.ambient_occlusion != nullptr;
+    want[kOpenness] = out.openness != nullptr;
+    want[kBentEast] = want[kBentNorth] = want[kBentUp] = out.bent_normals != nullptr;
+    want[kSun] = out.sun_visibility != nullptr;
+}
+
+// Index in the transposed layout of texel t of a rows x cols field.
+HFAO_HD int64_t transposed_index(int64_t t, int64_t rows, int64_t cols) {
+    return (t % cols) * rows + t / cols;
+}
+
+// Gradient and n_z of texel t (see surface_gradient).
+HFAO_HD void texel_normal(const float* z, int64_t rows, int64_t cols, double dx, double dy,
+                          int64_t t, float* g_east, float* g_north, float* n_up) {
+    surface_gradient(z, rows, cols, dx, dy, t / cols, t % cols, g_east, g_north);
+    *n_up = 1.0f / sqrtf(1.0f + *g_east * *g_east + *g_north * *g_north);
+}
+
+// Writes texel t's outputs from the sums of both layouts (`transposed[s]` null when
+// no direction used the transposed layout). NaN input texels give NaN everywhere.
+HFAO_HD void assemble_texel(const float* z, int64_t t, int64_t rows, int64_t cols,
+                            const float* const given[kSumPlanes],
+                            const float* const transposed[kSumPlanes], const Outputs& out,
+                            int n_directions) {
+    const int64_t tt = transposed_index(t, rows, cols);
+    auto total = [&](int s) {
+        return given[s][t] + (transposed[s] ? transposed[s][tt] : 0.0f);
+    };
+    const bool nodata = !(z[t] == z[t]);
+    const float nan = NAN;
+    const int64_t plane = rows * cols;
+    if (out.horizon && nodata)
+        for (int d = 0; d < n_directions; ++d) out.horizon[d * plane + t] = nan;
+    if (out.sky_view_factor) out.sky_view_factor[t] = nodata ? nan : 1.0f - total(kSkyView);
+    if (out.ambient_occlusion) out.ambient_occlusion[t] = nodata ? nan : total(kOcclusion);
+    if (out.openness) out.openness[t] = nodata ? nan : total(kOpenness);
+    if (out.sun_visibility) out.sun_visibility[t] = nodata ? nan : total(kSun);
+    if (out.bent_normals) {
+        const float b[3] = {total(kBentEast), total(kBentNorth), total(kBentUp)};
+        const float len = sqrtf(b[0] * b[0] + b[1] * b[1] + b[2] * b[2]);
+        for (int c = 0; c < 3; ++c)
+            out.bent_normals[3 * t + c] = nodata ? nan : (len > 0.0f ? b[c] / len : b[c]);
+    }
+}
+
+// The sum planes of one layout as the accumulator sees them.
+HFAO_HD QuantityBuffers sum_buffers(float* const sums[kSumPlanes], const float* grad_east,
+                                    const float* grad_north, const float* normal_up) {
+    QuantityBuffers q;
+    q.sky_view = sums[kSkyView];
+    q.occlusion = sums[kOcclusion];
+    q.openness = sums[kOpenness];
+    q.bent_east = sums[kBentEast];
+    q.bent_north = sums[kBentNorth];
+    q.bent_up = sums[kBentUp];
+    q.sun = sums[kSun];
+    q.grad_east = grad_east;
+    q.grad_north = grad_north;
+    q.normal_up = normal_up;
+    return q;
+}
+
+// The accumulator's view of one direction.
+HFAO_HD DirectionTerms direction_terms(const SweepFrame& f, const Direction& dir) {
+    DirectionTerms t;
+    t.east = static_cast<float>(f.east);
+    t.north = static_cast<float>(f.north);
+    t.weight = dir.weight;
+    t.sun_low = dir.sun_low;
+    t.sun_high = dir.sun_high;
+    t.sun_weight = dir.sun_weight;
+    return t;
+}
+
+// Gap k holds texel k + ceil(s*a) of column a: gaps first_gap(f) .. n_minor-1 cover the grid.
+HFAO_HD int64_t first_gap(const SweepFrame& f) {
+    return -static_cast<int64_t>(ceil(f.slope * static_cast<double>(f.n_major - 1)));
+}
+
+}  // namespace hfao

@@ -1,0 +1,54 @@
+// One column step of a group of lines: finish the texels between them. Shared by
+// the CPU bands (groups of SIMD lanes) and the CUDA warps (one line per thread);
+// they differ only in how a lane reads its neighbour's value (`from_lane_below`).
+#pragma once
+
+#include <stdint.h>
+
+#include "hd.h"
+#include "hull_stack.h"
+#include "quantities.h"
+#include "sweep_frame.h"
+#include "sweep_line.h"
+
+namespace hfao {
+
+// Lanes l of the group sweep lines k0 + l, whose hulls now hold every sample beyond
+// the near field of column `ap`. Lane l finishes the texel of gap k0+l-1 (between
+// its line and the one below) where `owner` holds: its horizon slope from the
+// nearer of the two lines, the exact near field, and the accumulated quantities.
+// `from_lane_below(v)` returns, in lane l, lane l-1's value of v (every lane must
+// call it: on a GPU it is a warp shuffle).
+template <class L, class FromLaneBelow>
+HFAO_HD void finish_column(const float* z, const SweepFrame& f, const DirectionTerms& terms,
+                           const QuantityBuffers& q, int near, int64_t ap, const ColumnStep& ct,
+                           int64_t k0, typename L::M owner, const HullStack<L>& hull,
+                           float per_step_to_slope, FromLaneBelow&& from_lane_below) {
+    using F = typename L::F;
+    using M = typename L::M;
+    const float pa = static_cast<float>(ap);
+    const int64_t b = k0 - 1 + ct.ceil_sa;  // lane 0's texel
+    M texels = L::mask_and(owner, minor_range<L>(b, 0, f.n_minor - 1));
+    const F zt = L::load(z + f.offset(ap, b), f.stride_minor, texels, 0.0f);
+    texels = L::mask_and(texels, L::is_valid(zt));
+    // In this column every texel lies `above` texels above its lower line: all take
+    // the lower line's tangent, or all the upper line's.
+    F far;
+    if (ct.above < 0.5f) {
+        // Line k0+l's tangent serves the texel of gap k0+l, one lane up.
+        M next = minor_range<L>(b + 1, 0, f.n_minor - 1);
+        const F zn = L::load(z + f.offset(ap, b + 1), f.stride_minor, next, 0.0f);
+        next = L::mask_and(next, L::is_valid(zn));
+        const F zq = query_height<L>(z, f, ap, b + 1, zn, next, -ct.above);
+        far = from_lane_below(hull.horizon_slope(pa, zq, next));
+    } else {
+        const F zq = query_height<L>(z, f, ap, b, zt, texels, 1.0f - ct.above);
+        far = hull.horizon_slope(pa, zq, texels);
+    }
+    if (!L::any(texels)) return;
+    const F m = texel_slope<L>(z, f, near, ap, b, zt, texels, far);
+    accumulate<L>(q, terms, f.offset(ap, b), f.stride_minor, texels,
+                  m * L::splat(per_step_to_slope));
+}
+
+}  // namespace hfao

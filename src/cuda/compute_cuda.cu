@@ -1,0 +1,354 @@
+// CUDA backend: the same sweep, one line per thread. A warp sweeps 32 adjacent
+// lines in lockstep, column by column (a lane takes its neighbour's tangent with
+// a shuffle), and finishes the texels of the 31 gaps between them; warps overlap by
+// one line. All directions of a batch run in one launch.
+#include <cuda_runtime.h>
+
+#include <algorithm>
+#include <mutex>
+#include <cstdio>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "../core/layouts.h"
+#include "../core/sweep_column.h"
+#include "../core/sweep_frame.h"
+#include "compute_cuda.h"
+#include "lanes_cuda.h"
+
+namespace hfao {
+namespace {
+
+using L = CudaLanes;
+constexpr int kWarp = CudaLanes::kWarp;
+constexpr int kGapsPerWarp = kWarp - 1;
+constexpr int kWarpsPerBlock = 4;
+
+void check(cudaError_t e, const char* what) {
+    if (e != cudaSuccess)
+        throw std::runtime_error(std::string("CUDA error in ") + what + ": " +
+                                 cudaGetErrorString(e));
+}
+
+// The planes of one storage layout, on the device.
+struct DeviceLayout {
+    const float* z = nullptr;
+    const float* grad_east = nullptr;
+    const float* grad_north = nullptr;
+    const float* normal_up = nullptr;
+    float* sums[kSumPlanes] = {};
+};
+
+// One direction of a launch.
+struct DirectionLaunch {
+    SweepFrame frame;
+    DirectionTerms terms;
+    int layout = 0;            // 0: as given, 1: transposed
+    int64_t first_gap = 0;     // first gap of the sweep
+    int64_t n_warps = 0;       // warps that cover its gaps
+    float* horizon = nullptr;  // its horizon plane (in its layout), or null
+};
+
+__global__ void sweep_kernel(const DirectionLaunch* __restrict__ launches, DeviceLayout given,
+                             DeviceLayout transposed, int near, float* __restrict__ hull_pool,
+                             int64_t capacity, int64_t warps_per_direction) {
+    const DirectionLaunch& dl = launches[blockIdx.y];
+    const int lane = threadIdx.x % kWarp;
+    const int64_t warp = static_cast<int64_t>(blockIdx.x) * kWarpsPerBlock + threadIdx.x / kWarp;
+    if (warp >= dl.n_warps) return;  // whole warps leave together
+    const SweepFrame& f = dl.frame;
+    const DeviceLayout& lay = dl.layout == 1 ? transposed : given;
+    QuantityBuffers q = sum_buffers(lay.sums, lay.grad_east, lay.grad_north, lay.normal_up);
+    q.horizon = dl.horizon;
+    const float* z = lay.z;
+
+    const int64_t k0 = dl.first_gap + warp * kGapsPerWarp;  // lane 0's line
+    const int64_t k = k0 + lane;
+    HullStack<L> hull;
+    const int64_t slab = (static_cast<int64_t>(blockIdx.y) * warps_per_direction + warp) *
+                         capacity * kWarp;
+    hull.pos = hull_pool + 2 * slab + lane;
+    hull.height = hull_pool + 2 * slab + capacity * kWarp + lane;
+    hull.clear();
+
+    // The columns any line of the warp visits.
+    int64_t first, last;
+    line_columns(f, k, &first, &last);
+    for (int o = kWarp / 2; o > 0; o /= 2) {
+        first = min(first, static_cast<int64_t>(__shfl_xor_sync(0xffffffffu, first, o)));
+        last = max(last, static_cast<int64_t>(__shfl_xor_sync(0xffffffffu, last, o)));
+    }
+    if (first > last) return;
+    const float per_step_to_slope = static_cast<float>(1.0 / f.step_length);
+    const bool owner = lane > 0;  // lane 0's gap belongs to the warp below
+    auto from_lane_below = [](float v) { return __shfl_up_sync(0xffffffffu, v, 1); };
+    for (int64_t a = f.n_major - 1 + near + 1; a >= first + near + 1; --a) {
+        if (a <= f.n_major - 1) push_samples<L>(z, f, k, a, column_step(f, a), hull);
+        const int64_t ap = a - near - 1;
+        if (ap > last) continue;
+        finish_column<L>(z, f, dl.terms, q, near, ap, column_step(f, ap), k, owner, hull,
+                         per_step_to_slope, from_lane_below);
+    }
+}
+
+__global__ void normal_kernel(const float* __restrict__ z, int64_t rows, int64_t cols, double dx,
+                              double dy, float* grad_east, float* grad_north, float* normal_up) {
+    const int64_t t = static_cast<int64_t>(blockIdx.x) * blockDim.x + threadIdx.x;
+    if (t < rows * cols) texel_normal(z, rows, cols, dx, dy, t, &grad_east[t], &grad_north[t],
+                                      &normal_up[t]);
+}
+
+// dst (cols x rows) = transpose of src (rows x cols), through a shared tile.
+__global__ void transpose_kernel(const float* __restrict__ src, int64_t rows, int64_t cols,
+                                 float* __restrict__ dst) {
+    __shared__ float tile[32][33];
+    const int64_t c = static_cast<int64_t>(blockIdx.x) * 32 + threadIdx.x;
+    for (int i = threadIdx.y; i < 32; i += blockDim.y) {
+        const int64_t r = static_cast<int64_t>(blockIdx.y) * 32 + i;
+        if (r < rows && c < cols) tile[i][threadIdx.x] = src[r * cols + c];
+    }
+    __syncthreads();
+    const int64_t r = static_cast<int64_t>(blockIdx.y) * 32 + threadIdx.x;
+    for (int i = threadIdx.y; i < 32; i += blockDim.y) {
+        const int64_t cc = static_cast<int64_t>(blockIdx.x) * 32 + i;
+        if (r < rows && cc < cols) dst[cc * rows + r] = tile[threadIdx.x][i];
+    }
+}
+
+void transpose(const float* src, int64_t rows, int64_t cols, float* dst, cudaStream_t s) {
+    const dim3 grid(static_cast<unsigned>((cols + 31) / 32), static_cast<unsigned>((rows + 31) / 32));
+    transpose_kernel<<<grid, dim3(32, 8), 0, s>>>(src, rows, cols, dst);
+}
+
+struct SumPointers {
+    const float* p[kSumPlanes];
+};
+
+__global__ void assemble_kernel(const float* __restrict__ z, int64_t rows, int64_t cols,
+                                SumPointers given, SumPointers transposed, Outputs out,
+                                int n_directions) {
+    const int64_t t = static_cast<int64_t>(blockIdx.x) * blockDim.x + threadIdx.x;
+    if (t < rows * cols) assemble_texel(z, t, rows, cols, given.p, transposed.p, out, n_directions);
+}
+
+// Device memory for the duration of one call.
+class DeviceBuffer {
+  public:
+    explicit DeviceBuffer(size_t floats) {
+        if (floats) check(cudaMalloc(&ptr_, floats * sizeof(float)), "cudaMalloc");
+    }
+    ~DeviceBuffer() { if (ptr_) cudaFree(ptr_); }
+    DeviceBuffer(const DeviceBuffer&) = delete;
+    DeviceBuffer& operator=(const DeviceBuffer&) = delete;
+    float* get() const { return static_cast<float*>(ptr_); }
+
+  private:
+    void* ptr_ = nullptr;
+};
+
+// Scratch device memory kept between calls (cudaMalloc costs more than a small
+// sweep): grown when a call needs more, held by one call at a time.
+class Workspace {
+  public:
+    float* acquire(size_t floats) {
+        if (floats > floats_) {
+            if (ptr_) cudaFree(ptr_);
+            ptr_ = nullptr;
+            floats_ = 0;
+            check(cudaMalloc(&ptr_, floats * sizeof(float)), "cudaMalloc (workspace)");
+            floats_ = floats;
+        }
+        return static_cast<float*>(ptr_);
+    }
+    std::mutex& mutex() { return mutex_; }
+
+  private:
+    void* ptr_ = nullptr;
+    size_t floats_ = 0;
+    std::mutex mutex_;
+};
+
+Workspace& workspace() {
+    static Workspace* w = new Workspace;  // never destroyed: the driver may be gone at exit
+    return *w;
+}
+
+unsigned blocks_for(int64_t n, int threads) { return static_cast<unsigned>((n + threads - 1) / threads); }
+
+}  // namespace
+
+bool cuda_device_available() {
+    int n = 0;
+    return cudaGetDeviceCount(&n) == cudaSuccess && n > 0;
+}
+
+void compute_cuda(const HeightField& field, const Direction* directions, int n_directions,
+                  const SweepOptions& options, const Outputs& out, void* stream_handle,
+                  CudaStats* stats) {
+    cudaStream_t stream = static_cast<cudaStream_t>(stream_handle);
+    const int64_t rows = field.rows, cols = field.cols, plane = rows * cols;
+    const int near = std::max(0, options.near_field);
+    bool want[kSumPlanes];
+    wanted_sums(out, want);
+    const bool normals = out.ambient_occlusion || out.bent_normals;
+
+    std::vector<DirectionLaunch> launches(n_directions);
+    bool any_transposed = false;
+    int n_transposed = 0;
+    int64_t max_warps = 1;
+    for (int d = 0; d < n_directions; ++d) {
+        SweepFrame f = make_sweep_frame(directions[d].azimuth, rows, cols, field.dx, field.dy);
+        DirectionLaunch& dl = launches[d];
+        dl.layout = f.major_is_col ? 1 : 0;
+        if (dl.layout == 1) {
+            f = f.over_transposed(rows, cols);
+            any_transposed = true;
+            ++n_transposed;
+        }
+        dl.frame = f;
+        dl.terms = direction_terms(f, directions[d]);
+        dl.first_gap = first_gap(f);
+        dl.n_warps = (f.n_minor - dl.first_gap + kGapsPerWarp - 1) / kGapsPerWarp;
+        max_warps = std::max(max_warps, dl.n_warps);
+    }
+    const int n_layouts = any_transposed ? 2 : 1;
+
+    // Directions run in batches whose hulls fit the memory left.
+    const int64_t capacity = std::max(rows, cols) + 1;
+    const size_t hull_floats_per_direction = static_cast<size_t>(max_warps) * capacity * kWarp * 2;
+    int n_sums = 0;
+    for (bool w : want) n_sums += w;
+    const size_t plane_floats = static_cast<size_t>(plane);
+    const size_t fixed_floats = (any_transposed ? plane_floats : 0) +
+                                (normals ? 3 * n_layouts * plane_floats : 0) +
+                                static_cast<size_t>(n_sums) * n_layouts * plane_floats;
+    const size_t per_direction_floats =
+        hull_floats_per_direction + (out.horizon && any_transposed ? plane_floats : 0);
+    std::lock_guard<std::mutex> hold(workspace().mutex());
+    size_t free_bytes = 0, total_bytes = 0;
+    check(cudaMemGetInfo(&free_bytes, &total_bytes), "cudaMemGetInfo");
+    const size_t budget_floats = (free_bytes / 2) / sizeof(float);
+    int batch = static_cast<int>(std::min<size_t>(
+        n_directions, std::max<size_t>(1, budget_floats > fixed_floats
+                                              ? (budget_floats - fixed_floats) / per_direction_floats
+                                              : 1)));
+    // The launch descriptors go last, 256-byte aligned.
+    const size_t launch_at = (fixed_floats + batch * per_direction_floats + 63) / 64 * 64;
+    const size_t launch_floats = (sizeof(DirectionLaunch) * batch + 255) / 256 * 64;
+    float* scratch = workspace().acquire(launch_at + launch_floats);
+    float* z_t = any_transposed ? scratch : nullptr;
+    float* grads = normals ? scratch + (any_transposed ? plane_floats : 0) : nullptr;
+    float* sums = scratch + (any_transposed ? plane_floats : 0) +
+                  (normals ? 3 * n_layouts * plane_floats : 0);
+    float* hull_pool = scratch + fixed_floats;
+    float* horizon_t = out.horizon && any_transposed
+                           ? hull_pool + static_cast<size_t>(batch) * hull_floats_per_direction
+                           : nullptr;
+    DeviceLayout lay[2];
+    lay[0].z = field.z;
+    lay[1].z = z_t;
+    for (int l = 0, used = 0; l < n_layouts; ++l) {
+        if (normals) {
+            float* g = grads + 3 * l * plane;
+            lay[l].grad_east = g;
+            lay[l].grad_north = g + plane;
+            lay[l].normal_up = g + 2 * plane;
+        }
+        for (int s = 0; s < kSumPlanes; ++s)
+            if (want[s]) lay[l].sums[s] = sums + (used++) * plane;
+    }
+    if (n_sums)
+        check(cudaMemsetAsync(sums, 0, n_sums * n_layouts * plane * sizeof(float), stream),
+              "memset");
+    if (normals) {
+        normal_kernel<<<blocks_for(plane, 256), 256, 0, stream>>>(
+            field.z, rows, cols, field.dx, field.dy, const_cast<float*>(lay[0].grad_east),
+            const_cast<float*>(lay[0].grad_north), const_cast<float*>(lay[0].normal_up));
+    }
+    if (any_transposed) {
+        transpose(field.z, rows, cols, z_t, stream);
+        if (normals)
+            for (int i = 0; i < 3; ++i)
+                transpose(grads + i * plane, rows, cols, grads + (3 + i) * plane, stream);
+    }
+
+    DirectionLaunch* launches_dev = reinterpret_cast<DirectionLaunch*>(scratch + launch_at);
+    std::vector<DirectionLaunch> chunk(batch);
+    for (int d0 = 0; d0 < n_directions; d0 += batch) {
+        const int n = std::min(batch, n_directions - d0);
+        for (int i = 0; i < n; ++i) {
+            chunk[i] = launches[d0 + i];
+            if (out.horizon)
+                chunk[i].horizon = chunk[i].layout == 1 ? horizon_t + i * plane
+                                                        : out.horizon + (d0 + i) * plane;
+        }
+        check(cudaMemcpyAsync(launches_dev, chunk.data(), sizeof(DirectionLaunch) * n,
+                              cudaMemcpyHostToDevice, stream), "copy directions");
+        const dim3 grid(blocks_for(max_warps, kWarpsPerBlock), static_cast<unsigned>(n));
+        sweep_kernel<<<grid, kWarp * kWarpsPerBlock, 0, stream>>>(
+            launches_dev, lay[0], lay[1], near, hull_pool, capacity, max_warps);
+        check(cudaGetLastError(), "sweep_kernel launch");
+        if (out.horizon)
+            for (int i = 0; i < n; ++i)
+                if (chunk[i].layout == 1)
+                    transpose(horizon_t + i * plane, cols, rows, out.horizon + (d0 + i) * plane,
+                              stream);
+        // The launch array is reused by the next batch: wait for this one to read it.
+        check(cudaStreamSynchronize(stream), "sweep");
+    }
+
+    SumPointers given{}, transposed{};
+    for (int s = 0; s < kSumPlanes; ++s) {
+        given.p[s] = lay[0].sums[s];
+        transposed.p[s] = any_transposed ? lay[1].sums[s] : nullptr;
+    }
+    assemble_kernel<<<blocks_for(plane, 256), 256, 0, stream>>>(field.z, rows, cols, given,
+                                                                 transposed, out, n_directions);
+    check(cudaGetLastError(), "assemble_kernel launch");
+    check(cudaStreamSynchronize(stream), "assemble");
+    if (stats) {
+        stats->direction_batch = batch;
+        stats->scratch_bytes = (fixed_floats + batch * per_direction_floats) * sizeof(float);
+    }
+    (void)n_transposed;
+}
+
+void compute_cuda_host(const HeightField& field, const Direction* directions, int n_directions,
+                       const SweepOptions& options, const Outputs& host_out, CudaStats* stats) {
+    const int64_t plane = field.rows * field.cols;
+    DeviceBuffer z(plane);
+    check(cudaMemcpy(z.get(), field.z, plane * sizeof(float), cudaMemcpyHostToDevice), "copy in");
+    struct Pair {
+        float* host;
+        size_t floats;
+        float* Outputs::*member;
+    };
+    const Pair pairs[] = {
+        {host_out.horizon, static_cast<size_t>(plane) * n_directions, &Outputs::horizon},
+        {host_out.sky_view_factor, static_cast<size_t>(plane), &Outputs::sky_view_factor},
+        {host_out.ambient_occlusion, static_cast<size_t>(plane), &Outputs::ambient_occlusion},
+        {host_out.openness, static_cast<size_t>(plane), &Outputs::openness},
+        {host_out.bent_normals, static_cast<size_t>(plane) * 3, &Outputs::bent_normals},
+        {host_out.sun_visibility, static_cast<size_t>(plane), &Outputs::sun_visibility},
+    };
+    size_t total = 0;
+    for (const Pair& p : pairs) total += p.host ? p.floats : 0;
+    DeviceBuffer outputs(total);
+    Outputs dev_out;
+    size_t at = 0;
+    for (const Pair& p : pairs)
+        if (p.host) {
+            dev_out.*(p.member) = outputs.get() + at;
+            at += p.floats;
+        }
+    HeightField dev_field = field;
+    dev_field.z = z.get();
+    compute_cuda(dev_field, directions, n_directions, options, dev_out, nullptr, stats);
+    for (const Pair& p : pairs)
+        if (p.host)
+            check(cudaMemcpy(p.host, dev_out.*(p.member), p.floats * sizeof(float),
+                             cudaMemcpyDeviceToHost), "copy out");
+}
+
+}  // namespace hfao

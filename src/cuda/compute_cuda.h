@@ -1,0 +1,30 @@
+// The CUDA backend's entry points (compute_cuda.cu), and their stub when hfao is
+// built without a CUDA toolkit (compute_cuda_stub.cpp).
+#pragma once
+
+#include <stddef.h>
+
+#include "hfao/hfao.h"
+
+namespace hfao {
+
+struct CudaStats {
+    int direction_batch = 0;   // directions per launch
+    size_t scratch_bytes = 0;  // device memory the call allocated besides its inputs/outputs
+};
+
+// True when this build has the CUDA backend and a GPU is usable.
+bool cuda_device_available();
+
+// The sweep on the GPU. `field.z` and every output pointer are device pointers;
+// runs on `stream` (a cudaStream_t; null: the default stream) and returns when done.
+// Throws std::runtime_error naming the failing CUDA call.
+void compute_cuda(const HeightField& field, const Direction* directions, int n_directions,
+                  const SweepOptions& options, const Outputs& outputs, void* stream,
+                  CudaStats* stats);
+
+// Same, from and to host memory (copies in, computes, copies out).
+void compute_cuda_host(const HeightField& field, const Direction* directions, int n_directions,
+                       const SweepOptions& options, const Outputs& outputs, CudaStats* stats);
+
+}  // namespace hfao

@@ -1,0 +1,25 @@
+// Built instead of compute_cuda.cu when no CUDA toolkit is found: the backend is
+// absent, and says so.
+#include <stdexcept>
+
+#include "compute_cuda.h"
+
+namespace hfao {
+
+bool cuda_device_available() { return false; }
+
+static void absent() {
+    throw std::runtime_error("hfao was built without CUDA (no nvcc found at build time)");
+}
+
+void compute_cuda(const HeightField&, const Direction*, int, const SweepOptions&, const Outputs&,
+                  void*, CudaStats*) {
+    absent();
+}
+
+void compute_cuda_host(const HeightField&, const Direction*, int, const SweepOptions&,
+                       const Outputs&, CudaStats*) {
+    absent();
+}
+
+}  // namespace hfao

@@ -1,0 +1,84 @@
+"""The CUDA backend equals the CPU backend (within 1e-5) on every quantity.
+
+Runs only where a GPU is usable (the CUDA build and a device); skips elsewhere.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import CROPS, load_crop
+
+import hfao
+
+pytestmark = pytest.mark.skipif(not hfao.cuda_available(), reason="no usable CUDA GPU")
+
+ALL = ("svf", "ao", "openness", "horizon", "bent_normals", "negative_openness", "shadow")
+SUN = dict(sun_azimuth=2.2, sun_elevation=0.35, sun_radius=0.01)
+TOL = 1e-5
+
+
+def assert_backends_agree(z, cell, directions, quantities=ALL):
+    cpu = hfao.compute(z, quantities, cell_size=cell, directions=directions, backend="cpu", **SUN)
+    gpu = hfao.compute(z, quantities, cell_size=cell, directions=directions, backend="cuda", **SUN)
+    for q in quantities:
+        assert isinstance(gpu[q], np.ndarray) and gpu[q].shape == cpu[q].shape
+        np.testing.assert_array_equal(np.isnan(gpu[q]), np.isnan(cpu[q]), err_msg=q)
+        np.testing.assert_allclose(gpu[q], cpu[q], atol=TOL, rtol=0, equal_nan=True, err_msg=q)
+
+
+@pytest.mark.parametrize("name", CROPS)
+def test_cuda_equals_cpu_on_the_real_crops(name):
+    z, cell = load_crop(name)
+    assert_backends_agree(z, cell, 32)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_cuda_equals_cpu_on_fresh_random_fields(seed):
+    rng = np.random.default_rng()  # fresh inputs every run
+    rows, cols = rng.integers(40, 300, size=2)
+    z = np.cumsum(np.cumsum(rng.normal(size=(rows, cols)), 0), 1).astype(np.float32)
+    z[rng.random(z.shape) < 0.01] = np.nan
+    cell = tuple(rng.uniform(0.5, 3.0, size=2))
+    assert_backends_agree(z, cell, int(rng.integers(3, 70)))
+
+
+def test_cuda_writes_every_output_texel():
+    z, cell = load_crop("slovenia_lidar")
+    out = hfao.compute(z, ALL, cell_size=cell, directions=16, backend="cuda", **SUN)
+    for q in ALL:
+        assert np.isfinite(out[q]).all(), q
+
+
+def test_auto_backend_picks_cuda_when_a_gpu_is_usable():
+    from hfao import _backends
+
+    assert _backends.resolve("auto") == "cuda"
+
+
+try:
+    import cupy
+except ImportError:  # CuPy is optional: numpy in, numpy out works without it
+    cupy = None
+needs_cupy = pytest.mark.skipif(cupy is None, reason="CuPy is not installed")
+
+
+@needs_cupy
+def test_cupy_in_cupy_out_on_the_current_stream():
+    z, cell = load_crop("minnesota_lidar")
+    want = hfao.compute(z, ("svf", "ao"), cell_size=cell, directions=24, backend="cpu")
+    stream = cupy.cuda.Stream(non_blocking=True)
+    with stream:
+        zd = cupy.asarray(z)
+        got = hfao.compute(zd, ("svf", "ao"), cell_size=cell, directions=24, backend="cuda")
+        assert isinstance(got["svf"], cupy.ndarray)
+        host = {q: cupy.asnumpy(v, stream=stream) for q, v in got.items()}
+    stream.synchronize()
+    for q in want:
+        np.testing.assert_allclose(host[q], want[q], atol=TOL, rtol=0, err_msg=q)
+
+
+@needs_cupy
+def test_cupy_input_with_a_cpu_backend_is_refused():
+    with pytest.raises(TypeError, match="CuPy"):
+        hfao.compute(cupy.zeros((8, 8)), ("svf",), backend="cpu")
