@@ -96,11 +96,15 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=20)
     ap.add_argument("--march-max", type=int, default=4096, help="largest size for march R=64")
     ap.add_argument("--march-full-max", type=int, default=1024, help="largest for full radius")
+    ap.add_argument("--near-field", type=int, default=hfao.DEFAULT_NEAR_FIELD)
     ap.add_argument("--out", type=Path)
     args = ap.parse_args()
     dev = cp.cuda.runtime.getDeviceProperties(cp.cuda.Device().id)
     name = dev["name"].decode() if isinstance(dev["name"], bytes) else dev["name"]
-    print(f"GPU {name}, hfao {hfao.__version__}, D={args.directions}, SVF+AO, full radius\n")
+    print(
+        f"GPU {name}, hfao {hfao.__version__}, D={args.directions}, SVF+AO, full radius, "
+        f"near field {args.near_field}\n"
+    )
     march = cp.RawKernel(MARCH_SOURCE, "march")
     rows = []
     D = args.directions
@@ -129,7 +133,7 @@ def main() -> None:
                 None,
                 None,
                 None,
-                near_field=hfao.DEFAULT_NEAR_FIELD,
+                near_field=args.near_field,
                 stream=cp.cuda.get_current_stream().ptr,
             )
 
@@ -150,9 +154,14 @@ def main() -> None:
             None,
             None,
             None,
-            near_field=hfao.DEFAULT_NEAR_FIELD,
+            near_field=args.near_field,
         )
-        t_api = time_ms(lambda: hfao.compute(zd, ("svf", "ao"), directions=D, backend="cuda"), reps)
+        t_api = time_ms(
+            lambda: hfao.compute(
+                zd, ("svf", "ao"), directions=D, backend="cuda", near_field=args.near_field
+            ),
+            reps,
+        )
         t_in = time_ms(lambda: cp.asarray(z), reps)
         t_out = time_ms(lambda: (svf.get(), ao.get()), reps)
         steps = n * n * D
@@ -190,7 +199,12 @@ def main() -> None:
                 row[key] = time_ms(launch, max(3, reps // 4) if radius > 64 else reps)
         rows.append(row)
         # The sweep is exact where the march samples the same surface: check agreement.
-        cpu_check = n <= 1024 and hfao.compute(z, ("svf",), directions=D, backend="cpu")["svf"]
+        cpu_check = (
+            n <= 1024
+            and hfao.compute(z, ("svf",), directions=D, backend="cpu", near_field=args.near_field)[
+                "svf"
+            ]
+        )
         if cpu_check is not False:
             row["max_abs_vs_cpu"] = float(np.abs(svf.get() - cpu_check).max())
     print(

@@ -163,8 +163,8 @@ nb::ndarray<nb::numpy, float> hull_horizons(const F32& profile, const F32& query
     if (skip < 0) throw nb::value_error("skip must be >= 0");
     std::vector<float> pos(n + 1), height(n + 1);
     hfao::HullStack<hfao::ScalarLanes> hull;
-    hull.pos = pos.data();
-    hull.height = height.data();
+    hull.store.pos = pos.data();
+    hull.store.height = height.data();
     hull.clear();
     float* result = new float[n > 0 ? n : 1];
     nb::capsule owner(result, [](void* p) noexcept { delete[] static_cast<float*>(p); });

@@ -13,18 +13,18 @@
 namespace hfao {
 
 // Vertices are stored farthest first: slot 0 holds the farthest sample, size-1 the
-// nearest; slot j of lane l lives at L::slot(j) in `pos` and `height`. Positions are
-// major-axis texel indices, heights are in height units. Each lane needs room for
-// every sample its line pushes: the stack never drops a vertex. The two nearest
-// vertices are also kept in registers, where most pushes and queries end.
+// nearest; where slot j of each lane lives is the lanes' business (L::HullStore,
+// L::read_vertex, L::write_vertex). Positions are major-axis texel indices,
+// heights are in height units. Each lane needs room for every sample its line
+// pushes: the stack never drops a vertex. The two nearest vertices are also kept
+// in registers, where most pushes and queries end.
 template <class L>
 struct HullStack {
     using F = typename L::F;
     using I = typename L::I;
     using M = typename L::M;
 
-    float* pos = nullptr;
-    float* height = nullptr;
+    typename L::HullStore store;
     I size;
     F top_pos, top_height;    // vertex size-1, when size >= 1
     F next_pos, next_height;  // vertex size-2, when size >= 2
@@ -49,13 +49,9 @@ struct HullStack {
             top_pos = L::select(pop, next_pos, top_pos);
             top_height = L::select(pop, next_height, top_height);
             const M refill = L::mask_and(pop, size >= two);
-            const I below = L::slot(size - two);
-            next_pos = L::gather(pos, below, refill, next_pos);
-            next_height = L::gather(height, below, refill, next_height);
+            L::read_vertex(store, size - two, refill, &next_pos, &next_height);
         }
-        const I at = L::slot(size);
-        L::scatter(pos, at, valid, P);
-        L::scatter(height, at, valid, z);
+        L::write_vertex(store, size, valid, P, z);
         next_pos = L::select(valid, top_pos, next_pos);
         next_height = L::select(valid, top_height, next_height);
         top_pos = L::select(valid, P, top_pos);
@@ -66,11 +62,10 @@ struct HullStack {
     // Seen from (p, z): is vertex i-1 above the ray through vertex i (i >= 1)?
     HFAO_HD M farther_is_higher(I i, float p, F z, M m) const {
         const F P = L::splat(p);
-        const I si = L::slot(i), sj = L::slot(i - L::splat_int(1));
-        const F zero = L::splat(0.0f);
-        const F pi = L::gather(pos, si, m, zero) - P, zi = L::gather(height, si, m, zero) - z;
-        const F pj = L::gather(pos, sj, m, zero) - P, zj = L::gather(height, sj, m, zero) - z;
-        return L::mask_and(m, zj * pi > zi * pj);
+        F pi = L::splat(0.0f), zi = pi, pj = pi, zj = pi;
+        L::read_vertex(store, i, m, &pi, &zi);
+        L::read_vertex(store, i - L::splat_int(1), m, &pj, &zj);
+        return L::mask_and(m, (zj - z) * (pi - P) > (zi - z) * (pj - P));
     }
 
     // Steepest rise per major step seen from (p, z), p nearer than every vertex;
@@ -111,9 +106,8 @@ struct HullStack {
             lo = L::select_int(L::mask_and(bisect, L::mask_not(higher)), mid, lo);
             bisect = L::mask_and(bisect, lo < hi);
         }
-        const I at = L::slot(lo);
-        const F best_pos = L::gather(pos, at, beyond_top, top_pos);
-        const F best_height = L::gather(height, at, beyond_top, top_height);
+        F best_pos = top_pos, best_height = top_height;
+        L::read_vertex(store, lo, beyond_top, &best_pos, &best_height);
         return L::select(any_vertex, (best_height - z) / (best_pos - P), L::splat(kNoHorizon));
     }
 };

@@ -44,12 +44,23 @@ struct ScalarLanes {
     static HFAO_HD void add(float* base, int64_t /*step*/, M m, F v) {
         if (m) base[0] += v;
     }
-    // Hull storage: slot j of lane l lives at j * kWidth + l.
-    static HFAO_HD F gather(const float* base, I slot, M m, F fallback) {
-        return m ? base[slot] : fallback;
+    // Hull storage: one array per coordinate, slot j at index j.
+    struct HullStore {
+        float* pos = nullptr;
+        float* height = nullptr;
+    };
+    // Vertex `slot` of the lanes in m into *p and *h (others keep theirs).
+    static HFAO_HD void read_vertex(const HullStore& s, I slot, M m, F* p, F* h) {
+        if (m) {
+            *p = s.pos[slot];
+            *h = s.height[slot];
+        }
     }
-    static HFAO_HD void scatter(float* base, I slot, M m, F v) {
-        if (m) base[slot] = v;
+    static HFAO_HD void write_vertex(const HullStore& s, I slot, M m, F p, F h) {
+        if (m) {
+            s.pos[slot] = p;
+            s.height[slot] = h;
+        }
     }
     // Lanes moved up by one: lane 0 takes `first`, lane l takes lane l-1.
     static HFAO_HD F shift_in(F /*v*/, float first) { return first; }
@@ -58,7 +69,6 @@ struct ScalarLanes {
     static HFAO_HD M mask_or(M a, M b) { return a || b; }
     static HFAO_HD M mask_not(M a) { return !a; }
     static HFAO_HD M lane_range(int64_t first, int64_t last) { return first <= 0 && 0 <= last; }
-    static HFAO_HD I slot(I j) { return j; }
     static HFAO_HD I half(I a) { return a >> 1; }
 };
 

@@ -84,11 +84,20 @@ struct Avx512Lanes {
     static void add(float* base, int64_t step, M m, F v) {
         store(base, step, m, load(base, step, m, 0.0f) + v);
     }
-    static F gather(const float* base, I slot, M m, F fallback) {
-        return _mm512_mask_i32gather_ps(fallback.v, m, slot.v, base, 4);
+    // Hull storage: one array per coordinate, slot j of lane l at 16 j + l.
+    struct HullStore {
+        float* pos = nullptr;
+        float* height = nullptr;
+    };
+    static void read_vertex(const HullStore& s, I slot, M m, F* p, F* h) {
+        const __m512i at = _mm512_add_epi32(_mm512_slli_epi32(slot.v, 4), lane_index().v);
+        p->v = _mm512_mask_i32gather_ps(p->v, m, at, s.pos, 4);
+        h->v = _mm512_mask_i32gather_ps(h->v, m, at, s.height, 4);
     }
-    static void scatter(float* base, I slot, M m, F v) {
-        _mm512_mask_i32scatter_ps(base, m, slot.v, v.v, 4);
+    static void write_vertex(const HullStore& s, I slot, M m, F p, F h) {
+        const __m512i at = _mm512_add_epi32(_mm512_slli_epi32(slot.v, 4), lane_index().v);
+        _mm512_mask_i32scatter_ps(s.pos, m, at, p.v, 4);
+        _mm512_mask_i32scatter_ps(s.height, m, at, h.v, 4);
     }
     static F shift_in(F v, float first) {
         // [first, v0, ..., v14]: take lane 15 of `first` then lanes 0..14 of v.
@@ -109,7 +118,6 @@ struct Avx512Lanes {
         if (first > last) return 0;
         return static_cast<M>(((1u << (last - first + 1)) - 1u) << first);
     }
-    static I slot(I j) { return _mm512_add_epi32(_mm512_slli_epi32(j.v, 4), lane_index().v); }
     static I half(I a) { return _mm512_srli_epi32(a.v, 1); }
 };
 

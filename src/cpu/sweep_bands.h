@@ -44,8 +44,8 @@ void sweep_band(const float* z, const SweepFrame& f, const DirectionTerms& terms
     HullStack<L> hulls[kGroups];
     int64_t first = f.n_major, last = -1;  // the columns any line of the band visits
     for (int64_t g = 0; g < kGroups; ++g) {
-        hulls[g].pos = storage.pos + g * storage.capacity * W;
-        hulls[g].height = storage.height + g * storage.capacity * W;
+        hulls[g].store.pos = storage.pos + g * storage.capacity * W;
+        hulls[g].store.height = storage.height + g * storage.capacity * W;
         hulls[g].clear();
     }
     for (int64_t i = 0; i < lines_per_band<L>(); ++i) {

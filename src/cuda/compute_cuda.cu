@@ -40,36 +40,41 @@ struct DeviceLayout {
     float* sums[kSumPlanes] = {};
 };
 
-// One direction of a launch.
+// One direction of a launch, with the planes of its layout.
 struct DirectionLaunch {
     SweepFrame frame;
     DirectionTerms terms;
+    DeviceLayout planes;
     int layout = 0;            // 0: as given, 1: transposed
     int64_t first_gap = 0;     // first gap of the sweep
     int64_t n_warps = 0;       // warps that cover its gaps
     float* horizon = nullptr;  // its horizon plane (in its layout), or null
 };
 
-__global__ void sweep_kernel(const DirectionLaunch* __restrict__ launches, DeviceLayout given,
-                             DeviceLayout transposed, int near, float* __restrict__ hull_pool,
-                             int64_t capacity, int64_t warps_per_direction) {
+__global__ void __launch_bounds__(kWarp * kWarpsPerBlock)
+    sweep_kernel(const DirectionLaunch* __restrict__ launches, int near,
+                 float* __restrict__ hull_pool, int64_t capacity, int64_t warps_per_direction) {
     const DirectionLaunch& dl = launches[blockIdx.y];
     const int lane = threadIdx.x % kWarp;
     const int64_t warp = static_cast<int64_t>(blockIdx.x) * kWarpsPerBlock + threadIdx.x / kWarp;
     if (warp >= dl.n_warps) return;  // whole warps leave together
     const SweepFrame& f = dl.frame;
-    const DeviceLayout& lay = dl.layout == 1 ? transposed : given;
+    const DeviceLayout& lay = dl.planes;
     QuantityBuffers q = sum_buffers(lay.sums, lay.grad_east, lay.grad_north, lay.normal_up);
     q.horizon = dl.horizon;
     const float* z = lay.z;
 
     const int64_t k0 = dl.first_gap + warp * kGapsPerWarp;  // lane 0's line
     const int64_t k = k0 + lane;
+    // The hull's two tiers: shared memory for its first slots, then the pool.
+    __shared__ float shared_hulls[2 * CudaLanes::kSharedSlots * kWarp * kWarpsPerBlock];
     HullStack<L> hull;
     const int64_t slab = (static_cast<int64_t>(blockIdx.y) * warps_per_direction + warp) *
                          capacity * kWarp;
-    hull.pos = hull_pool + 2 * slab + lane;
-    hull.height = hull_pool + 2 * slab + capacity * kWarp + lane;
+    hull.store.shared = shared_hulls + threadIdx.x;
+    hull.store.shared_stride = kWarp * kWarpsPerBlock;
+    hull.store.global = hull_pool + 2 * slab + lane;
+    hull.store.global_height = capacity * kWarp;
     hull.clear();
 
     // The columns any line of the warp visits.
@@ -279,6 +284,7 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
         const int n = std::min(batch, n_directions - d0);
         for (int i = 0; i < n; ++i) {
             chunk[i] = launches[d0 + i];
+            chunk[i].planes = lay[chunk[i].layout];
             if (out.horizon)
                 chunk[i].horizon = chunk[i].layout == 1 ? horizon_t + i * plane
                                                         : out.horizon + (d0 + i) * plane;
@@ -286,8 +292,8 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
         check(cudaMemcpyAsync(launches_dev, chunk.data(), sizeof(DirectionLaunch) * n,
                               cudaMemcpyHostToDevice, stream), "copy directions");
         const dim3 grid(blocks_for(max_warps, kWarpsPerBlock), static_cast<unsigned>(n));
-        sweep_kernel<<<grid, kWarp * kWarpsPerBlock, 0, stream>>>(
-            launches_dev, lay[0], lay[1], near, hull_pool, capacity, max_warps);
+        sweep_kernel<<<grid, kWarp * kWarpsPerBlock, 0, stream>>>(launches_dev, near, hull_pool,
+                                                                    capacity, max_warps);
         check(cudaGetLastError(), "sweep_kernel launch");
         if (out.horizon)
             for (int i = 0; i < n; ++i)
