@@ -25,15 +25,21 @@ def height_field(z, z_scale: float):
         raise ValueError(f"height field is empty (shape {arr.shape})")
     if arr.shape[0] < 2 or arr.shape[1] < 2:
         raise ValueError(f"height field must be at least 2x2 texels, got shape {arr.shape}")
-    out = xp.ascontiguousarray(arr, dtype=xp.float64) * float(z_scale)
+    # One float32 copy, scaled in place: no float64 temporaries of a large field.
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = xp.array(arr, dtype=xp.float32, order="C", copy=True)
+        if z_scale != 1.0:
+            out *= xp.float32(z_scale)
     if bool(xp.isinf(out).any()):
-        raise ValueError("height field contains infinite values (use NaN for nodata)")
+        if arr.dtype.kind == "f" and bool(xp.isinf(arr).any()):
+            raise ValueError("height field contains infinite values (use NaN for nodata)")
+        raise ValueError("height field values overflow float32 (undeclared nodata value?)")
     finite = xp.isfinite(out)
     if not bool(finite.any()):
         raise ValueError("height field has no valid cells (all NaN)")
     if float(xp.abs(out[finite]).max()) > 1e30:
         raise ValueError("height field values overflow float32 (undeclared nodata value?)")
-    return xp.ascontiguousarray(out.astype(xp.float32))
+    return out
 
 
 def positive_number(value, name: str) -> float:

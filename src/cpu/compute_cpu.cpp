@@ -6,14 +6,8 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdlib>
-#include <cstring>
 #include <memory>
 #include <vector>
-
-#if defined(__linux__)
-#include <sys/mman.h>
-#endif
 
 #include "../core/layouts.h"
 #include "../core/sweep_frame.h"
@@ -24,33 +18,16 @@
 namespace hfao {
 namespace {
 
-// A plane of floats on huge pages where the system offers them: every column step
-// of a sweep lands on a new row of each plane, a page apart, and with 4 KiB pages
-// the address translations (not the data) become the bottleneck.
+// A plane of floats, uninitialised (the threads that use it write it first).
 class Plane {
   public:
     Plane() = default;
-    explicit Plane(int64_t n) : size_(n) {
-        constexpr size_t kHuge = size_t(2) << 20;
-        const size_t bytes = ((static_cast<size_t>(n) * sizeof(float) + kHuge - 1) / kHuge) * kHuge;
-        data_.reset(static_cast<float*>(std::aligned_alloc(kHuge, bytes)));
-        if (!data_) throw std::bad_alloc();
-#if defined(__linux__) && defined(MADV_HUGEPAGE)
-        madvise(data_.get(), bytes, MADV_HUGEPAGE);
-#endif
-    }
+    explicit Plane(int64_t n) : data_(new float[static_cast<size_t>(n)]) {}
     float* data() { return data_.get(); }
-    const float* data() const { return data_.get(); }
-    float& operator[](int64_t i) { return data_.get()[i]; }
-    float operator[](int64_t i) const { return data_.get()[i]; }
-    bool empty() const { return size_ == 0; }
+    float& operator[](int64_t i) { return data_[i]; }
 
   private:
-    struct Free {
-        void operator()(float* p) const { std::free(p); }
-    };
-    std::unique_ptr<float, Free> data_;
-    int64_t size_ = 0;
+    std::unique_ptr<float[]> data_;
 };
 
 // The per-texel planes of one storage layout.
@@ -102,7 +79,7 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
     const int n_layouts = any_transposed ? 2 : 1;
     LayoutPlanes layout[2];
     for (int l = 0; l < n_layouts; ++l) {
-        layout[l].z = Plane(plane);
+        if (l == 1) layout[l].z = Plane(plane);  // layout 0 reads the input itself
         if (normals)
             for (Plane* v : {&layout[l].grad_east, &layout[l].grad_north, &layout[l].normal_up})
                 *v = Plane(plane);
@@ -119,7 +96,6 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
         // First touch by the threads that will use them; sums start at zero.
 #pragma omp for schedule(static)
         for (int64_t t = 0; t < plane; ++t) {
-            layout[0].z[t] = z[t];
             for (int l = 0; l < n_layouts; ++l)
                 for (float* sum : layout[l].sum_ptrs)
                     if (sum) sum[t] = 0.0f;
@@ -150,6 +126,7 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
             const int l = f.major_is_col ? 1 : 0;
             if (l == 1) f = f.over_transposed(rows, cols);
             LayoutPlanes& lp = layout[l];
+            const float* zl = l == 1 ? lp.z.data() : z;
             QuantityBuffers q = sum_buffers(lp.sum_ptrs, lp.grad_east.data(),
                                             lp.grad_north.data(), lp.normal_up.data());
             if (out.horizon)
@@ -157,10 +134,9 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
             const DirectionTerms terms = direction_terms(f, directions[d]);
             const int64_t gap0 = first_gap(f), n_gaps = f.n_minor - gap0;
             if (wide)
-                sweep_direction_wide(lp.z.data(), f, terms, q, near, gap0, n_gaps, storage);
+                sweep_direction_wide(zl, f, terms, q, near, gap0, n_gaps, storage);
             else
-                sweep_direction<ScalarLanes>(lp.z.data(), f, terms, q, near, gap0, n_gaps,
-                                             storage);
+                sweep_direction<ScalarLanes>(zl, f, terms, q, near, gap0, n_gaps, storage);
             if (out.horizon && l == 1)  // back from the transposed layout
                 transpose(horizon_transposed.data(), cols, rows, out.horizon + d * plane);
         }
