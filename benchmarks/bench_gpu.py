@@ -97,13 +97,14 @@ def main() -> None:
     ap.add_argument("--march-max", type=int, default=4096, help="largest size for march R=64")
     ap.add_argument("--march-full-max", type=int, default=1024, help="largest for full radius")
     ap.add_argument("--near-field", type=int, default=hfao.DEFAULT_NEAR_FIELD)
+    ap.add_argument("--svf-only", action="store_true", help="time the sweep for SVF alone")
     ap.add_argument("--out", type=Path)
     args = ap.parse_args()
     dev = cp.cuda.runtime.getDeviceProperties(cp.cuda.Device().id)
     name = dev["name"].decode() if isinstance(dev["name"], bytes) else dev["name"]
     print(
         f"GPU {name}, hfao {hfao.__version__}, D={args.directions}, SVF+AO, full radius, "
-        f"near field {args.near_field}\n"
+        f"near field {args.near_field}{', SVF only' if args.svf_only else ''}\n"
     )
     march = cp.RawKernel(MARCH_SOURCE, "march")
     rows = []
@@ -117,8 +118,10 @@ def main() -> None:
         sweep = _backends.Sweep.uniform(D)
         field = hfao._validate.height_field(zd, 1.0)
 
+        outputs = dict(sky_view_factor=svf, ambient_occlusion=None if args.svf_only else ao)
+
         def run_sweep():
-            hfao._core.sweep_cuda(
+            return hfao._core.sweep_cuda(
                 field,
                 1.0,
                 1.0,
@@ -128,8 +131,8 @@ def main() -> None:
                 sweep.sun_high,
                 sweep.sun_weight,
                 None,
-                svf,
-                ao,
+                outputs["sky_view_factor"],
+                outputs["ambient_occlusion"],
                 None,
                 None,
                 None,
@@ -139,26 +142,14 @@ def main() -> None:
 
         reps = max(3, args.repeat * 1024 * 1024 // (n * n))
         t_sweep = time_ms(run_sweep, reps)
-        info = hfao._core.sweep_cuda(
-            field,
-            1.0,
-            1.0,
-            sweep.azimuths,
-            sweep.weights,
-            sweep.sun_low,
-            sweep.sun_high,
-            sweep.sun_weight,
-            None,
-            svf,
-            ao,
-            None,
-            None,
-            None,
-            near_field=args.near_field,
-        )
+        info = run_sweep()
         t_api = time_ms(
             lambda: hfao.compute(
-                zd, ("svf", "ao"), directions=D, backend="cuda", near_field=args.near_field
+                zd,
+                ("svf",) if args.svf_only else ("svf", "ao"),
+                directions=D,
+                backend="cuda",
+                near_field=args.near_field,
             ),
             reps,
         )

@@ -46,6 +46,7 @@ HFAO_HD ColumnStep column_step(const SweepFrame& f, int64_t a) {
 // Columns [*first, *last] in which line k is the lower line of a gap texel (gap k)
 // or the upper one (gap k-1): where 0 <= k - 1 + ceil(s*a) and k + ceil(s*a) <= n_minor.
 // Rounded outwards; callers check each texel anyway. Empty when *first > *last.
+// Every sample of the line on the grid lies in these columns too.
 HFAO_HD void line_columns(const SweepFrame& f, int64_t k, int64_t* first, int64_t* last) {
     const double s = f.slope;
     const int64_t n = f.n_major;

@@ -78,7 +78,9 @@ void sweep_band(const float* z, const SweepFrame& f, const DirectionTerms& terms
             for (const char* c = from; c <= to + 63; c += 64) __builtin_prefetch(c);
         }
     };
-    for (int64_t a = f.n_major - 1 + near + 1; a >= first + near + 1; --a) {
+    // A line has samples only in columns where it also has gap texels (<= last), so
+    // the sweep starts where the last visited column's far field begins.
+    for (int64_t a = last + near + 1; a >= first + near + 1; --a) {
         prefetch_column(a - kAhead, line_begin + column_step(f, a - kAhead).floor_sa);
         prefetch_column(a - near - 1 - kAhead,
                         line_begin - 1 + column_step(f, a - near - 1 - kAhead).ceil_sa);

@@ -88,7 +88,9 @@ __global__ void __launch_bounds__(kWarp * kWarpsPerBlock)
     const float per_step_to_slope = static_cast<float>(1.0 / f.step_length);
     const bool owner = lane > 0;  // lane 0's gap belongs to the warp below
     auto from_lane_below = [](float v) { return __shfl_up_sync(0xffffffffu, v, 1); };
-    for (int64_t a = f.n_major - 1 + near + 1; a >= first + near + 1; --a) {
+    // A line has samples only in columns where it also has gap texels (<= last), so
+    // the sweep starts where the last visited column's far field begins.
+    for (int64_t a = last + near + 1; a >= first + near + 1; --a) {
         if (a <= f.n_major - 1) push_samples<L>(z, f, k, a, column_step(f, a), hull);
         const int64_t ap = a - near - 1;
         if (ap > last) continue;
