@@ -83,22 +83,25 @@ def _allocate(shape: tuple, outputs: set, n_dirs: int, xp=np) -> dict:
     return buffers
 
 
-def cpu(z, dx, dy, sweep: Sweep, outputs: set, *, threads: int, near_field: int) -> dict:
-    buffers = _allocate(z.shape, outputs, len(sweep.azimuths))
-    _core.sweep_cpu(
+def _sweep(kernel, z, dx, dy, sweep: Sweep, outputs: set, xp=np, **options) -> dict:
+    """Allocate the outputs and run one of the core's sweeps into them."""
+    buffers = _allocate(z.shape, outputs, len(sweep.azimuths), xp)
+    per_direction = (sweep.azimuths, sweep.weights, sweep.sun_low, sweep.sun_high, sweep.sun_weight)
+    kernel(
         z,
         dx,
         dy,
-        sweep.azimuths,
-        sweep.weights,
-        sweep.sun_low,
-        sweep.sun_high,
-        sweep.sun_weight,
+        *per_direction,
         **{SWEEP_OUTPUTS[k]: buffers.get(k) for k in SWEEP_OUTPUTS},
-        near_field=near_field,
-        threads=threads,
+        **options,
     )
     return buffers
+
+
+def cpu(z, dx, dy, sweep: Sweep, outputs: set, *, threads: int, near_field: int) -> dict:
+    return _sweep(
+        _core.sweep_cpu, z, dx, dy, sweep, outputs, near_field=near_field, threads=threads
+    )
 
 
 def reference(
@@ -118,22 +121,10 @@ def cuda(z, dx, dy, sweep: Sweep, outputs: set, *, threads: int, near_field: int
     current stream, and CuPy arrays come out."""
     del threads
     xp = array_module(z)
-    buffers = _allocate(z.shape, outputs, len(sweep.azimuths), xp)
     stream = xp.cuda.get_current_stream().ptr if xp is not np else 0
-    _core.sweep_cuda(
-        z,
-        dx,
-        dy,
-        sweep.azimuths,
-        sweep.weights,
-        sweep.sun_low,
-        sweep.sun_high,
-        sweep.sun_weight,
-        **{SWEEP_OUTPUTS[k]: buffers.get(k) for k in SWEEP_OUTPUTS},
-        near_field=near_field,
-        stream=stream,
+    return _sweep(
+        _core.sweep_cuda, z, dx, dy, sweep, outputs, xp, near_field=near_field, stream=stream
     )
-    return buffers
 
 
 def cuda_available() -> bool:

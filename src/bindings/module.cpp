@@ -23,14 +23,36 @@ using AnyPlane = nb::ndarray<float, nb::c_contig>;
 using F64 = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
 using F32 = nb::ndarray<const float, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
 
-float* data_or_null(const std::optional<Plane>& p, size_t expected, const char* name) {
-    if (!p) return nullptr;
-    if (p->size() != expected)
-        throw nb::value_error((std::string(name) + ": output buffer has the wrong size").c_str());
-    return p->data();
+// The output pointers of a sweep from its optional arrays, each checked for size
+// and (CUDA) for sitting on the same side as the input.
+template <class Array>
+hfao::Outputs make_outputs(const std::optional<Array>& horizon,
+                           const std::optional<Array>& sky_view_factor,
+                           const std::optional<Array>& ambient_occlusion,
+                           const std::optional<Array>& openness,
+                           const std::optional<Array>& bent_normals,
+                           const std::optional<Array>& sun_visibility, size_t plane,
+                           size_t n_directions, bool on_device) {
+    auto buffer = [&](const std::optional<Array>& p, size_t expected, const char* name) {
+        if (!p) return static_cast<float*>(nullptr);
+        if (p->size() != expected)
+            throw nb::value_error((std::string(name) + ": output buffer has the wrong size").c_str());
+        if ((p->device_type() == nb::device::cuda::value) != on_device)
+            throw nb::value_error("inputs and outputs must all be on the host or all on the GPU");
+        return p->data();
+    };
+    hfao::Outputs out;
+    out.horizon = buffer(horizon, plane * n_directions, "horizon");
+    out.sky_view_factor = buffer(sky_view_factor, plane, "sky_view_factor");
+    out.ambient_occlusion = buffer(ambient_occlusion, plane, "ambient_occlusion");
+    out.openness = buffer(openness, plane, "openness");
+    out.bent_normals = buffer(bent_normals, plane * 3, "bent_normals");
+    out.sun_visibility = buffer(sun_visibility, plane, "sun_visibility");
+    return out;
 }
 
-hfao::HeightField make_field(const Field& z, double dx, double dy) {
+template <class Array>
+hfao::HeightField make_field(const Array& z, double dx, double dy) {
     hfao::HeightField f;
     f.z = z.data();
     f.rows = static_cast<int64_t>(z.shape(0));
@@ -67,13 +89,8 @@ void sweep_cpu(const Field& z, double dx, double dy, const F64& azimuths, const 
         make_directions(azimuths, weights, sun_low, sun_high, sun_weight);
     const size_t n = dirs.size();
     const size_t plane = static_cast<size_t>(field.rows * field.cols);
-    hfao::Outputs out;
-    out.horizon = data_or_null(horizon, plane * n, "horizon");
-    out.sky_view_factor = data_or_null(sky_view_factor, plane, "sky_view_factor");
-    out.ambient_occlusion = data_or_null(ambient_occlusion, plane, "ambient_occlusion");
-    out.openness = data_or_null(openness, plane, "openness");
-    out.bent_normals = data_or_null(bent_normals, plane * 3, "bent_normals");
-    out.sun_visibility = data_or_null(sun_visibility, plane, "sun_visibility");
+    const hfao::Outputs out = make_outputs(horizon, sky_view_factor, ambient_occlusion, openness,
+                                           bent_normals, sun_visibility, plane, n, false);
     hfao::SweepOptions options;
     options.near_field = near_field;
     options.threads = threads;
@@ -91,33 +108,13 @@ nb::dict sweep_cuda(const AnyField& z, double dx, double dy, const F64& azimuths
                     std::optional<AnyPlane> ambient_occlusion, std::optional<AnyPlane> openness,
                     std::optional<AnyPlane> bent_normals, std::optional<AnyPlane> sun_visibility,
                     int near_field, uintptr_t stream) {
-    hfao::HeightField field;
-    field.z = z.data();
-    field.rows = static_cast<int64_t>(z.shape(0));
-    field.cols = static_cast<int64_t>(z.shape(1));
-    field.dx = dx;
-    field.dy = dy;
-    if (field.rows < 2 || field.cols < 2) throw nb::value_error("height field must be at least 2x2");
-    if (!(dx > 0) || !(dy > 0)) throw nb::value_error("cell sizes must be positive");
+    const hfao::HeightField field = make_field(z, dx, dy);
     const bool on_device = z.device_type() == nb::device::cuda::value;
     const std::vector<hfao::Direction> dirs =
         make_directions(azimuths, weights, sun_low, sun_high, sun_weight);
     const size_t n = dirs.size(), plane = static_cast<size_t>(field.rows * field.cols);
-    auto buffer = [&](const std::optional<AnyPlane>& p, size_t expected, const char* name) -> float* {
-        if (!p) return nullptr;
-        if (p->size() != expected)
-            throw nb::value_error((std::string(name) + ": output buffer has the wrong size").c_str());
-        if ((p->device_type() == nb::device::cuda::value) != on_device)
-            throw nb::value_error("inputs and outputs must all be on the host or all on the GPU");
-        return p->data();
-    };
-    hfao::Outputs out;
-    out.horizon = buffer(horizon, plane * n, "horizon");
-    out.sky_view_factor = buffer(sky_view_factor, plane, "sky_view_factor");
-    out.ambient_occlusion = buffer(ambient_occlusion, plane, "ambient_occlusion");
-    out.openness = buffer(openness, plane, "openness");
-    out.bent_normals = buffer(bent_normals, plane * 3, "bent_normals");
-    out.sun_visibility = buffer(sun_visibility, plane, "sun_visibility");
+    const hfao::Outputs out = make_outputs(horizon, sky_view_factor, ambient_occlusion, openness,
+                                           bent_normals, sun_visibility, plane, n, on_device);
     hfao::SweepOptions options;
     options.near_field = near_field;
     hfao::CudaStats stats;
