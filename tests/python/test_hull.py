@@ -40,8 +40,10 @@ def assert_matches_scan(profile, query, skip: int) -> None:
     # (absolute, a few ulps of the largest height per unit position).
     finite = np.concatenate([profile[np.isfinite(profile)], query[np.isfinite(query)]])
     scale = float(np.abs(finite).max()) if finite.size else 0.0
+    # A slope below float32's smallest subnormal rounds to zero.
+    tiny = float(np.finfo(np.float32).smallest_subnormal)
     np.testing.assert_allclose(
-        got[~none], want[~none], rtol=1e-5, atol=8 * F32_EPS * scale, err_msg=f"skip={skip}"
+        got[~none], want[~none], rtol=1e-5, atol=8 * F32_EPS * scale + tiny, err_msg=f"skip={skip}"
     )
 
 
