@@ -50,44 +50,35 @@ def crop():
     return get
 
 
+def _cached_results(crop, backend: str):
+    """name -> dict of `backend`'s quantities for that crop, computed once."""
+    cache: dict = {}
+
+    def get(name: str) -> dict:
+        if name not in cache:
+            z, cell = crop(name)
+            cache[name] = hfao.compute(
+                z,
+                REFERENCE_QUANTITIES,
+                cell_size=cell,
+                directions=REFERENCE_DIRECTIONS,
+                backend=backend,
+            )
+        return cache[name]
+
+    return get
+
+
 @pytest.fixture(scope="session")
 def reference_result(crop):
     """reference_result(name) -> dict of the brute-force reference's quantities.
 
     Computed once per crop per session: the float64 ray march is slow.
     """
-    cache: dict = {}
-
-    def get(name: str) -> dict:
-        if name not in cache:
-            z, cell = crop(name)
-            cache[name] = hfao.compute(
-                z,
-                REFERENCE_QUANTITIES,
-                cell_size=cell,
-                directions=REFERENCE_DIRECTIONS,
-                backend="reference",
-            )
-        return cache[name]
-
-    return get
+    return _cached_results(crop, "reference")
 
 
 @pytest.fixture(scope="session")
 def cpu_result(crop):
     """cpu_result(name) -> dict of the CPU backend's quantities, same settings."""
-    cache: dict = {}
-
-    def get(name: str) -> dict:
-        if name not in cache:
-            z, cell = crop(name)
-            cache[name] = hfao.compute(
-                z,
-                REFERENCE_QUANTITIES,
-                cell_size=cell,
-                directions=REFERENCE_DIRECTIONS,
-                backend="cpu",
-            )
-        return cache[name]
-
-    return get
+    return _cached_results(crop, "cpu")
