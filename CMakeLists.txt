@@ -54,7 +54,7 @@ if(HFAO_CUDA AND CMAKE_CUDA_COMPILER)
   add_library(hfao_cuda STATIC src/cuda/compute_cuda.cu)
   set_target_properties(hfao_cuda PROPERTIES CUDA_STANDARD 17 POSITION_INDEPENDENT_CODE ON)
   target_compile_options(hfao_cuda PRIVATE
-    $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxed-constexpr -O3 --fmad=false>)
+    $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxed-constexpr -O3 --fmad=false -lineinfo>)
   target_link_libraries(hfao_cuda PUBLIC CUDA::cudart_static)
   set(HFAO_HAVE_CUDA 1)
 else()
