@@ -22,6 +22,8 @@ QUANTITIES = {
 
 #: Texels marched exactly from each texel centre before the hulls take over.
 DEFAULT_NEAR_FIELD = 4
+#: The most the core plans (src/core/sweep_line.h, kMaxNearField).
+MAX_NEAR_FIELD = 32
 
 
 def _quantity_names(quantities) -> tuple:
@@ -81,7 +83,7 @@ def compute(
         Sun direction and angular radius in radians, for ``shadow``.
     near_field : int
         Texels marched exactly from each texel centre before the line hulls take
-        over (accuracy against speed; 0 uses the hulls alone).
+        over (accuracy against speed; 0 uses the hulls alone; at most 32).
 
     Returns
     -------
@@ -98,7 +100,7 @@ def compute(
     dx, dy = _validate.cell_size(cell_size)
     n_dirs = _validate.count(directions, "directions")
     scale = _validate.positive_number(z_scale, "z_scale")
-    near = _validate.count(near_field, "near_field", minimum=0)
+    near = _validate.count(near_field, "near_field", minimum=0, maximum=MAX_NEAR_FIELD)
     n_threads = 0 if threads is None else _validate.count(threads, "threads")
     field = _validate.height_field(z, scale)
     options = dict(threads=n_threads, near_field=near)

@@ -97,19 +97,71 @@ HFAO_HD void push_samples(const float* z, const SweepFrame& f, int64_t k0, int64
     hull.push(static_cast<float>(a), v, valid);
 }
 
+// The exact near field of a direction: where the ray from any texel centre
+// crosses a column or a minor grid line within `steps` major steps. The same for
+// every texel of the direction, so it is planned once (make_near_field).
+constexpr int kMaxNearField = 32;  // near_field steps at most
+
+struct NearSample {
+    int32_t major = 0;     // columns from the texel to the sample's first texel
+    int32_t minor = 0;     // minor texels from the texel to it
+    bool along_major = false;  // the second texel is one column on (else one minor step up)
+    float weight = 0.0f;   // weight of the second texel (0: the first alone)
+    float inv_distance = 0.0f;  // 1 / major steps from the texel centre to the sample
+};
+
+struct NearField {
+    int steps = 0;  // major steps covered (the far field starts at steps + 1)
+    int count = 0;
+    NearSample samples[2 * kMaxNearField];
+};
+
+// Plans the near field of frame f: in order of distance, each minor-line crossing
+// (on the row between two columns) and each column crossing (between two texels of
+// the column); crossings within kOnTexel of a texel centre are on it.
+HFAO_HD NearField make_near_field(const SweepFrame& f, int steps) {
+    NearField nf;
+    nf.steps = steps < 0 ? 0 : (steps > kMaxNearField ? kMaxNearField : steps);
+    const double s = f.slope;
+    int64_t m = 1;  // the next minor line lies at b + m, after m / s major steps
+    double t_cross = s > 0.0 ? 1.0 / s : INFINITY;
+    for (int j = 1; j <= nf.steps; ++j) {
+        for (; t_cross < j - kOnTexel; t_cross = static_cast<double>(++m) / s) {
+            NearSample& r = nf.samples[nf.count++];
+            r.major = j - 1;
+            r.minor = static_cast<int32_t>(m);
+            r.along_major = true;
+            r.weight = static_cast<float>(t_cross - (j - 1));
+            r.inv_distance = static_cast<float>(1.0 / t_cross);
+        }
+        if (t_cross <= j + kOnTexel) t_cross = static_cast<double>(++m) / s;
+        double sj = s * j;
+        const double on = floor(sj + 0.5);
+        if (fabs(sj - on) < kOnTexel) sj = on;
+        NearSample& c = nf.samples[nf.count++];
+        c.major = j;
+        c.minor = static_cast<int32_t>(floor(sj));
+        c.along_major = false;
+        c.weight = static_cast<float>(sj - floor(sj));
+        c.inv_distance = 1.0f / static_cast<float>(j);
+    }
+    return nf;
+}
+
 // Steepest rise per major step from the centres of texels (a, b0 + l) at heights zt
-// along their own rays over the first `near` major steps, on the bilinear surface:
-// just off the centre (where the slope tends to the derivative of the cell the ray
-// enters, exact along that first cell, where the slope is linear), then wherever the
-// ray crosses a column or a minor grid line. This is the part of the horizon that
-// the hulls of the neighbouring lines would get wrong.
+// along their own rays over the near field, on the bilinear surface: just off the
+// centre (where the slope tends to the derivative of the cell the ray enters, exact
+// along that first cell, where the slope is linear), then at every planned crossing.
+// This is the part of the horizon that the hulls of the neighbouring lines would
+// get wrong.
 template <class L>
 HFAO_HD typename L::F near_field_slope(const float* z, const SweepFrame& f, int64_t a, int64_t b0,
-                                       typename L::F zt, typename L::M texels, int near) {
+                                       typename L::F zt, typename L::M texels,
+                                       const NearField& near) {
     using F = typename L::F;
     using M = typename L::M;
     F best = L::splat(kNoHorizon);
-    if (near <= 0 || a + 1 >= f.n_major) return best;
+    if (near.steps <= 0 || a + 1 >= f.n_major) return best;
     const double s = f.slope;
     const float* centre = z + f.offset(a, b0);
     {
@@ -127,28 +179,22 @@ HFAO_HD typename L::F near_field_slope(const float* z, const SweepFrame& f, int6
         }
         best = L::select(L::mask_and(ok, L::is_valid(derivative)), derivative, best);
     }
-    int64_t m = 1;  // the next minor line to cross lies at b + m, after m / s major steps
-    double t_cross = s > 0.0 ? 1.0 / s : INFINITY;
-    for (int j = 1; j <= near && a + j < f.n_major; ++j) {
-        const int64_t aj = a + j;
-        for (; t_cross < static_cast<double>(j); t_cross = static_cast<double>(++m) / s) {
-            // Row b + m between columns aj-1 and aj.
-            const M ok = L::mask_and(texels, minor_range<L>(b0 + m, 0, f.n_minor - 1));
-            const float w = static_cast<float>(t_cross - (j - 1));
-            const float* p = z + f.offset(aj - 1, b0 + m);
-            const F v0 = L::load(p, f.stride_minor, ok, 0.0f);
-            const F v1 = L::load(p + f.stride_major, f.stride_minor, ok, 0.0f);
-            const F rise = (v0 + L::splat(w) * (v1 - v0) - zt) *
-                           L::splat(static_cast<float>(1.0 / t_cross));
-            best = L::select(L::mask_and(ok, L::is_valid(rise)), L::max(best, rise), best);
+    for (int i = 0; i < near.count; ++i) {
+        const NearSample& r = near.samples[i];
+        const bool two = r.weight != 0.0f;
+        if (a + r.major + (two && r.along_major ? 1 : 0) >= f.n_major) break;  // off the end
+        const M ok = L::mask_and(
+            texels, minor_range<L>(b0 + r.minor, 0, f.n_minor - 1 - (two && !r.along_major ? 1 : 0)));
+        const float* p = centre + r.major * f.stride_major + r.minor * f.stride_minor;
+        const F v0 = L::load(p, f.stride_minor, ok, 0.0f);
+        F v = v0;
+        if (two) {
+            const F v1 = L::load(p + (r.along_major ? f.stride_major : f.stride_minor),
+                                 f.stride_minor, ok, 0.0f);
+            v = v0 + L::splat(r.weight) * (v1 - v0);
         }
-        if (t_cross == static_cast<double>(j)) t_cross = static_cast<double>(++m) / s;
-        const double sj = s * j;
-        const int64_t fl = static_cast<int64_t>(floor(sj));
-        M ok;
-        const F v = column_heights<L>(z, f, aj, b0 + fl, static_cast<float>(sj - floor(sj)), &ok);
-        const F rise = (v - zt) * L::splat(1.0f / static_cast<float>(j));
-        best = L::select(L::mask_and(ok, texels), L::max(best, rise), best);
+        const F rise = (v - zt) * L::splat(r.inv_distance);
+        best = L::select(L::mask_and(ok, L::is_valid(rise)), L::max(best, rise), best);
     }
     return best;
 }
@@ -184,13 +230,13 @@ HFAO_HD typename L::F query_height(const float* z, const SweepFrame& f, int64_t 
 // between which each texel lies (at most half a texel off its own ray), queried
 // from query_height.
 template <class L>
-HFAO_HD typename L::F texel_slope(const float* z, const SweepFrame& f, int near, int64_t a,
-                                  int64_t b0, typename L::F zt, typename L::M texels,
+HFAO_HD typename L::F texel_slope(const float* z, const SweepFrame& f, const NearField& near,
+                                  int64_t a, int64_t b0, typename L::F zt, typename L::M texels,
                                   typename L::F far) {
     // A ray that has left the grid before the far field starts sees no far field,
     // whatever the neighbouring line (which may run on inside) holds.
-    const int64_t reach = static_cast<int64_t>(ceil(f.slope * (near + 1)));
-    const typename L::M inside = a + near + 1 < f.n_major
+    const int64_t reach = static_cast<int64_t>(ceil(f.slope * (near.steps + 1)));
+    const typename L::M inside = a + near.steps + 1 < f.n_major
                                      ? minor_range<L>(b0, 0, f.n_minor - 1 - reach)
                                      : L::lane_range(1, 0);
     far = L::select(inside, far, L::splat(kNoHorizon));

@@ -133,10 +133,11 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
                 q.horizon = l == 1 ? horizon_transposed.data() : out.horizon + d * plane;
             const DirectionTerms terms = direction_terms(f, directions[d]);
             const int64_t gap0 = first_gap(f), n_gaps = f.n_minor - gap0;
+            const NearField near_field = make_near_field(f, near);
             if (wide)
-                sweep_direction_wide(zl, f, terms, q, near, gap0, n_gaps, storage);
+                sweep_direction_wide(zl, f, terms, q, near_field, gap0, n_gaps, storage);
             else
-                sweep_direction<ScalarLanes>(zl, f, terms, q, near, gap0, n_gaps, storage);
+                sweep_direction<ScalarLanes>(zl, f, terms, q, near_field, gap0, n_gaps, storage);
             if (out.horizon && l == 1)  // back from the transposed layout
                 transpose(horizon_transposed.data(), cols, rows, out.horizon + d * plane);
         }

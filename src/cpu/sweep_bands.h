@@ -34,7 +34,7 @@ struct BandStorage {
 // and the upper line of gap k-1; lane l of group g is line line_begin + g*W + l.
 template <class L>
 void sweep_band(const float* z, const SweepFrame& f, const DirectionTerms& terms,
-                const QuantityBuffers& q, int near, int64_t line_begin,
+                const QuantityBuffers& q, const NearField& near_field, int64_t line_begin,
                 const BandStorage& storage) {
     using F = typename L::F;
     using M = typename L::M;
@@ -56,6 +56,7 @@ void sweep_band(const float* z, const SweepFrame& f, const DirectionTerms& terms
     }
     if (first > last) return;
     const float per_step_to_slope = static_cast<float>(1.0 / f.step_length);
+    const int64_t near = near_field.steps;
     // Each column step lands on a new row of every plane, a page away from the last:
     // too far for the hardware prefetcher, so the band fetches a few columns ahead.
     constexpr int64_t kAhead = 6;
@@ -101,7 +102,7 @@ void sweep_band(const float* z, const SweepFrame& f, const DirectionTerms& terms
         for (int64_t g = 0; g < kGroups; ++g) {
             // The band's first line has no gap of its own below it.
             const M owner = g == 0 ? L::lane_range(1, W - 1) : L::lane_range(0, W - 1);
-            finish_column<L>(z, f, terms, q, near, ap, ct, line_begin + g * W, owner, hulls[g],
+            finish_column<L>(z, f, terms, q, near_field, ap, ct, line_begin + g * W, owner, hulls[g],
                              per_step_to_slope, from_lane_below);
         }
     }
@@ -111,7 +112,8 @@ void sweep_band(const float* z, const SweepFrame& f, const DirectionTerms& terms
 // parallel region (an orphaned work-sharing loop; it ends with a barrier).
 template <class L>
 void sweep_direction(const float* z, const SweepFrame& f, const DirectionTerms& terms,
-                     const QuantityBuffers& q, int near, int64_t first_gap, int64_t n_gaps,
+                     const QuantityBuffers& q, const NearField& near, int64_t first_gap,
+                     int64_t n_gaps,
                      const BandStorage& storage) {
     const int64_t step = lines_per_band<L>() - 1;  // bands share their edge lines
     const int64_t n_bands = (n_gaps + step - 1) / step;

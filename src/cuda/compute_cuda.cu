@@ -23,7 +23,7 @@ namespace {
 using L = CudaLanes;
 constexpr int kWarp = CudaLanes::kWarp;
 constexpr int kGapsPerWarp = kWarp - 1;
-constexpr int kWarpsPerBlock = 4;
+constexpr int kWarpsPerBlock = 2;  // small blocks: less tail when the last wave runs
 
 void check(cudaError_t e, const char* what) {
     if (e != cudaSuccess)
@@ -44,6 +44,7 @@ struct DeviceLayout {
 struct DirectionLaunch {
     SweepFrame frame;
     DirectionTerms terms;
+    NearField near;
     DeviceLayout planes;
     int layout = 0;            // 0: as given, 1: transposed
     int64_t first_gap = 0;     // first gap of the sweep
@@ -52,13 +53,14 @@ struct DirectionLaunch {
 };
 
 __global__ void __launch_bounds__(kWarp * kWarpsPerBlock)
-    sweep_kernel(const DirectionLaunch* __restrict__ launches, int near,
+    sweep_kernel(const DirectionLaunch* __restrict__ launches,
                  float* __restrict__ hull_pool, int64_t capacity, int64_t warps_per_direction) {
     const DirectionLaunch& dl = launches[blockIdx.y];
     const int lane = threadIdx.x % kWarp;
     const int64_t warp = static_cast<int64_t>(blockIdx.x) * kWarpsPerBlock + threadIdx.x / kWarp;
     if (warp >= dl.n_warps) return;  // whole warps leave together
     const SweepFrame& f = dl.frame;
+    const int64_t near = dl.near.steps;
     const DeviceLayout& lay = dl.planes;
     QuantityBuffers q = sum_buffers(lay.sums, lay.grad_east, lay.grad_north, lay.normal_up);
     q.horizon = dl.horizon;
@@ -94,7 +96,7 @@ __global__ void __launch_bounds__(kWarp * kWarpsPerBlock)
         if (a <= f.n_major - 1) push_samples<L>(z, f, k, a, column_step(f, a), hull);
         const int64_t ap = a - near - 1;
         if (ap > last) continue;
-        finish_column<L>(z, f, dl.terms, q, near, ap, column_step(f, ap), k, owner, hull,
+        finish_column<L>(z, f, dl.terms, q, dl.near, ap, column_step(f, ap), k, owner, hull,
                          per_step_to_slope, from_lane_below);
     }
 }
@@ -215,6 +217,7 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
         }
         dl.frame = f;
         dl.terms = direction_terms(f, directions[d]);
+        dl.near = make_near_field(f, near);
         dl.first_gap = first_gap(f);
         dl.n_warps = (f.n_minor - dl.first_gap + kGapsPerWarp - 1) / kGapsPerWarp;
         max_warps = std::max(max_warps, dl.n_warps);
@@ -294,7 +297,7 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
         check(cudaMemcpyAsync(launches_dev, chunk.data(), sizeof(DirectionLaunch) * n,
                               cudaMemcpyHostToDevice, stream), "copy directions");
         const dim3 grid(blocks_for(max_warps, kWarpsPerBlock), static_cast<unsigned>(n));
-        sweep_kernel<<<grid, kWarp * kWarpsPerBlock, 0, stream>>>(launches_dev, near, hull_pool,
+        sweep_kernel<<<grid, kWarp * kWarpsPerBlock, 0, stream>>>(launches_dev, hull_pool,
                                                                     capacity, max_warps);
         check(cudaGetLastError(), "sweep_kernel launch");
         if (out.horizon)
