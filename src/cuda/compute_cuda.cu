@@ -23,7 +23,7 @@ namespace {
 using L = CudaLanes;
 constexpr int kWarp = CudaLanes::kWarp;
 constexpr int kGapsPerWarp = kWarp - 1;
-constexpr int kWarpsPerBlock = 2;  // small blocks: less tail when the last wave runs
+constexpr int kWarpsPerBlock = 4;
 
 void check(cudaError_t e, const char* what) {
     if (e != cudaSuccess)
