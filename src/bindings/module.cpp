@@ -36,7 +36,8 @@ hfao::Outputs make_outputs(const std::optional<Array>& horizon,
     auto buffer = [&](const std::optional<Array>& p, size_t expected, const char* name) {
         if (!p) return static_cast<float*>(nullptr);
         if (p->size() != expected)
-            throw nb::value_error((std::string(name) + ": output buffer has the wrong size").c_str());
+            throw nb::value_error(
+                (std::string(name) + ": output buffer has the wrong size").c_str());
         if ((p->device_type() == nb::device::cuda::value) != on_device)
             throw nb::value_error("inputs and outputs must all be on the host or all on the GPU");
         return p->data();
@@ -133,8 +134,7 @@ nb::dict sweep_cuda(const AnyField& z, double dx, double dy, const F64& azimuths
 }
 
 nb::ndarray<nb::numpy, double> horizon_reference(const Field& z, double dx, double dy,
-                                                 const F64& azimuths, int substeps,
-                                                 int threads) {
+                                                 const F64& azimuths, int substeps, int threads) {
     const hfao::HeightField field = make_field(z, dx, dy);
     if (substeps < 1) throw nb::value_error("substeps must be >= 1");
     const size_t n = azimuths.shape(0);
@@ -185,10 +185,10 @@ NB_MODULE(_core, m) {
     m.def("horizon_reference", &horizon_reference, "z"_a, "dx"_a, "dy"_a, "azimuths"_a,
           "substeps"_a, "threads"_a);
     m.def("hull_horizons", &hull_horizons, "profile"_a, "query"_a, "skip"_a);
-    m.def("sweep_cuda", &sweep_cuda, "z"_a, "dx"_a, "dy"_a, "azimuths"_a, "weights"_a,
-          "sun_low"_a, "sun_high"_a, "sun_weight"_a, "horizon"_a.none(),
-          "sky_view_factor"_a.none(), "ambient_occlusion"_a.none(), "openness"_a.none(),
-          "bent_normals"_a.none(), "sun_visibility"_a.none(), "near_field"_a, "stream"_a = 0);
+    m.def("sweep_cuda", &sweep_cuda, "z"_a, "dx"_a, "dy"_a, "azimuths"_a, "weights"_a, "sun_low"_a,
+          "sun_high"_a, "sun_weight"_a, "horizon"_a.none(), "sky_view_factor"_a.none(),
+          "ambient_occlusion"_a.none(), "openness"_a.none(), "bent_normals"_a.none(),
+          "sun_visibility"_a.none(), "near_field"_a, "stream"_a = 0);
     m.def("cuda_device_available", &hfao::cuda_device_available,
           "True when this build has the CUDA backend and a GPU is usable");
     m.attr("has_cuda") = HFAO_HAVE_CUDA != 0;

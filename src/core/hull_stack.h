@@ -77,9 +77,9 @@ struct HullStack {
         const F P = L::splat(p);
         const I zero = L::splat_int(0), one = L::splat_int(1), two = L::splat_int(2);
         // Vertex size-2 beats the top: the lanes that must search deeper.
-        const M beyond_top = L::mask_and(
-            L::mask_and(valid, size >= two),
-            (next_height - z) * (top_pos - P) > (top_height - z) * (next_pos - P));
+        const M beyond_top =
+            L::mask_and(L::mask_and(valid, size >= two),
+                        (next_height - z) * (top_pos - P) > (top_height - z) * (next_pos - P));
         const M any_vertex = L::mask_and(valid, size >= one);
         if (!L::any(beyond_top))
             return L::select(any_vertex, (top_height - z) / (top_pos - P), L::splat(kNoHorizon));

@@ -44,9 +44,7 @@ HFAO_HD void assemble_texel(const float* z, int64_t t, int64_t rows, int64_t col
                             const float* const transposed[kSumPlanes], const Outputs& out,
                             int n_directions) {
     const int64_t tt = transposed_index(t, rows, cols);
-    auto total = [&](int s) {
-        return given[s][t] + (transposed[s] ? transposed[s][tt] : 0.0f);
-    };
+    auto total = [&](int s) { return given[s][t] + (transposed[s] ? transposed[s][tt] : 0.0f); };
     const bool nodata = !(z[t] == z[t]);
     const float nan = NAN;
     const int64_t plane = rows * cols;

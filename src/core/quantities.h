@@ -32,7 +32,7 @@ struct DirectionTerms {
 // Per-texel planes in the layout of the sweep frame (so that a group of lanes finds
 // its texels side by side). A null pointer means "not requested". Sums start at zero.
 struct QuantityBuffers {
-    float* horizon = nullptr;  // this direction's plane of g (rad)
+    float* horizon = nullptr;   // this direction's plane of g (rad)
     float* sky_view = nullptr;  // sum of w sin(max(g, 0))
     float* occlusion = nullptr;
     float* openness = nullptr;

@@ -21,9 +21,10 @@ namespace hfao {
 // call it: on a GPU it is a warp shuffle).
 template <class L, class FromLaneBelow>
 HFAO_HD void finish_column(const float* z, const SweepFrame& f, const DirectionTerms& terms,
-                           const QuantityBuffers& q, const NearField& near, int64_t ap, const ColumnStep& ct,
-                           int64_t k0, typename L::M owner, const HullStack<L>& hull,
-                           float per_step_to_slope, FromLaneBelow&& from_lane_below) {
+                           const QuantityBuffers& q, const NearField& near, int64_t ap,
+                           const ColumnStep& ct, int64_t k0, typename L::M owner,
+                           const HullStack<L>& hull, float per_step_to_slope,
+                           FromLaneBelow&& from_lane_below) {
     using F = typename L::F;
     using M = typename L::M;
     const float pa = static_cast<float>(ap);

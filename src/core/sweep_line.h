@@ -74,8 +74,7 @@ HFAO_HD typename L::M minor_range(int64_t b0, int64_t lo, int64_t hi) {
 template <class L>
 HFAO_HD typename L::F column_heights(const float* z, const SweepFrame& f, int64_t a, int64_t b0,
                                      float frac, typename L::M* valid) {
-    const typename L::M inside =
-        minor_range<L>(b0, 0, f.n_minor - 1 - (frac != 0.0f ? 1 : 0));
+    const typename L::M inside = minor_range<L>(b0, 0, f.n_minor - 1 - (frac != 0.0f ? 1 : 0));
     const float* p = z + f.offset(a, b0);
     const typename L::F z0 = L::load(p, f.stride_minor, inside, 0.0f);
     if (frac == 0.0f) {
@@ -103,10 +102,10 @@ HFAO_HD void push_samples(const float* z, const SweepFrame& f, int64_t k0, int64
 constexpr int kMaxNearField = 32;  // near_field steps at most
 
 struct NearSample {
-    int32_t major = 0;     // columns from the texel to the sample's first texel
-    int32_t minor = 0;     // minor texels from the texel to it
-    bool along_major = false;  // the second texel is one column on (else one minor step up)
-    float weight = 0.0f;   // weight of the second texel (0: the first alone)
+    int32_t major = 0;          // columns from the texel to the sample's first texel
+    int32_t minor = 0;          // minor texels from the texel to it
+    bool along_major = false;   // the second texel is one column on (else one minor step up)
+    float weight = 0.0f;        // weight of the second texel (0: the first alone)
     float inv_distance = 0.0f;  // 1 / major steps from the texel centre to the sample
 };
 
@@ -167,8 +166,8 @@ HFAO_HD typename L::F near_field_slope(const float* z, const SweepFrame& f, int6
     {
         const M ok = s == 0.0 ? texels : L::mask_and(texels, minor_range<L>(b0, 0, f.n_minor - 2));
         const F along = L::load(centre + f.stride_major, f.stride_minor, ok, 0.0f) - zt;
-        const F across =
-            s == 0.0 ? L::splat(0.0f) : L::load(centre + f.stride_minor, f.stride_minor, ok, 0.0f) - zt;
+        const F across = s == 0.0 ? L::splat(0.0f)
+                                  : L::load(centre + f.stride_minor, f.stride_minor, ok, 0.0f) - zt;
         F derivative = along + L::splat(static_cast<float>(s)) * across;
         if (s != 0.0) {
             // The surface is defined on the cell the ray enters only if its far
@@ -184,7 +183,8 @@ HFAO_HD typename L::F near_field_slope(const float* z, const SweepFrame& f, int6
         const bool two = r.weight != 0.0f;
         if (a + r.major + (two && r.along_major ? 1 : 0) >= f.n_major) break;  // off the end
         const M ok = L::mask_and(
-            texels, minor_range<L>(b0 + r.minor, 0, f.n_minor - 1 - (two && !r.along_major ? 1 : 0)));
+            texels,
+            minor_range<L>(b0 + r.minor, 0, f.n_minor - 1 - (two && !r.along_major ? 1 : 0)));
         const float* p = centre + r.major * f.stride_major + r.minor * f.stride_minor;
         const F v0 = L::load(p, f.stride_minor, ok, 0.0f);
         F v = v0;

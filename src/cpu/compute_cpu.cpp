@@ -69,8 +69,8 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
 
     bool any_transposed = false;
     for (int d = 0; d < n_directions; ++d)
-        any_transposed |= make_sweep_frame(directions[d].azimuth, rows, cols, field.dx, field.dy)
-                              .major_is_col;
+        any_transposed |=
+            make_sweep_frame(directions[d].azimuth, rows, cols, field.dx, field.dy).major_is_col;
     bool want[kSumPlanes];
     wanted_sums(out, want);
     const bool normals = out.ambient_occlusion || out.bent_normals;
@@ -127,8 +127,8 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
             if (l == 1) f = f.over_transposed(rows, cols);
             LayoutPlanes& lp = layout[l];
             const float* zl = l == 1 ? lp.z.data() : z;
-            QuantityBuffers q = sum_buffers(lp.sum_ptrs, lp.grad_east.data(),
-                                            lp.grad_north.data(), lp.normal_up.data());
+            QuantityBuffers q = sum_buffers(lp.sum_ptrs, lp.grad_east.data(), lp.grad_north.data(),
+                                            lp.normal_up.data());
             if (out.horizon)
                 q.horizon = l == 1 ? horizon_transposed.data() : out.horizon + d * plane;
             const DirectionTerms terms = direction_terms(f, directions[d]);

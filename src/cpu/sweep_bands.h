@@ -9,8 +9,8 @@
 #include <vector>
 
 #include "../core/hull_stack.h"
-#include "../core/sweep_frame.h"
 #include "../core/sweep_column.h"
+#include "../core/sweep_frame.h"
 
 namespace hfao {
 
@@ -57,34 +57,9 @@ void sweep_band(const float* z, const SweepFrame& f, const DirectionTerms& terms
     if (first > last) return;
     const float per_step_to_slope = static_cast<float>(1.0 / f.step_length);
     const int64_t near = near_field.steps;
-    // Each column step lands on a new row of every plane, a page away from the last:
-    // too far for the hardware prefetcher, so the band fetches a few columns ahead.
-    constexpr int64_t kAhead = 6;
-    const float* planes[] = {z,           q.grad_east, q.grad_north, q.normal_up, q.sky_view,
-                             q.occlusion, q.openness,  q.bent_east,  q.bent_north, q.bent_up,
-                             q.sun,       q.horizon};
-    auto prefetch_column = [&](int64_t a, int64_t b_first) {
-        if (a < 0 || a >= f.n_major) return;
-        const int64_t lo = b_first < 0 ? 0 : b_first;
-        const int64_t hi = b_first + lines_per_band<L>() + 1 > f.n_minor - 1
-                               ? f.n_minor - 1
-                               : b_first + lines_per_band<L>() + 1;
-        if (lo > hi) return;
-        for (const float* plane : planes) {
-            if (!plane) continue;
-            const char* p0 = reinterpret_cast<const char*>(plane + f.offset(a, lo));
-            const char* p1 = reinterpret_cast<const char*>(plane + f.offset(a, hi));
-            const char* from = p0 < p1 ? p0 : p1;
-            const char* to = p0 < p1 ? p1 : p0;
-            for (const char* c = from; c <= to + 63; c += 64) __builtin_prefetch(c);
-        }
-    };
     // A line has samples only in columns where it also has gap texels (<= last), so
     // the sweep starts where the last visited column's far field begins.
     for (int64_t a = last + near + 1; a >= first + near + 1; --a) {
-        prefetch_column(a - kAhead, line_begin + column_step(f, a - kAhead).floor_sa);
-        prefetch_column(a - near - 1 - kAhead,
-                        line_begin - 1 + column_step(f, a - near - 1 - kAhead).ceil_sa);
         if (a <= f.n_major - 1) {
             const ColumnStep cs = column_step(f, a);
             for (int64_t g = 0; g < kGroups; ++g)
@@ -102,8 +77,8 @@ void sweep_band(const float* z, const SweepFrame& f, const DirectionTerms& terms
         for (int64_t g = 0; g < kGroups; ++g) {
             // The band's first line has no gap of its own below it.
             const M owner = g == 0 ? L::lane_range(1, W - 1) : L::lane_range(0, W - 1);
-            finish_column<L>(z, f, terms, q, near_field, ap, ct, line_begin + g * W, owner, hulls[g],
-                             per_step_to_slope, from_lane_below);
+            finish_column<L>(z, f, terms, q, near_field, ap, ct, line_begin + g * W, owner,
+                             hulls[g], per_step_to_slope, from_lane_below);
         }
     }
 }
@@ -113,8 +88,7 @@ void sweep_band(const float* z, const SweepFrame& f, const DirectionTerms& terms
 template <class L>
 void sweep_direction(const float* z, const SweepFrame& f, const DirectionTerms& terms,
                      const QuantityBuffers& q, const NearField& near, int64_t first_gap,
-                     int64_t n_gaps,
-                     const BandStorage& storage) {
+                     int64_t n_gaps, const BandStorage& storage) {
     const int64_t step = lines_per_band<L>() - 1;  // bands share their edge lines
     const int64_t n_bands = (n_gaps + step - 1) / step;
 #pragma omp for schedule(dynamic, 1)

@@ -16,7 +16,6 @@ bool cpu_has_wide_lanes();
 // enabled (compute_cpu_avx512.cpp); a stub that is never called where that is absent.
 void sweep_direction_wide(const float* z, const SweepFrame& f, const DirectionTerms& terms,
                           const QuantityBuffers& q, const NearField& near, int64_t first_gap,
-                          int64_t n_gaps,
-                          const BandStorage& storage);
+                          int64_t n_gaps, const BandStorage& storage);
 
 }  // namespace hfao

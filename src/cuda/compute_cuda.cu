@@ -5,8 +5,8 @@
 #include <cuda_runtime.h>
 
 #include <algorithm>
-#include <mutex>
 #include <cstdio>
+#include <mutex>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -52,9 +52,9 @@ struct DirectionLaunch {
     float* horizon = nullptr;  // its horizon plane (in its layout), or null
 };
 
-__global__ void __launch_bounds__(kWarp * kWarpsPerBlock)
-    sweep_kernel(const DirectionLaunch* __restrict__ launches,
-                 float* __restrict__ hull_pool, int64_t capacity, int64_t warps_per_direction) {
+__global__ void __launch_bounds__(kWarp* kWarpsPerBlock)
+    sweep_kernel(const DirectionLaunch* __restrict__ launches, float* __restrict__ hull_pool,
+                 int64_t capacity, int64_t warps_per_direction) {
     const DirectionLaunch& dl = launches[blockIdx.y];
     const int lane = threadIdx.x % kWarp;
     const int64_t warp = static_cast<int64_t>(blockIdx.x) * kWarpsPerBlock + threadIdx.x / kWarp;
@@ -71,8 +71,8 @@ __global__ void __launch_bounds__(kWarp * kWarpsPerBlock)
     // The hull's two tiers: shared memory for its first slots, then the pool.
     __shared__ float shared_hulls[2 * CudaLanes::kSharedSlots * kWarp * kWarpsPerBlock];
     HullStack<L> hull;
-    const int64_t slab = (static_cast<int64_t>(blockIdx.y) * warps_per_direction + warp) *
-                         capacity * kWarp;
+    const int64_t slab =
+        (static_cast<int64_t>(blockIdx.y) * warps_per_direction + warp) * capacity * kWarp;
     hull.store.shared = shared_hulls + threadIdx.x;
     hull.store.shared_stride = kWarp * kWarpsPerBlock;
     hull.store.global = hull_pool + 2 * slab + lane;
@@ -104,8 +104,8 @@ __global__ void __launch_bounds__(kWarp * kWarpsPerBlock)
 __global__ void normal_kernel(const float* __restrict__ z, int64_t rows, int64_t cols, double dx,
                               double dy, float* grad_east, float* grad_north, float* normal_up) {
     const int64_t t = static_cast<int64_t>(blockIdx.x) * blockDim.x + threadIdx.x;
-    if (t < rows * cols) texel_normal(z, rows, cols, dx, dy, t, &grad_east[t], &grad_north[t],
-                                      &normal_up[t]);
+    if (t < rows * cols)
+        texel_normal(z, rows, cols, dx, dy, t, &grad_east[t], &grad_north[t], &normal_up[t]);
 }
 
 // dst (cols x rows) = transpose of src (rows x cols), through a shared tile.
@@ -126,7 +126,8 @@ __global__ void transpose_kernel(const float* __restrict__ src, int64_t rows, in
 }
 
 void transpose(const float* src, int64_t rows, int64_t cols, float* dst, cudaStream_t s) {
-    const dim3 grid(static_cast<unsigned>((cols + 31) / 32), static_cast<unsigned>((rows + 31) / 32));
+    const dim3 grid(static_cast<unsigned>((cols + 31) / 32),
+                    static_cast<unsigned>((rows + 31) / 32));
     transpose_kernel<<<grid, dim3(32, 8), 0, s>>>(src, rows, cols, dst);
 }
 
@@ -147,7 +148,9 @@ class DeviceBuffer {
     explicit DeviceBuffer(size_t floats) {
         if (floats) check(cudaMalloc(&ptr_, floats * sizeof(float)), "cudaMalloc");
     }
-    ~DeviceBuffer() { if (ptr_) cudaFree(ptr_); }
+    ~DeviceBuffer() {
+        if (ptr_) cudaFree(ptr_);
+    }
     DeviceBuffer(const DeviceBuffer&) = delete;
     DeviceBuffer& operator=(const DeviceBuffer&) = delete;
     float* get() const { return static_cast<float*>(ptr_); }
@@ -183,7 +186,9 @@ Workspace& workspace() {
     return *w;
 }
 
-unsigned blocks_for(int64_t n, int threads) { return static_cast<unsigned>((n + threads - 1) / threads); }
+unsigned blocks_for(int64_t n, int threads) {
+    return static_cast<unsigned>((n + threads - 1) / threads);
+}
 
 }  // namespace
 
@@ -204,7 +209,6 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
 
     std::vector<DirectionLaunch> launches(n_directions);
     bool any_transposed = false;
-    int n_transposed = 0;
     int64_t max_warps = 1;
     for (int d = 0; d < n_directions; ++d) {
         SweepFrame f = make_sweep_frame(directions[d].azimuth, rows, cols, field.dx, field.dy);
@@ -213,7 +217,6 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
         if (dl.layout == 1) {
             f = f.over_transposed(rows, cols);
             any_transposed = true;
-            ++n_transposed;
         }
         dl.frame = f;
         dl.terms = direction_terms(f, directions[d]);
@@ -240,9 +243,10 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
     check(cudaMemGetInfo(&free_bytes, &total_bytes), "cudaMemGetInfo");
     const size_t budget_floats = (free_bytes / 2) / sizeof(float);
     int batch = static_cast<int>(std::min<size_t>(
-        n_directions, std::max<size_t>(1, budget_floats > fixed_floats
-                                              ? (budget_floats - fixed_floats) / per_direction_floats
-                                              : 1)));
+        n_directions,
+        std::max<size_t>(1, budget_floats > fixed_floats
+                                ? (budget_floats - fixed_floats) / per_direction_floats
+                                : 1)));
     // The launch descriptors go last, 256-byte aligned.
     const size_t launch_at = (fixed_floats + batch * per_direction_floats + 63) / 64 * 64;
     const size_t launch_floats = (sizeof(DirectionLaunch) * batch + 255) / 256 * 64;
@@ -291,14 +295,15 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
             chunk[i] = launches[d0 + i];
             chunk[i].planes = lay[chunk[i].layout];
             if (out.horizon)
-                chunk[i].horizon = chunk[i].layout == 1 ? horizon_t + i * plane
-                                                        : out.horizon + (d0 + i) * plane;
+                chunk[i].horizon =
+                    chunk[i].layout == 1 ? horizon_t + i * plane : out.horizon + (d0 + i) * plane;
         }
         check(cudaMemcpyAsync(launches_dev, chunk.data(), sizeof(DirectionLaunch) * n,
-                              cudaMemcpyHostToDevice, stream), "copy directions");
+                              cudaMemcpyHostToDevice, stream),
+              "copy directions");
         const dim3 grid(blocks_for(max_warps, kWarpsPerBlock), static_cast<unsigned>(n));
-        sweep_kernel<<<grid, kWarp * kWarpsPerBlock, 0, stream>>>(launches_dev, hull_pool,
-                                                                    capacity, max_warps);
+        sweep_kernel<<<grid, kWarp * kWarpsPerBlock, 0, stream>>>(launches_dev, hull_pool, capacity,
+                                                                  max_warps);
         check(cudaGetLastError(), "sweep_kernel launch");
         if (out.horizon)
             for (int i = 0; i < n; ++i)
@@ -315,14 +320,13 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
         transposed.p[s] = any_transposed ? lay[1].sums[s] : nullptr;
     }
     assemble_kernel<<<blocks_for(plane, 256), 256, 0, stream>>>(field.z, rows, cols, given,
-                                                                 transposed, out, n_directions);
+                                                                transposed, out, n_directions);
     check(cudaGetLastError(), "assemble_kernel launch");
     check(cudaStreamSynchronize(stream), "assemble");
     if (stats) {
         stats->direction_batch = batch;
         stats->scratch_bytes = (fixed_floats + batch * per_direction_floats) * sizeof(float);
     }
-    (void)n_transposed;
 }
 
 void compute_cuda_host(const HeightField& field, const Direction* directions, int n_directions,
@@ -333,7 +337,7 @@ void compute_cuda_host(const HeightField& field, const Direction* directions, in
     struct Pair {
         float* host;
         size_t floats;
-        float* Outputs::*member;
+        float* Outputs::* member;
     };
     const Pair pairs[] = {
         {host_out.horizon, static_cast<size_t>(plane) * n_directions, &Outputs::horizon},
@@ -359,7 +363,8 @@ void compute_cuda_host(const HeightField& field, const Direction* directions, in
     for (const Pair& p : pairs)
         if (p.host)
             check(cudaMemcpy(p.host, dev_out.*(p.member), p.floats * sizeof(float),
-                             cudaMemcpyDeviceToHost), "copy out");
+                             cudaMemcpyDeviceToHost),
+                  "copy out");
 }
 
 }  // namespace hfao

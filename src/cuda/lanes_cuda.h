@@ -18,9 +18,9 @@ struct CudaLanes : ScalarLanes {
     }
 
     struct HullStore {
-        float* shared = nullptr;  // this thread's slot 0 (pos); slot j at j * shared_stride
-        int shared_stride = 0;    // threads of the block (height follows pos a tier later)
-        float* global = nullptr;  // this thread's slot kSharedSlots (pos), a warp interleaved
+        float* shared = nullptr;    // this thread's slot 0 (pos); slot j at j * shared_stride
+        int shared_stride = 0;      // threads of the block (height follows pos a tier later)
+        float* global = nullptr;    // this thread's slot kSharedSlots (pos), a warp interleaved
         int64_t global_height = 0;  // offset from a pos to its height in global memory
     };
     static __device__ __forceinline__ float* vertex(const HullStore& s, I slot) {
@@ -39,8 +39,7 @@ struct CudaLanes : ScalarLanes {
             *h = v[height_offset(s, slot)];
         }
     }
-    static __device__ __forceinline__ void write_vertex(const HullStore& s, I slot, M m, F p,
-                                                        F h) {
+    static __device__ __forceinline__ void write_vertex(const HullStore& s, I slot, M m, F p, F h) {
         if (m) {
             float* v = vertex(s, slot);
             v[0] = p;

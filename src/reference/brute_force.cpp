@@ -49,7 +49,8 @@ void horizon_reference(const HeightField& field, const double* azimuths, int n_d
         const double dcol = east / field.dx, drow = -north / field.dy;  // texels per map unit
         const double step = 1.0 / (substeps * std::fmax(std::fabs(dcol), std::fabs(drow)));
         double* out = horizon + d * plane;
-#pragma omp parallel for schedule(dynamic, 16) num_threads(threads > 0 ? threads : omp_get_max_threads())
+#pragma omp parallel for schedule(dynamic, 16) \
+    num_threads(threads > 0 ? threads : omp_get_max_threads())
         for (int64_t t = 0; t < plane; ++t) {
             const int64_t row = t / cols, col = t % cols;
             const double z0 = field.z[t];
@@ -65,7 +66,8 @@ void horizon_reference(const HeightField& field, const double* azimuths, int n_d
                 double v;
                 const double r = row + drow * dist, c = col + dcol * dist;
                 if (r < -1e-9 || c < -1e-9 || r > rows - 1 + 1e-9 || c > cols - 1 + 1e-9) break;
-                if (bilinear(field.z, rows, cols, r, c, &v)) best = std::fmax(best, (v - z0) / dist);
+                if (bilinear(field.z, rows, cols, r, c, &v))
+                    best = std::fmax(best, (v - z0) / dist);
             }
             out[t] = std::atan(best);  // -pi/2 when nothing blocks
         }
