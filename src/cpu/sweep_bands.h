@@ -14,11 +14,12 @@
 
 namespace hfao {
 
-// Lines per band: wider bands waste less (neighbouring bands share one line),
-// narrower ones balance better and keep the band's hulls in cache.
+// Lines per band: wider bands spread each column's scalar work over more lines and
+// waste less (neighbouring bands share one line); narrower ones balance better.
+// 128 AVX-512 lines measured 1.3x faster than 32 (benchmarks/NOTES.md).
 template <class L>
 constexpr int64_t lines_per_band() {
-    return L::kWidth == 1 ? 33 : 2 * L::kWidth;
+    return L::kWidth == 1 ? 65 : 8 * L::kWidth;
 }
 
 // Per-thread hull storage for one band: room for every sample of every line.
@@ -26,7 +27,7 @@ struct BandStorage {
     float* pos = nullptr;
     float* height = nullptr;
     int64_t capacity = 0;  // samples per line, at most (the longest line + 1)
-    static constexpr int64_t kMaxLines = 33;
+    static constexpr int64_t kMaxLines = 129;
 };
 
 // Sweeps lines line_begin .. line_begin + lines_per_band - 1 of frame `f` and
