@@ -107,6 +107,8 @@ struct NearSample {
     bool along_major = false;   // the second texel is one column on (else one minor step up)
     float weight = 0.0f;        // weight of the second texel (0: the first alone)
     float inv_distance = 0.0f;  // 1 / major steps from the texel centre to the sample
+    int64_t first = 0;          // element offset of the first texel from the centre
+    int64_t second = 0;         // element offset of the second texel from the first
 };
 
 struct NearField {
@@ -132,6 +134,8 @@ HFAO_HD NearField make_near_field(const SweepFrame& f, int steps) {
             r.along_major = true;
             r.weight = static_cast<float>(t_cross - (j - 1));
             r.inv_distance = static_cast<float>(1.0 / t_cross);
+            r.first = r.major * f.stride_major + r.minor * f.stride_minor;
+            r.second = f.stride_major;
         }
         if (t_cross <= j + kOnTexel) t_cross = static_cast<double>(++m) / s;
         double sj = s * j;
@@ -143,6 +147,8 @@ HFAO_HD NearField make_near_field(const SweepFrame& f, int steps) {
         c.along_major = false;
         c.weight = static_cast<float>(sj - floor(sj));
         c.inv_distance = 1.0f / static_cast<float>(j);
+        c.first = c.major * f.stride_major + c.minor * f.stride_minor;
+        c.second = f.stride_minor;
     }
     return nf;
 }
@@ -185,12 +191,11 @@ HFAO_HD typename L::F near_field_slope(const float* z, const SweepFrame& f, int6
         const M ok = L::mask_and(
             texels,
             minor_range<L>(b0 + r.minor, 0, f.n_minor - 1 - (two && !r.along_major ? 1 : 0)));
-        const float* p = centre + r.major * f.stride_major + r.minor * f.stride_minor;
+        const float* p = centre + r.first;
         const F v0 = L::load(p, f.stride_minor, ok, 0.0f);
         F v = v0;
         if (two) {
-            const F v1 = L::load(p + (r.along_major ? f.stride_major : f.stride_minor),
-                                 f.stride_minor, ok, 0.0f);
+            const F v1 = L::load(p + r.second, f.stride_minor, ok, 0.0f);
             v = v0 + L::splat(r.weight) * (v1 - v0);
         }
         const F rise = (v - zt) * L::splat(r.inv_distance);
