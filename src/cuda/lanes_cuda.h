@@ -1,6 +1,6 @@
 // CUDA lanes: one line per thread, as ScalarLanes, but sums are added atomically
 // (directions run concurrently) and each hull lives in two tiers: its first
-// kSharedSlots vertices (most hulls have fewer) in shared memory, the rest in
+// kSharedSlots vertices in shared memory, the rest in
 // global memory, where a warp's stacks are interleaved so that threads reading the
 // same depth share a transaction. No vertex is ever dropped.
 #pragma once
@@ -11,7 +11,7 @@ namespace hfao {
 
 struct CudaLanes : ScalarLanes {
     static constexpr int kWarp = 32;
-    static constexpr int kSharedSlots = 32;
+    static constexpr int kSharedSlots = 16;
 
     static __device__ __forceinline__ void add(float* base, int64_t, M m, F v) {
         if (m) atomicAdd(base, v);
