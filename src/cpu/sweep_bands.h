@@ -14,12 +14,13 @@
 
 namespace hfao {
 
-// Lines per band: wider bands spread each column's scalar work over more lines and
-// waste less (neighbouring bands share one line); narrower ones balance better.
-// 128 AVX-512 lines measured 1.3x faster than 32 (benchmarks/NOTES.md).
+// Lines per band: a band reads a longer run of each row per column step (which the
+// hardware prefetcher follows) and wastes less (neighbouring bands share one line);
+// narrower ones balance better. 256 AVX-512 lines measured 1.6x faster than 32 and
+// no slower than 512 (benchmarks/NOTES.md).
 template <class L>
 constexpr int64_t lines_per_band() {
-    return L::kWidth == 1 ? 65 : 8 * L::kWidth;
+    return L::kWidth == 1 ? 65 : 16 * L::kWidth;
 }
 
 // Per-thread hull storage for one band: room for every sample of every line.
@@ -27,7 +28,7 @@ struct BandStorage {
     float* pos = nullptr;
     float* height = nullptr;
     int64_t capacity = 0;  // samples per line, at most (the longest line + 1)
-    static constexpr int64_t kMaxLines = 129;
+    static constexpr int64_t kMaxLines = 257;
 };
 
 // Sweeps lines line_begin .. line_begin + lines_per_band - 1 of frame `f` and
