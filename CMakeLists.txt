@@ -56,6 +56,8 @@ if(HFAO_CUDA AND CMAKE_CUDA_COMPILER)
   target_compile_options(hfao_cuda PRIVATE
     $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxed-constexpr -O3 --fmad=false -lineinfo>)
   target_link_libraries(hfao_cuda PUBLIC CUDA::cudart_static)
+  # 32-bit texel arithmetic in the kernels (the core's Index; fields under 2^31 cells).
+  target_compile_definitions(hfao_cuda PRIVATE HFAO_INDEX_BITS=32)
   set(HFAO_HAVE_CUDA 1)
 else()
   add_library(hfao_cuda STATIC src/cuda/compute_cuda_stub.cpp)

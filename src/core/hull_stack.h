@@ -10,7 +10,7 @@
 #include "hd.h"
 #include "lanes.h"
 
-namespace hfao {
+HFAO_CORE_BEGIN
 
 // Vertices are stored farthest first: slot 0 holds the farthest sample, size-1 the
 // nearest; where slot j of each lane lives is the lanes' business (L::HullStore,
@@ -112,4 +112,4 @@ struct HullStack {
     }
 };
 
-}  // namespace hfao
+HFAO_CORE_END

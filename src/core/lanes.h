@@ -12,7 +12,7 @@
 
 #include "hd.h"
 
-namespace hfao {
+HFAO_CORE_BEGIN
 
 struct ScalarLanes {
     static constexpr int kWidth = 1;
@@ -34,14 +34,14 @@ struct ScalarLanes {
     static HFAO_HD M is_valid(F a) { return a == a; }  // not NaN
 
     // Per-lane data at base + l * step; lanes off `m` read as `fallback`.
-    static HFAO_HD F load(const float* base, int64_t /*step*/, M m, float fallback) {
+    static HFAO_HD F load(const float* base, Index /*step*/, M m, float fallback) {
         return m ? base[0] : fallback;
     }
-    static HFAO_HD void store(float* base, int64_t /*step*/, M m, F v) {
+    static HFAO_HD void store(float* base, Index /*step*/, M m, F v) {
         if (m) base[0] = v;
     }
     // Adds v to the per-lane sums at base + l * step. (The CUDA lanes add atomically.)
-    static HFAO_HD void add(float* base, int64_t /*step*/, M m, F v) {
+    static HFAO_HD void add(float* base, Index /*step*/, M m, F v) {
         if (m) base[0] += v;
     }
     // Hull storage: one array per coordinate, slot j at index j.
@@ -68,8 +68,8 @@ struct ScalarLanes {
     static HFAO_HD M mask_and(M a, M b) { return a && b; }
     static HFAO_HD M mask_or(M a, M b) { return a || b; }
     static HFAO_HD M mask_not(M a) { return !a; }
-    static HFAO_HD M lane_range(int64_t first, int64_t last) { return first <= 0 && 0 <= last; }
+    static HFAO_HD M lane_range(Index first, Index last) { return first <= 0 && 0 <= last; }
     static HFAO_HD I half(I a) { return a >> 1; }
 };
 
-}  // namespace hfao
+HFAO_CORE_END

@@ -11,7 +11,7 @@
 #include "quantities.h"
 #include "sweep_frame.h"
 
-namespace hfao {
+HFAO_CORE_BEGIN
 
 // Per-texel sums a sweep accumulates, one plane each (null: not requested).
 enum SumPlane { kSkyView, kOcclusion, kOpenness, kBentEast, kBentNorth, kBentUp, kSun, kSumPlanes };
@@ -26,28 +26,28 @@ HFAO_HD void wanted_sums(const Outputs& out, bool want[kSumPlanes]) {
 }
 
 // Index in the transposed layout of texel t of a rows x cols field.
-HFAO_HD int64_t transposed_index(int64_t t, int64_t rows, int64_t cols) {
+HFAO_HD Index transposed_index(Index t, Index rows, Index cols) {
     return (t % cols) * rows + t / cols;
 }
 
 // Gradient and n_z of texel t (see surface_gradient).
-HFAO_HD void texel_normal(const float* z, int64_t rows, int64_t cols, double dx, double dy,
-                          int64_t t, float* g_east, float* g_north, float* n_up) {
+HFAO_HD void texel_normal(const float* z, Index rows, Index cols, double dx, double dy, Index t,
+                          float* g_east, float* g_north, float* n_up) {
     surface_gradient(z, rows, cols, dx, dy, t / cols, t % cols, g_east, g_north);
     *n_up = 1.0f / sqrtf(1.0f + *g_east * *g_east + *g_north * *g_north);
 }
 
 // Writes texel t's outputs from the sums of both layouts (`transposed[s]` null when
 // no direction used the transposed layout). NaN input texels give NaN everywhere.
-HFAO_HD void assemble_texel(const float* z, int64_t t, int64_t rows, int64_t cols,
+HFAO_HD void assemble_texel(const float* z, Index t, Index rows, Index cols,
                             const float* const given[kSumPlanes],
                             const float* const transposed[kSumPlanes], const Outputs& out,
                             int n_directions) {
-    const int64_t tt = transposed_index(t, rows, cols);
+    const Index tt = transposed_index(t, rows, cols);
     auto total = [&](int s) { return given[s][t] + (transposed[s] ? transposed[s][tt] : 0.0f); };
     const bool nodata = !(z[t] == z[t]);
     const float nan = NAN;
-    const int64_t plane = rows * cols;
+    const Index plane = rows * cols;
     if (out.horizon && nodata)
         for (int d = 0; d < n_directions; ++d) out.horizon[d * plane + t] = nan;
     if (out.sky_view_factor) out.sky_view_factor[t] = nodata ? nan : 1.0f - total(kSkyView);
@@ -92,8 +92,8 @@ HFAO_HD DirectionTerms direction_terms(const SweepFrame& f, const Direction& dir
 }
 
 // Gap k holds texel k + ceil(s*a) of column a: gaps first_gap(f) .. n_minor-1 cover the grid.
-HFAO_HD int64_t first_gap(const SweepFrame& f) {
-    return -static_cast<int64_t>(ceil(f.slope * static_cast<double>(f.n_major - 1)));
+HFAO_HD Index first_gap(const SweepFrame& f) {
+    return -static_cast<Index>(ceil(f.slope * static_cast<double>(f.n_major - 1)));
 }
 
-}  // namespace hfao
+HFAO_CORE_END

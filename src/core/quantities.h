@@ -16,7 +16,7 @@
 #include "hd.h"
 #include "lanes.h"
 
-namespace hfao {
+HFAO_CORE_BEGIN
 
 constexpr float kHalfPi = 1.57079632679489662f;
 
@@ -52,8 +52,8 @@ struct QuantityBuffers {
 
 // Surface gradient at (row, col) by central differences, one-sided at the border
 // and beside NaN cells, zero where neither neighbour exists. Height units per map unit.
-HFAO_HD void surface_gradient(const float* z, int64_t rows, int64_t cols, double dx, double dy,
-                              int64_t row, int64_t col, float* g_east, float* g_north) {
+HFAO_HD void surface_gradient(const float* z, Index rows, Index cols, double dx, double dy,
+                              Index row, Index col, float* g_east, float* g_north) {
     const float* c = z + row * cols + col;
     auto diff = [](float lo, bool has_lo, float mid, float hi, bool has_hi, double h) -> float {
         has_lo = has_lo && lo == lo;
@@ -92,8 +92,8 @@ HFAO_HD typename L::F fast_atan(typename L::F m) {
 // Adds one direction's contribution at the texels texel + l * step (lanes `valid`),
 // m = tan(g) the horizon slope (kNoHorizon: nothing blocks).
 template <class L>
-HFAO_HD void accumulate(const QuantityBuffers& q, const DirectionTerms& d, int64_t texel,
-                        int64_t step, typename L::M valid, typename L::F m) {
+HFAO_HD void accumulate(const QuantityBuffers& q, const DirectionTerms& d, Index texel, Index step,
+                        typename L::M valid, typename L::F m) {
     using F = typename L::F;
     const F zero = L::splat(0.0f), one = L::splat(1.0f), w = L::splat(d.weight);
     auto add = [&](float* plane, F v) { L::add(plane + texel, step, valid, v); };
@@ -142,4 +142,4 @@ HFAO_HD void accumulate(const QuantityBuffers& q, const DirectionTerms& d, int64
     }
 }
 
-}  // namespace hfao
+HFAO_CORE_END

@@ -11,7 +11,7 @@
 #include "sweep_frame.h"
 #include "sweep_line.h"
 
-namespace hfao {
+HFAO_CORE_BEGIN
 
 // Lanes l of the group sweep lines k0 + l, whose hulls now hold every sample beyond
 // the near field of column `ap`. Lane l finishes the texel of gap k0+l-1 (between
@@ -21,14 +21,14 @@ namespace hfao {
 // call it: on a GPU it is a warp shuffle).
 template <class L, class FromLaneBelow>
 HFAO_HD void finish_column(const float* z, const SweepFrame& f, const DirectionTerms& terms,
-                           const QuantityBuffers& q, const NearField& near, int64_t ap,
-                           const ColumnStep& ct, int64_t k0, typename L::M owner,
+                           const QuantityBuffers& q, const NearField& near, Index ap,
+                           const ColumnStep& ct, Index k0, typename L::M owner,
                            const HullStack<L>& hull, float per_step_to_slope,
                            FromLaneBelow&& from_lane_below) {
     using F = typename L::F;
     using M = typename L::M;
     const float pa = static_cast<float>(ap);
-    const int64_t b = k0 - 1 + ct.ceil_sa;  // lane 0's texel
+    const Index b = k0 - 1 + ct.ceil_sa;  // lane 0's texel
     M texels = L::mask_and(owner, minor_range<L>(b, 0, f.n_minor - 1));
     const F zt = L::load(z + f.offset(ap, b), f.stride_minor, texels, 0.0f);
     texels = L::mask_and(texels, L::is_valid(zt));
@@ -52,4 +52,4 @@ HFAO_HD void finish_column(const float* z, const SweepFrame& f, const DirectionT
                   m * L::splat(per_step_to_slope));
 }
 
-}  // namespace hfao
+HFAO_CORE_END

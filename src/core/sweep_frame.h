@@ -10,14 +10,14 @@
 
 #include "hd.h"
 
-namespace hfao {
+HFAO_CORE_BEGIN
 
 struct SweepFrame {
-    int64_t n_major = 0;       // number of texels along a
-    int64_t n_minor = 0;       // number of texels along b
-    int64_t origin = 0;        // element offset of texel (a=0, b=0) in the row-major field
-    int64_t stride_major = 0;  // element step for a += 1 (may be negative)
-    int64_t stride_minor = 0;  // element step for b += 1 (may be negative)
+    Index n_major = 0;         // number of texels along a
+    Index n_minor = 0;         // number of texels along b
+    Index origin = 0;          // element offset of texel (a=0, b=0) in the row-major field
+    Index stride_major = 0;    // element step for a += 1 (may be negative)
+    Index stride_minor = 0;    // element step for b += 1 (may be negative)
     double slope = 0.0;        // s: minor texels advanced per major step, in [0, 1]
     double step_length = 0.0;  // world distance of one major step along the ray (map units)
     double east = 0.0;         // world unit direction of the ray, east component
@@ -28,11 +28,11 @@ struct SweepFrame {
 
     // The same frame over the transposed copy of the field (element (row, col) at
     // col * rows + row), where a major-is-column frame finds its minor axis contiguous.
-    HFAO_HD SweepFrame over_transposed(int64_t rows, int64_t cols) const {
+    HFAO_HD SweepFrame over_transposed(Index rows, Index cols) const {
         SweepFrame t = *this;
-        const int64_t step_row = 1, step_col = rows;
-        const int64_t step_major = major_is_col ? step_col : step_row;
-        const int64_t step_minor = major_is_col ? step_row : step_col;
+        const Index step_row = 1, step_col = rows;
+        const Index step_major = major_is_col ? step_col : step_row;
+        const Index step_minor = major_is_col ? step_row : step_col;
         t.stride_major = flip_major ? -step_major : step_major;
         t.stride_minor = flip_minor ? -step_minor : step_minor;
         t.origin = (flip_major ? (n_major - 1) * step_major : 0) +
@@ -41,13 +41,13 @@ struct SweepFrame {
         return t;
     }
 
-    HFAO_HD int64_t offset(int64_t a, int64_t b) const {
+    HFAO_HD Index offset(Index a, Index b) const {
         return origin + a * stride_major + b * stride_minor;
     }
     // Row and column of canonical texel (a, b).
-    HFAO_HD void to_grid(int64_t a, int64_t b, int64_t* row, int64_t* col) const {
-        const int64_t ia = flip_major ? n_major - 1 - a : a;
-        const int64_t ib = flip_minor ? n_minor - 1 - b : b;
+    HFAO_HD void to_grid(Index a, Index b, Index* row, Index* col) const {
+        const Index ia = flip_major ? n_major - 1 - a : a;
+        const Index ib = flip_minor ? n_minor - 1 - b : b;
         *col = major_is_col ? ia : ib;
         *row = major_is_col ? ib : ia;
     }
@@ -57,8 +57,7 @@ struct SweepFrame {
 // rays along the grid do not drift off it by rounding (and leave the grid early).
 constexpr double kAxisSnap = 1e-12;
 
-HFAO_HD SweepFrame make_sweep_frame(double azimuth, int64_t rows, int64_t cols, double dx,
-                                    double dy) {
+HFAO_HD SweepFrame make_sweep_frame(double azimuth, Index rows, Index cols, double dx, double dy) {
     SweepFrame f;
     double east = sin(azimuth);
     double north = cos(azimuth);
@@ -74,8 +73,8 @@ HFAO_HD SweepFrame make_sweep_frame(double azimuth, int64_t rows, int64_t cols, 
     const double dminor = f.major_is_col ? drow : dcol;
     f.n_major = f.major_is_col ? cols : rows;
     f.n_minor = f.major_is_col ? rows : cols;
-    const int64_t step_major = f.major_is_col ? 1 : cols;
-    const int64_t step_minor = f.major_is_col ? cols : 1;
+    const Index step_major = f.major_is_col ? 1 : cols;
+    const Index step_minor = f.major_is_col ? cols : 1;
     f.flip_major = dmajor < 0;
     f.flip_minor = dminor < 0;
     f.stride_major = f.flip_major ? -step_major : step_major;
@@ -89,4 +88,4 @@ HFAO_HD SweepFrame make_sweep_frame(double azimuth, int64_t rows, int64_t cols, 
     return f;
 }
 
-}  // namespace hfao
+HFAO_CORE_END

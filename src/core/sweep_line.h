@@ -14,15 +14,15 @@
 #include "hull_stack.h"
 #include "sweep_frame.h"
 
-namespace hfao {
+HFAO_CORE_BEGIN
 
 // Column a of the sweep, shared by every line: s*a split into floor and fraction
 // for the samples, and ceil(s*a) for the gap texels (gap k holds texel k + ceil(s*a),
 // `above` minor texels above line k).
 struct ColumnStep {
-    int64_t floor_sa = 0;
+    Index floor_sa = 0;
     float frac_sa = 0.0f;
-    int64_t ceil_sa = 0;
+    Index ceil_sa = 0;
     float above = 0.0f;
 };
 
@@ -30,15 +30,15 @@ struct ColumnStep {
 // ray through texel centres off them (and a sample on the grid's edge off the grid).
 constexpr double kOnTexel = 1e-9;
 
-HFAO_HD ColumnStep column_step(const SweepFrame& f, int64_t a) {
+HFAO_HD ColumnStep column_step(const SweepFrame& f, Index a) {
     double sa = f.slope * static_cast<double>(a);
     const double nearest = floor(sa + 0.5);
     if (fabs(sa - nearest) < kOnTexel) sa = nearest;
     ColumnStep c;
     const double fl = floor(sa), cl = ceil(sa);
-    c.floor_sa = static_cast<int64_t>(fl);
+    c.floor_sa = static_cast<Index>(fl);
     c.frac_sa = static_cast<float>(sa - fl);
-    c.ceil_sa = static_cast<int64_t>(cl);
+    c.ceil_sa = static_cast<Index>(cl);
     c.above = static_cast<float>(cl - sa);
     return c;
 }
@@ -47,9 +47,9 @@ HFAO_HD ColumnStep column_step(const SweepFrame& f, int64_t a) {
 // or the upper one (gap k-1): where 0 <= k - 1 + ceil(s*a) and k + ceil(s*a) <= n_minor.
 // Rounded outwards; callers check each texel anyway. Empty when *first > *last.
 // Every sample of the line on the grid lies in these columns too.
-HFAO_HD void line_columns(const SweepFrame& f, int64_t k, int64_t* first, int64_t* last) {
+HFAO_HD void line_columns(const SweepFrame& f, Index k, Index* first, Index* last) {
     const double s = f.slope;
-    const int64_t n = f.n_major;
+    const Index n = f.n_major;
     if (s == 0.0) {
         const bool hit = k >= 0 && k <= f.n_minor;
         *first = hit ? 0 : n;
@@ -58,13 +58,13 @@ HFAO_HD void line_columns(const SweepFrame& f, int64_t k, int64_t* first, int64_
     }
     const double lo = floor(static_cast<double>(-k - 1) / s);
     const double hi = floor(static_cast<double>(f.n_minor - k) / s) + 1.0;
-    *first = lo <= 0.0 ? 0 : (lo >= static_cast<double>(n) ? n : static_cast<int64_t>(lo));
-    *last = hi >= static_cast<double>(n - 1) ? n - 1 : (hi < 0.0 ? -1 : static_cast<int64_t>(hi));
+    *first = lo <= 0.0 ? 0 : (lo >= static_cast<double>(n) ? n : static_cast<Index>(lo));
+    *last = hi >= static_cast<double>(n - 1) ? n - 1 : (hi < 0.0 ? -1 : static_cast<Index>(hi));
 }
 
 // Lanes whose minor position b0 + l lies in [lo, hi].
 template <class L>
-HFAO_HD typename L::M minor_range(int64_t b0, int64_t lo, int64_t hi) {
+HFAO_HD typename L::M minor_range(Index b0, Index lo, Index hi) {
     return L::lane_range(lo - b0, hi - b0);
 }
 
@@ -72,7 +72,7 @@ HFAO_HD typename L::M minor_range(int64_t b0, int64_t lo, int64_t hi) {
 // between the two texels of the column that straddle them). Lanes off the grid or on
 // NaN texels are invalid: such samples block nothing.
 template <class L>
-HFAO_HD typename L::F column_heights(const float* z, const SweepFrame& f, int64_t a, int64_t b0,
+HFAO_HD typename L::F column_heights(const float* z, const SweepFrame& f, Index a, Index b0,
                                      float frac, typename L::M* valid) {
     const typename L::M inside = minor_range<L>(b0, 0, f.n_minor - 1 - (frac != 0.0f ? 1 : 0));
     const float* p = z + f.offset(a, b0);
@@ -89,7 +89,7 @@ HFAO_HD typename L::F column_heights(const float* z, const SweepFrame& f, int64_
 
 // The samples of lines k0 + l in column a, pushed onto their hulls.
 template <class L>
-HFAO_HD void push_samples(const float* z, const SweepFrame& f, int64_t k0, int64_t a,
+HFAO_HD void push_samples(const float* z, const SweepFrame& f, Index k0, Index a,
                           const ColumnStep& c, HullStack<L>& hull) {
     typename L::M valid;
     const typename L::F v = column_heights<L>(z, f, a, k0 + c.floor_sa, c.frac_sa, &valid);
@@ -107,8 +107,8 @@ struct NearSample {
     bool along_major = false;   // the second texel is one column on (else one minor step up)
     float weight = 0.0f;        // weight of the second texel (0: the first alone)
     float inv_distance = 0.0f;  // 1 / major steps from the texel centre to the sample
-    int64_t first = 0;          // element offset of the first texel from the centre
-    int64_t second = 0;         // element offset of the second texel from the first
+    Index first = 0;            // element offset of the first texel from the centre
+    Index second = 0;           // element offset of the second texel from the first
 };
 
 struct NearField {
@@ -124,7 +124,7 @@ HFAO_HD NearField make_near_field(const SweepFrame& f, int steps) {
     NearField nf;
     nf.steps = steps < 0 ? 0 : (steps > kMaxNearField ? kMaxNearField : steps);
     const double s = f.slope;
-    int64_t m = 1;  // the next minor line lies at b + m, after m / s major steps
+    Index m = 1;  // the next minor line lies at b + m, after m / s major steps
     double t_cross = s > 0.0 ? 1.0 / s : INFINITY;
     for (int j = 1; j <= nf.steps; ++j) {
         for (; t_cross < j - kOnTexel; t_cross = static_cast<double>(++m) / s) {
@@ -160,7 +160,7 @@ HFAO_HD NearField make_near_field(const SweepFrame& f, int steps) {
 // This is the part of the horizon that the hulls of the neighbouring lines would
 // get wrong.
 template <class L>
-HFAO_HD typename L::F near_field_slope(const float* z, const SweepFrame& f, int64_t a, int64_t b0,
+HFAO_HD typename L::F near_field_slope(const float* z, const SweepFrame& f, Index a, Index b0,
                                        typename L::F zt, typename L::M texels,
                                        const NearField& near) {
     using F = typename L::F;
@@ -212,12 +212,12 @@ HFAO_HD typename L::F near_field_slope(const float* z, const SweepFrame& f, int6
 // ridge crest) it errs low, by an amount that shrinks with distance, instead of
 // high at the near field's edge as the central slope would.
 template <class L>
-HFAO_HD typename L::F query_height(const float* z, const SweepFrame& f, int64_t a, int64_t b0,
+HFAO_HD typename L::F query_height(const float* z, const SweepFrame& f, Index a, Index b0,
                                    typename L::F zt, typename L::M texels, float offset) {
     using F = typename L::F;
     using M = typename L::M;
     if (offset == 0.0f) return zt;
-    const int64_t side = offset > 0.0f ? 1 : -1;
+    const Index side = offset > 0.0f ? 1 : -1;
     const float* centre = z + f.offset(a, b0);
     M toward = L::mask_and(texels, minor_range<L>(b0 + side, 0, f.n_minor - 1));
     M away = L::mask_and(texels, minor_range<L>(b0 - side, 0, f.n_minor - 1));
@@ -236,11 +236,11 @@ HFAO_HD typename L::F query_height(const float* z, const SweepFrame& f, int64_t 
 // from query_height.
 template <class L>
 HFAO_HD typename L::F texel_slope(const float* z, const SweepFrame& f, const NearField& near,
-                                  int64_t a, int64_t b0, typename L::F zt, typename L::M texels,
+                                  Index a, Index b0, typename L::F zt, typename L::M texels,
                                   typename L::F far) {
     // A ray that has left the grid before the far field starts sees no far field,
     // whatever the neighbouring line (which may run on inside) holds.
-    const int64_t reach = static_cast<int64_t>(ceil(f.slope * (near.steps + 1)));
+    const Index reach = static_cast<Index>(ceil(f.slope * (near.steps + 1)));
     const typename L::M inside = a + near.steps + 1 < f.n_major
                                      ? minor_range<L>(b0, 0, f.n_minor - 1 - reach)
                                      : L::lane_range(1, 0);
@@ -248,4 +248,4 @@ HFAO_HD typename L::F texel_slope(const float* z, const SweepFrame& f, const Nea
     return L::max(far, near_field_slope<L>(z, f, a, b0, zt, texels, near));
 }
 
-}  // namespace hfao
+HFAO_CORE_END

@@ -6,7 +6,7 @@
 #include <immintrin.h>
 #include <stdint.h>
 
-namespace hfao {
+HFAO_CORE_BEGIN
 
 struct Avx512Lanes {
     static constexpr int kWidth = 16;
@@ -121,4 +121,4 @@ struct Avx512Lanes {
     static I half(I a) { return _mm512_srli_epi32(a.v, 1); }
 };
 
-}  // namespace hfao
+HFAO_CORE_END

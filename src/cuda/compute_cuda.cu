@@ -61,14 +61,14 @@ __global__ void __launch_bounds__(kWarp* kWarpsPerBlock, 8)
     const int64_t warp = static_cast<int64_t>(blockIdx.x) * kWarpsPerBlock + threadIdx.x / kWarp;
     if (warp >= dl.n_warps) return;  // whole warps leave together
     const SweepFrame& f = dl.frame;
-    const int64_t near = dl.near.steps;
+    const Index near = dl.near.steps;
     const DeviceLayout& lay = dl.planes;
     QuantityBuffers q = sum_buffers(lay.sums, lay.grad_east, lay.grad_north, lay.normal_up);
     q.horizon = dl.horizon;
     const float* z = lay.z;
 
-    const int64_t k0 = dl.first_gap + warp * kGapsPerWarp;  // lane 0's line
-    const int64_t k = k0 + lane;
+    const Index k0 = static_cast<Index>(dl.first_gap + warp * kGapsPerWarp);  // lane 0's line
+    const Index k = k0 + lane;
     // The hull's two tiers: shared memory for its first slots, then the pool.
     __shared__ float shared_hulls[2 * CudaLanes::kSharedSlots * kWarp * kWarpsPerBlock];
     HullStack<L> hull;
@@ -81,11 +81,11 @@ __global__ void __launch_bounds__(kWarp* kWarpsPerBlock, 8)
     hull.clear();
 
     // The columns any line of the warp visits.
-    int64_t first, last;
+    Index first, last;
     line_columns(f, k, &first, &last);
     for (int o = kWarp / 2; o > 0; o /= 2) {
-        first = min(first, static_cast<int64_t>(__shfl_xor_sync(0xffffffffu, first, o)));
-        last = max(last, static_cast<int64_t>(__shfl_xor_sync(0xffffffffu, last, o)));
+        first = min(first, static_cast<Index>(__shfl_xor_sync(0xffffffffu, first, o)));
+        last = max(last, static_cast<Index>(__shfl_xor_sync(0xffffffffu, last, o)));
     }
     if (first > last) return;
     const float per_step_to_slope = static_cast<float>(1.0 / f.step_length);
@@ -93,9 +93,9 @@ __global__ void __launch_bounds__(kWarp* kWarpsPerBlock, 8)
     auto from_lane_below = [](float v) { return __shfl_up_sync(0xffffffffu, v, 1); };
     // A line has samples only in columns where it also has gap texels (<= last), so
     // the sweep starts where the last visited column's far field begins.
-    for (int64_t a = last + near + 1; a >= first + near + 1; --a) {
+    for (Index a = last + near + 1; a >= first + near + 1; --a) {
         if (a <= f.n_major - 1) push_samples<L>(z, f, k, a, column_step(f, a), hull);
-        const int64_t ap = a - near - 1;
+        const Index ap = a - near - 1;
         if (ap > last) continue;
         finish_column<L>(z, f, dl.terms, q, dl.near, ap, column_step(f, ap), k, owner, hull,
                          per_step_to_slope, from_lane_below);
@@ -203,6 +203,11 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
                   CudaStats* stats) {
     cudaStream_t stream = static_cast<cudaStream_t>(stream_handle);
     const int64_t rows = field.rows, cols = field.cols, plane = rows * cols;
+    // The kernels index texels in 32 bits (HFAO_INDEX_BITS, CMakeLists.txt).
+    if (plane >= (int64_t(1) << 31) - 2 * (rows + cols))
+        throw std::invalid_argument("the CUDA backend takes fields of under 2^31 cells (got " +
+                                    std::to_string(rows) + " x " + std::to_string(cols) +
+                                    "); split larger ones (or use the CPU backend)");
     const int near = std::max(0, options.near_field);
     bool want[kSumPlanes];
     wanted_sums(out, want);

@@ -7,7 +7,7 @@
 
 #include "../core/lanes.h"
 
-namespace hfao {
+HFAO_CORE_BEGIN
 
 struct CudaLanes : ScalarLanes {
     static constexpr int kWarp = 32;
@@ -48,4 +48,4 @@ struct CudaLanes : ScalarLanes {
     }
 };
 
-}  // namespace hfao
+HFAO_CORE_END
