@@ -1,9 +1,9 @@
 // The one sweep, per group of adjacent lines: samples along the lines, the exact
-// near field of each texel, and the blend of the two lines' hull tangents. Every
-// backend calls these; backends differ only in how lines are scheduled, where the
-// hulls live and how per-texel results are combined and accumulated.
+// near field of each texel, and the query of the nearer line's hull. Every backend
+// calls these; backends differ only in how lines are scheduled, where the hulls
+// live and how per-texel results are combined and accumulated.
 //
-// Lane l of a group works on line k0 + l (lines.h): in a given column its sample,
+// Lane l of a group works on line k0 + l (lanes.h): in a given column its sample,
 // and the texel of its gap, sit at minor positions that grow by one per lane.
 #pragma once
 
