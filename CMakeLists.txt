@@ -17,7 +17,8 @@ find_package(nanobind CONFIG REQUIRED)
 # The compute core: the one sweep (src/core, header-only) and its CPU backend,
 # plus the brute-force oracle. Knows nothing of Python.
 add_library(hfao_core STATIC
-  src/cpu/compute_cpu.cpp src/cpu/compute_cpu_avx512.cpp src/reference/brute_force.cpp)
+  src/cpu/compute_cpu.cpp src/cpu/compute_cpu_avx512.cpp src/cpu/compute_cpu_avx2.cpp
+  src/reference/brute_force.cpp)
 target_include_directories(hfao_core PUBLIC include)
 target_link_libraries(hfao_core PUBLIC OpenMP::OpenMP_CXX)
 set_target_properties(hfao_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
@@ -26,15 +27,17 @@ if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   target_compile_options(hfao_core PRIVATE -O3 -Wall -Wextra -fno-math-errno -ffp-contract=off)
 endif()
 
-# The AVX-512 lanes: one translation unit compiled for them, chosen at run time.
-option(HFAO_AVX512 "Build the AVX-512 CPU lanes (x86-64)" ON)
-if(HFAO_AVX512 AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64"
+# The SIMD lanes: one translation unit compiled for each, chosen at run time.
+option(HFAO_SIMD "Build the AVX2 and AVX-512 CPU lanes (x86-64)" ON)
+if(HFAO_SIMD AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64"
    AND CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
-  target_compile_definitions(hfao_core PRIVATE HFAO_HAVE_AVX512=1)
+  target_compile_definitions(hfao_core PRIVATE HFAO_HAVE_AVX512=1 HFAO_HAVE_AVX2=1)
   set_source_files_properties(src/cpu/compute_cpu_avx512.cpp PROPERTIES
     COMPILE_OPTIONS "-mavx512f;-mavx512dq;-mavx512bw;-mavx512vl")
+  set_source_files_properties(src/cpu/compute_cpu_avx2.cpp PROPERTIES
+    COMPILE_OPTIONS "-mavx2")
 else()
-  target_compile_definitions(hfao_core PRIVATE HFAO_HAVE_AVX512=0)
+  target_compile_definitions(hfao_core PRIVATE HFAO_HAVE_AVX512=0 HFAO_HAVE_AVX2=0)
 endif()
 
 # The CUDA backend, when a CUDA toolkit is found (the same sweep, from src/core);

@@ -42,7 +42,8 @@ struct Outputs {
 struct SweepOptions {
     int near_field = 4;  // major steps marched exactly from each texel centre (>= 0)
     int threads = 0;     // OpenMP threads; 0 = the OpenMP default
-    bool simd = true;    // use the widest lanes the processor has (false: scalar lanes)
+    int simd = 2;        // widest lanes to use where the processor has them:
+                         // 0 scalar, 1 AVX2 (8 lines), 2 AVX-512 (16 lines)
 };
 
 // The convex-hull line sweep on the CPU (OpenMP). Cost O(rows * cols * n_directions).

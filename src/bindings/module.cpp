@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "../core/hull_stack.h"
+#include "../cpu/sweep_cpu.h"
 #include "../cuda/compute_cuda.h"
 #include "hfao/hfao.h"
 
@@ -84,7 +85,7 @@ void sweep_cpu(const Field& z, double dx, double dy, const F64& azimuths, const 
                std::optional<Plane> horizon, std::optional<Plane> sky_view_factor,
                std::optional<Plane> ambient_occlusion, std::optional<Plane> openness,
                std::optional<Plane> bent_normals, std::optional<Plane> sun_visibility,
-               int near_field, int threads, bool simd) {
+               int near_field, int threads, int simd) {
     const hfao::HeightField field = make_field(z, dx, dy);
     const std::vector<hfao::Direction> dirs =
         make_directions(azimuths, weights, sun_low, sun_high, sun_weight);
@@ -181,7 +182,7 @@ NB_MODULE(_core, m) {
     m.def("sweep_cpu", &sweep_cpu, "z"_a, "dx"_a, "dy"_a, "azimuths"_a, "weights"_a, "sun_low"_a,
           "sun_high"_a, "sun_weight"_a, "horizon"_a.none(), "sky_view_factor"_a.none(),
           "ambient_occlusion"_a.none(), "openness"_a.none(), "bent_normals"_a.none(),
-          "sun_visibility"_a.none(), "near_field"_a, "threads"_a, "simd"_a = true);
+          "sun_visibility"_a.none(), "near_field"_a, "threads"_a, "simd"_a = 2);
     m.def("horizon_reference", &horizon_reference, "z"_a, "dx"_a, "dy"_a, "azimuths"_a,
           "substeps"_a, "threads"_a);
     m.def("hull_horizons", &hull_horizons, "profile"_a, "query"_a, "skip"_a);
@@ -189,6 +190,8 @@ NB_MODULE(_core, m) {
           "sun_high"_a, "sun_weight"_a, "horizon"_a.none(), "sky_view_factor"_a.none(),
           "ambient_occlusion"_a.none(), "openness"_a.none(), "bent_normals"_a.none(),
           "sun_visibility"_a.none(), "near_field"_a, "stream"_a = 0);
+    m.def("cpu_lanes", &hfao::cpu_lanes, "limit"_a = 2,
+          "The widest CPU lanes this processor runs: 0 scalar, 1 AVX2, 2 AVX-512");
     m.def("cuda_device_available", &hfao::cuda_device_available,
           "True when this build has the CUDA backend and a GPU is usable");
     m.attr("has_cuda") = HFAO_HAVE_CUDA != 0;

@@ -50,13 +50,16 @@ void transpose(const float* src, int64_t rows, int64_t cols, float* dst) {
 
 }  // namespace
 
-bool cpu_has_wide_lanes() {
+int cpu_lanes(int limit) {
 #if HFAO_HAVE_AVX512
-    return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
-           __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512vl");
-#else
-    return false;
+    if (limit >= 2 && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
+        __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512vl"))
+        return 2;
 #endif
+#if HFAO_HAVE_AVX2
+    if (limit >= 1 && __builtin_cpu_supports("avx2")) return 1;
+#endif
+    return 0;
 }
 
 void compute_cpu(const HeightField& field, const Direction* directions, int n_directions,
@@ -65,7 +68,7 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
     const float* z = field.z;
     const int near = std::max(0, options.near_field);
     const int threads = options.threads > 0 ? options.threads : omp_get_max_threads();
-    const bool wide = options.simd && cpu_has_wide_lanes();
+    const int lanes = cpu_lanes(options.simd);
 
     bool any_transposed = false;
     for (int d = 0; d < n_directions; ++d)
@@ -134,8 +137,10 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
             const DirectionTerms terms = direction_terms(f, directions[d]);
             const int64_t gap0 = first_gap(f), n_gaps = f.n_minor - gap0;
             const NearField near_field = make_near_field(f, near);
-            if (wide)
-                sweep_direction_wide(zl, f, terms, q, near_field, gap0, n_gaps, storage);
+            if (lanes == 2)
+                sweep_direction_avx512(zl, f, terms, q, near_field, gap0, n_gaps, storage);
+            else if (lanes == 1)
+                sweep_direction_avx2(zl, f, terms, q, near_field, gap0, n_gaps, storage);
             else
                 sweep_direction<ScalarLanes>(zl, f, terms, q, near_field, gap0, n_gaps, storage);
             if (out.horizon && l == 1)  // back from the transposed layout

@@ -9,9 +9,9 @@
 
 namespace hfao {
 
-void sweep_direction_wide(const float* z, const SweepFrame& f, const DirectionTerms& terms,
-                          const QuantityBuffers& q, const NearField& near, int64_t first_gap,
-                          int64_t n_gaps, const BandStorage& storage) {
+void sweep_direction_avx512(const float* z, const SweepFrame& f, const DirectionTerms& terms,
+                            const QuantityBuffers& q, const NearField& near, int64_t first_gap,
+                            int64_t n_gaps, const BandStorage& storage) {
 #if HFAO_HAVE_AVX512
     sweep_direction<Avx512Lanes>(z, f, terms, q, near, first_gap, n_gaps, storage);
 #else

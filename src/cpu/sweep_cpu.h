@@ -9,12 +9,16 @@
 
 namespace hfao {
 
-// True when this processor runs the AVX-512 lanes (checked once per call).
-bool cpu_has_wide_lanes();
+// The widest lanes this processor runs, up to `limit` (0 scalar, 1 AVX2, 2 AVX-512).
+int cpu_lanes(int limit);
 
-// sweep_direction<Avx512Lanes>, compiled in its own translation unit with AVX-512
-// enabled (compute_cpu_avx512.cpp); a stub that is never called where that is absent.
-void sweep_direction_wide(const float* z, const SweepFrame& f, const DirectionTerms& terms,
+// sweep_direction<Avx512Lanes> and <Avx2Lanes>, each compiled in its own translation
+// unit with that instruction set enabled (compute_cpu_avx512.cpp, _avx2.cpp); stubs,
+// never called, where the compiler lacks it.
+void sweep_direction_avx512(const float* z, const SweepFrame& f, const DirectionTerms& terms,
+                            const QuantityBuffers& q, const NearField& near, int64_t first_gap,
+                            int64_t n_gaps, const BandStorage& storage);
+void sweep_direction_avx2(const float* z, const SweepFrame& f, const DirectionTerms& terms,
                           const QuantityBuffers& q, const NearField& near, int64_t first_gap,
                           int64_t n_gaps, const BandStorage& storage);
 

@@ -50,14 +50,15 @@ def sweep(z, cell, directions, simd):
     return buffers
 
 
+@pytest.mark.parametrize("lanes", [1, 2])
 @pytest.mark.parametrize("name", ["slovenia_lidar", "srtm_rainier_voids"])
-def test_simd_lanes_give_the_scalar_result(name, crop):
+def test_simd_lanes_give_the_scalar_result(name, lanes, crop):
     from hfao import _core
 
-    if "simd" not in (_core.sweep_cpu.__doc__ or ""):
-        pytest.skip("this build has no simd switch")
+    if _core.cpu_lanes(lanes) != lanes:
+        pytest.skip(f"this processor has no lanes of level {lanes}")
     z, cell = crop(name)
-    scalar = sweep(z, cell, 16, simd=False)
-    wide = sweep(z, cell, 16, simd=True)
+    scalar = sweep(z, cell, 16, simd=0)
+    wide = sweep(z, cell, 16, simd=lanes)
     for q in scalar:
-        np.testing.assert_allclose(wide[q], scalar[q], rtol=0, atol=1e-6, err_msg=q)
+        np.testing.assert_array_equal(wide[q], scalar[q], err_msg=q)
