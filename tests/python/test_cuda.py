@@ -43,6 +43,14 @@ def test_cuda_equals_cpu_on_fresh_random_fields(seed):
     assert_backends_agree(z, cell, int(rng.integers(3, 70)))
 
 
+@pytest.mark.parametrize("shape", [(2, 2), (2, 50), (50, 2), (3, 3), (1000, 2)])
+@pytest.mark.parametrize("directions", [1, 2, 5])
+def test_cuda_equals_cpu_on_tiny_and_thin_fields(shape, directions):
+    rng = np.random.default_rng()
+    z = rng.normal(size=shape).astype(np.float32)
+    assert_backends_agree(z, (1.0, 2.0), directions)
+
+
 def test_cuda_writes_every_output_texel():
     z, cell = load_crop("slovenia_lidar")
     out = hfao.compute(z, ALL, cell_size=cell, directions=16, backend="cuda", **SUN)
