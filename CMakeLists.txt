@@ -56,8 +56,10 @@ if(HFAO_CUDA AND CMAKE_CUDA_COMPILER)
   find_package(CUDAToolkit REQUIRED)
   add_library(hfao_cuda STATIC src/cuda/compute_cuda.cu)
   set_target_properties(hfao_cuda PROPERTIES CUDA_STANDARD 17 POSITION_INDEPENDENT_CODE ON)
+  # No FMA contraction (closer to the CPU's results); approximate division and square
+  # root (2 ulp; the CUDA = CPU test holds at 1e-5).
   target_compile_options(hfao_cuda PRIVATE
-    $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxed-constexpr -O3 --fmad=false -lineinfo>)
+    $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxed-constexpr -O3 --fmad=false -prec-div=false -prec-sqrt=false -lineinfo>)
   target_link_libraries(hfao_cuda PUBLIC CUDA::cudart_static)
   # 32-bit texel arithmetic in the kernels (the core's Index; fields under 2^31 cells).
   target_compile_definitions(hfao_cuda PRIVATE HFAO_INDEX_BITS=32)
