@@ -42,17 +42,35 @@ def lidar(n: int) -> np.ndarray:
     return np.ascontiguousarray(np.tile(z, (reps, reps))[:n, :n])
 
 
-def run_case(field: str, n: int, directions: int, quantities: list, repeat: int, threads):
+def run_case(field: str, n: int, directions: int, quantities: list, repeat: int, threads, lanes):
     import hfao
+    from hfao import _backends, _core
 
     z = lidar(n) if field == "lidar" else fbm(n)
     kwargs = dict(directions=directions, backend="cpu", threads=threads)
+
+    def run():
+        if lanes is None:
+            return hfao.compute(z, quantities, **kwargs)
+        # A chosen SIMD level (0 scalar, 1 AVX2, 2 AVX-512): the CPU backend's sweep itself.
+        return _backends._sweep(
+            _core.sweep_cpu,
+            z,
+            1.0,
+            1.0,
+            _backends.Sweep.uniform(directions),
+            set(quantities),
+            near_field=hfao.DEFAULT_NEAR_FIELD,
+            threads=threads or 0,
+            simd=lanes,
+        )
+
     base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    hfao.compute(z, quantities, **kwargs)  # warm-up
+    run()  # warm-up
     best = np.inf
     for _ in range(repeat):
         t = time.perf_counter()
-        hfao.compute(z, quantities, **kwargs)
+        run()
         best = min(best, time.perf_counter() - t)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     inputs_outputs = z.nbytes * (1 + len(quantities))
@@ -75,19 +93,32 @@ def main() -> None:
     ap.add_argument("--quantities", nargs="+", default=["svf", "ao"])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--threads", type=int, default=None)
+    ap.add_argument(
+        "--lanes",
+        type=int,
+        choices=(0, 1, 2),
+        default=None,
+        help="SIMD level: 0 scalar, 1 AVX2, 2 AVX-512 (default: the widest)",
+    )
     ap.add_argument("--case", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.case:
         field, n, d = args.case.split(":")
         print(
-            json.dumps(run_case(field, int(n), int(d), args.quantities, args.repeat, args.threads))
+            json.dumps(
+                run_case(
+                    field, int(n), int(d), args.quantities, args.repeat, args.threads, args.lanes
+                )
+            )
         )
         return
     import hfao
 
     print(
         f"hfao {hfao.__version__}, quantities {'+'.join(args.quantities)}, "
-        f"threads {args.threads or 'default'}, best of {args.repeat}\n"
+        f"threads {args.threads or 'default'}, "
+        f"lanes {'widest' if args.lanes is None else args.lanes}, "
+        f"best of {args.repeat}\n"
     )
     print("| field | size | D | seconds | Msteps/s | peak RSS MiB | over in+out MiB |")
     print("|---|---|---|---|---|---|---|")
@@ -106,6 +137,8 @@ def main() -> None:
                 ]
                 if args.threads:
                     cmd += ["--threads", str(args.threads)]
+                if args.lanes is not None:
+                    cmd += ["--lanes", str(args.lanes)]
                 r = json.loads(
                     subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
                 )

@@ -152,7 +152,8 @@ def resolve(name: str) -> str:
 
 
 def run(backend: str, z, dx, dy, sweep: Sweep, outputs: set, **options) -> dict:
-    name = resolve(backend if array_module(z) is np else ("cuda" if backend == "auto" else backend))
-    if array_module(z) is not np and name != "cuda":
+    on_gpu = array_module(z) is not np
+    name = resolve("cuda" if on_gpu and backend == "auto" else backend)
+    if on_gpu and name != "cuda":
         raise TypeError(f"a CuPy array needs backend='cuda' (got {backend!r}); no silent copies")
     return BACKENDS[name](z, dx, dy, sweep, outputs, **options)

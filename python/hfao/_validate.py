@@ -16,7 +16,7 @@ def height_field(z, z_scale: float):
         import cupy as xp
     else:
         xp = np
-    arr = xp.asarray(z) if xp is not np else np.asarray(z)
+    arr = xp.asarray(z)
     if arr.dtype.kind not in "iuf":
         raise TypeError(f"height field must be a real numeric array, got dtype {arr.dtype}")
     if arr.ndim != 2:

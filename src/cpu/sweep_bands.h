@@ -28,7 +28,7 @@ struct BandStorage {
     float* pos = nullptr;
     float* height = nullptr;
     int64_t capacity = 0;  // samples per line, at most (the longest line + 1)
-    static constexpr int64_t kMaxLines = 257;
+    static constexpr int64_t kMaxLines = 256;  // the widest band (static_assert below)
 };
 
 // Sweeps lines line_begin .. line_begin + lines_per_band - 1 of frame `f` and
