@@ -9,6 +9,7 @@
 #pragma once
 
 #include <cstdint>
+#include <exception>
 
 namespace hfao {
 
@@ -39,11 +40,22 @@ struct Outputs {
     float* sun_visibility = nullptr;     // 1 plane, visible fraction of the sun disk
 };
 
+// Called on the calling thread between directions with the number done so far;
+// returning false stops the computation, which then throws Cancelled.
+using ProgressFn = bool (*)(void* context, int done, int total);
+
 struct SweepOptions {
     int near_field = 4;  // major steps marched exactly from each texel centre (>= 0)
     int threads = 0;     // OpenMP threads; 0 = the OpenMP default
     int simd = 2;        // widest lanes to use where the processor has them:
                          // 0 scalar, 1 AVX2 (8 lines), 2 AVX-512 (16 lines)
+    ProgressFn progress = nullptr;
+    void* progress_context = nullptr;
+};
+
+// Thrown when a progress callback asked to stop; the outputs are then undefined.
+struct Cancelled : std::exception {
+    const char* what() const noexcept override { return "hfao: computation cancelled"; }
 };
 
 // The convex-hull line sweep on the CPU (OpenMP). Cost O(rows * cols * n_directions).

@@ -98,17 +98,36 @@ def _sweep(kernel, z, dx, dy, sweep: Sweep, outputs: set, xp=np, **options) -> d
     return buffers
 
 
-def cpu(z, dx, dy, sweep: Sweep, outputs: set, *, threads: int, near_field: int) -> dict:
+def cpu(z, dx, dy, sweep: Sweep, outputs: set, *, threads: int, near_field: int, progress=None):
     return _sweep(
-        _core.sweep_cpu, z, dx, dy, sweep, outputs, near_field=near_field, threads=threads
+        _core.sweep_cpu,
+        z,
+        dx,
+        dy,
+        sweep,
+        outputs,
+        near_field=near_field,
+        threads=threads,
+        progress=progress,
     )
 
 
 def reference(
-    z, dx, dy, sweep: Sweep, outputs: set, *, threads: int, near_field: int, substeps: int = 4
+    z,
+    dx,
+    dy,
+    sweep: Sweep,
+    outputs: set,
+    *,
+    threads: int,
+    near_field: int,
+    progress=None,
+    substeps: int = 4,
 ) -> dict:
     del near_field  # the oracle marches every ray in full
     g = _core.horizon_reference(z, dx, dy, sweep.azimuths, substeps, threads)
+    if progress is not None:
+        progress(len(sweep.azimuths), len(sweep.azimuths))
     result = _reference.quantities(z, g, sweep.azimuths, dx, dy, outputs - {"sun"})
     if "sun" in outputs:
         sun = _reference.sun_visibility(g, sweep.sun_low, sweep.sun_high, sweep.sun_weight)
@@ -116,14 +135,23 @@ def reference(
     return {k: np.asarray(v, np.float32) for k, v in result.items()}
 
 
-def cuda(z, dx, dy, sweep: Sweep, outputs: set, *, threads: int, near_field: int) -> dict:
+def cuda(z, dx, dy, sweep: Sweep, outputs: set, *, threads: int, near_field: int, progress=None):
     """numpy in: copied to the GPU and back. CuPy in: stays on the device, on CuPy's
     current stream, and CuPy arrays come out."""
     del threads
     xp = array_module(z)
     stream = xp.cuda.get_current_stream().ptr if xp is not np else 0
     return _sweep(
-        _core.sweep_cuda, z, dx, dy, sweep, outputs, xp, near_field=near_field, stream=stream
+        _core.sweep_cuda,
+        z,
+        dx,
+        dy,
+        sweep,
+        outputs,
+        xp,
+        near_field=near_field,
+        stream=stream,
+        progress=progress,
     )
 
 

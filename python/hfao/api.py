@@ -56,6 +56,7 @@ def compute(
     sun_elevation: float | None = None,
     sun_radius: float = 0.0,
     near_field: int = DEFAULT_NEAR_FIELD,
+    progress=None,
 ) -> dict:
     """Compute several horizon quantities of a height field in one sweep.
 
@@ -84,6 +85,10 @@ def compute(
     near_field : int
         Texels marched exactly from each texel centre before the line hulls take
         over (accuracy against speed; 0 uses the hulls alone; at most 32).
+    progress : callable(done, total), optional
+        Called between directions (summed over this call's sweeps) on the calling
+        thread. An exception it raises stops the computation and propagates; so
+        does Ctrl-C, with or without a callable.
 
     Returns
     -------
@@ -102,28 +107,48 @@ def compute(
     scale = _validate.positive_number(z_scale, "z_scale")
     near = _validate.count(near_field, "near_field", minimum=0, maximum=MAX_NEAR_FIELD)
     n_threads = 0 if threads is None else _validate.count(threads, "threads")
+    if progress is not None and not callable(progress):
+        raise TypeError(f"progress must be callable(done, total), got {progress!r}")
     field = _validate.height_field(z, scale)
-    options = dict(threads=n_threads, near_field=near)
 
-    result = {}
+    # The sweeps this call needs: (field, directions, outputs, the quantity they make).
     main = {q for q in names if q in _backends.SWEEP_OUTPUTS}
+    sweeps = []
     if main:
-        result.update(_backends.run(backend, field, dx, dy, Sweep.uniform(n_dirs), main, **options))
+        sweeps.append((field, Sweep.uniform(n_dirs), main, None))
     if "negative_openness" in names:
-        inverted = _backends.run(
-            backend, -field, dx, dy, Sweep.uniform(n_dirs), {"openness"}, **options
-        )
-        result["negative_openness"] = inverted["openness"]
+        sweeps.append((-field, Sweep.uniform(n_dirs), {"openness"}, "negative_openness"))
     if "shadow" in names:
         if sun_azimuth is None or sun_elevation is None:
             raise ValueError("shadow needs sun_azimuth and sun_elevation (radians)")
         az = _validate.angle(sun_azimuth, "sun_azimuth", -4 * np.pi, 4 * np.pi) % (2 * np.pi)
         el = _validate.angle(sun_elevation, "sun_elevation", -np.pi / 2, np.pi / 2)
         radius = _validate.angle(sun_radius, "sun_radius", 0.0, np.pi / 4)
-        sun = _backends.run(
-            backend, field, dx, dy, Sweep.sun_disk(az, el, radius), {"sun"}, **options
+        sweeps.append((field, Sweep.sun_disk(az, el, radius), {"sun"}, "shadow"))
+
+    total = sum(len(s.azimuths) for _, s, _, _ in sweeps)
+    result, done = {}, 0
+    for heights, sweep, outputs, rename in sweeps:
+        report = None
+        if progress is not None:
+            report = lambda d, _t, before=done: progress(before + d, total)  # noqa: E731
+        out = _backends.run(
+            backend,
+            heights,
+            dx,
+            dy,
+            sweep,
+            outputs,
+            threads=n_threads,
+            near_field=near,
+            progress=report,
         )
-        result["shadow"] = sun["sun"]
+        done += len(sweep.azimuths)
+        if rename:
+            (value,) = out.values()
+            result[rename] = value
+        else:
+            result.update(out)
     return {q: result[q] for q in names}
 
 

@@ -66,6 +66,42 @@ hfao::HeightField make_field(const Array& z, double dx, double dy) {
     return f;
 }
 
+// Reports progress to an optional Python callable(done, total) between directions,
+// on the calling thread, and stops the sweep on Ctrl-C or when the callable raises
+// (the Python error is left set and raised by `run_with_progress`).
+struct ProgressHook {
+    nb::object callback;
+
+    static bool report(void* context, int done, int total) {
+        auto* hook = static_cast<ProgressHook*>(context);
+        nb::gil_scoped_acquire gil;
+        if (PyErr_CheckSignals() != 0) return false;
+        try {
+            if (!hook->callback.is_none()) hook->callback(done, total);
+        } catch (nb::python_error& e) {
+            e.restore();
+            return false;
+        }
+        return true;
+    }
+    void attach(hfao::SweepOptions* options) {
+        options->progress = &ProgressHook::report;
+        options->progress_context = this;
+    }
+};
+
+// Runs `sweep` without the GIL; a stop asked by the hook raises its Python error.
+template <class Sweep>
+void run_with_progress(Sweep&& sweep) {
+    try {
+        nb::gil_scoped_release release;
+        sweep();
+    } catch (const hfao::Cancelled&) {
+        if (PyErr_Occurred()) throw nb::python_error();
+        throw;
+    }
+}
+
 std::vector<hfao::Direction> make_directions(const F64& azimuths, const F32& weights,
                                              const F32& sun_low, const F32& sun_high,
                                              const F32& sun_weight) {
@@ -85,7 +121,7 @@ void sweep_cpu(const Field& z, double dx, double dy, const F64& azimuths, const 
                std::optional<Plane> horizon, std::optional<Plane> sky_view_factor,
                std::optional<Plane> ambient_occlusion, std::optional<Plane> openness,
                std::optional<Plane> bent_normals, std::optional<Plane> sun_visibility,
-               int near_field, int threads, int simd) {
+               int near_field, int threads, int simd, nb::object progress) {
     const hfao::HeightField field = make_field(z, dx, dy);
     const std::vector<hfao::Direction> dirs =
         make_directions(azimuths, weights, sun_low, sun_high, sun_weight);
@@ -97,8 +133,9 @@ void sweep_cpu(const Field& z, double dx, double dy, const F64& azimuths, const 
     options.near_field = near_field;
     options.threads = threads;
     options.simd = simd;
-    nb::gil_scoped_release release;
-    hfao::compute_cpu(field, dirs.data(), static_cast<int>(n), options, out);
+    ProgressHook hook{std::move(progress)};
+    hook.attach(&options);
+    run_with_progress([&] { hfao::compute_cpu(field, dirs.data(), static_cast<int>(n), options, out); });
 }
 
 // The CUDA sweep. z and the outputs are all host (numpy) arrays, copied to and
@@ -109,7 +146,7 @@ nb::dict sweep_cuda(const AnyField& z, double dx, double dy, const F64& azimuths
                     std::optional<AnyPlane> sky_view_factor,
                     std::optional<AnyPlane> ambient_occlusion, std::optional<AnyPlane> openness,
                     std::optional<AnyPlane> bent_normals, std::optional<AnyPlane> sun_visibility,
-                    int near_field, uintptr_t stream) {
+                    int near_field, uintptr_t stream, nb::object progress) {
     const hfao::HeightField field = make_field(z, dx, dy);
     const bool on_device = z.device_type() == nb::device::cuda::value;
     const std::vector<hfao::Direction> dirs =
@@ -120,14 +157,15 @@ nb::dict sweep_cuda(const AnyField& z, double dx, double dy, const F64& azimuths
     hfao::SweepOptions options;
     options.near_field = near_field;
     hfao::CudaStats stats;
-    {
-        nb::gil_scoped_release release;
+    ProgressHook hook{std::move(progress)};
+    hook.attach(&options);
+    run_with_progress([&] {
         if (on_device)
             hfao::compute_cuda(field, dirs.data(), static_cast<int>(n), options, out,
                                reinterpret_cast<void*>(stream), &stats);
         else
             hfao::compute_cuda_host(field, dirs.data(), static_cast<int>(n), options, out, &stats);
-    }
+    });
     nb::dict info;
     info["direction_batch"] = stats.direction_batch;
     info["scratch_bytes"] = stats.scratch_bytes;
@@ -182,14 +220,15 @@ NB_MODULE(_core, m) {
     m.def("sweep_cpu", &sweep_cpu, "z"_a, "dx"_a, "dy"_a, "azimuths"_a, "weights"_a, "sun_low"_a,
           "sun_high"_a, "sun_weight"_a, "horizon"_a.none(), "sky_view_factor"_a.none(),
           "ambient_occlusion"_a.none(), "openness"_a.none(), "bent_normals"_a.none(),
-          "sun_visibility"_a.none(), "near_field"_a, "threads"_a, "simd"_a = 2);
+          "sun_visibility"_a.none(), "near_field"_a, "threads"_a, "simd"_a = 2,
+          "progress"_a = nb::none());
     m.def("horizon_reference", &horizon_reference, "z"_a, "dx"_a, "dy"_a, "azimuths"_a,
           "substeps"_a, "threads"_a);
     m.def("hull_horizons", &hull_horizons, "profile"_a, "query"_a, "skip"_a);
     m.def("sweep_cuda", &sweep_cuda, "z"_a, "dx"_a, "dy"_a, "azimuths"_a, "weights"_a, "sun_low"_a,
           "sun_high"_a, "sun_weight"_a, "horizon"_a.none(), "sky_view_factor"_a.none(),
           "ambient_occlusion"_a.none(), "openness"_a.none(), "bent_normals"_a.none(),
-          "sun_visibility"_a.none(), "near_field"_a, "stream"_a = 0);
+          "sun_visibility"_a.none(), "near_field"_a, "stream"_a = 0, "progress"_a = nb::none());
     m.def("cpu_lanes", &hfao::cpu_lanes, "limit"_a = 2,
           "The widest CPU lanes this processor runs: 0 scalar, 1 AVX2, 2 AVX-512");
     m.def("cuda_device_available", &hfao::cuda_device_available,

@@ -93,6 +93,7 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
             }
     }
     Plane horizon_transposed(out.horizon && any_transposed ? plane : 0);
+    bool cancelled = false;
 
 #pragma omp parallel num_threads(threads)
     {
@@ -145,14 +146,24 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
                 sweep_direction<ScalarLanes>(zl, f, terms, q, near_field, gap0, n_gaps, storage);
             if (out.horizon && l == 1)  // back from the transposed layout
                 transpose(horizon_transposed.data(), cols, rows, out.horizon + d * plane);
+            if (options.progress) {
+                // The calling thread reports (a Python callback may check signals there).
+#pragma omp master
+                cancelled = !options.progress(options.progress_context, d + 1, n_directions);
+#pragma omp barrier
+                if (cancelled) break;
+            }
         }
 
         const float* const none[kSumPlanes] = {};
+        if (!cancelled) {  // the same for every thread
 #pragma omp for schedule(static)
-        for (int64_t t = 0; t < plane; ++t)
-            assemble_texel(z, t, rows, cols, layout[0].sum_ptrs,
-                           any_transposed ? layout[1].sum_ptrs : none, out, n_directions);
+            for (int64_t t = 0; t < plane; ++t)
+                assemble_texel(z, t, rows, cols, layout[0].sum_ptrs,
+                               any_transposed ? layout[1].sum_ptrs : none, out, n_directions);
+        }
     }
+    if (cancelled) throw Cancelled();
 }
 
 }  // namespace hfao

@@ -318,6 +318,8 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
                               stream);
         // The launch array is reused by the next batch: wait for this one to read it.
         check(cudaStreamSynchronize(stream), "sweep");
+        if (options.progress && !options.progress(options.progress_context, d0 + n, n_directions))
+            throw Cancelled();
     }
 
     SumPointers given{}, transposed{};

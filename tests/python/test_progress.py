@@ -1,0 +1,47 @@
+"""Progress reports and stopping a computation from the callback."""
+
+import numpy as np
+import pytest
+
+import hfao
+
+
+def test_progress_counts_every_direction_of_every_sweep():
+    rng = np.random.default_rng(1)
+    z = rng.random((40, 50)).astype(np.float32)
+    calls = []
+    hfao.compute(
+        z,
+        ("svf", "negative_openness", "shadow"),
+        directions=8,
+        sun_azimuth=1.0,
+        sun_elevation=0.3,
+        progress=lambda done, total: calls.append((done, total)),
+    )
+    # 8 + 8 directions and one point-sun azimuth, in order, once each.
+    assert calls == [(d, 17) for d in range(1, 18)]
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_an_exception_in_the_callback_stops_and_propagates(threads):
+    rng = np.random.default_rng(2)
+    z = rng.random((60, 60)).astype(np.float32)
+    seen = []
+
+    def stop_at_three(done, total):
+        seen.append(done)
+        if done == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        hfao.compute(z, "svf", directions=16, threads=threads, progress=stop_at_three)
+    assert seen == [1, 2, 3]  # nothing ran after the stop
+    # The core is usable afterwards and gives the same answer as before.
+    a = hfao.compute(z, "svf", directions=16, threads=threads)["svf"]
+    b = hfao.compute(z, "svf", directions=16, threads=threads)["svf"]
+    np.testing.assert_array_equal(a, b)
+
+
+def test_progress_must_be_callable():
+    with pytest.raises(TypeError, match="progress"):
+        hfao.compute(np.zeros((4, 4)), "svf", progress=3)
