@@ -2,11 +2,13 @@
 
     python benchmarks/bench_cpu.py [--sizes 512 1024 2048] [--directions 16 64]
                                    [--quantities svf ao] [--repeat 3] [--threads N]
+                                   [--radii inf 10 100 1000]
 
 Fields: the Slovenia LiDAR tile shipped with the package (tiled to size) and fBm
 noise. A step is one texel in one direction. Each case runs in a fresh process so
 that its peak resident memory is its own; the time is the best of --repeat runs
-after a warm-up. Prints a Markdown table.
+after a warm-up. --radii (in cells; inf = unlimited) adds a max_distance column:
+the time should not grow with it. Prints a Markdown table.
 """
 
 from __future__ import annotations
@@ -42,12 +44,22 @@ def lidar(n: int) -> np.ndarray:
     return np.ascontiguousarray(np.tile(z, (reps, reps))[:n, :n])
 
 
-def run_case(field: str, n: int, directions: int, quantities: list, repeat: int, threads, lanes):
+def run_case(
+    field: str,
+    n: int,
+    directions: int,
+    radius: float,
+    quantities: list,
+    repeat: int,
+    threads,
+    lanes,
+):
     import hfao
     from hfao import _backends, _core
 
     z = lidar(n) if field == "lidar" else fbm(n)
-    kwargs = dict(directions=directions, backend="cpu", threads=threads)
+    reach = None if np.isinf(radius) else radius  # cells of 1 m
+    kwargs = dict(directions=directions, backend="cpu", threads=threads, max_distance=reach)
 
     def run():
         if lanes is None:
@@ -63,6 +75,7 @@ def run_case(field: str, n: int, directions: int, quantities: list, repeat: int,
             near_field=hfao.DEFAULT_NEAR_FIELD,
             threads=threads or 0,
             simd=lanes,
+            max_distance=radius,
         )
 
     base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
@@ -78,6 +91,7 @@ def run_case(field: str, n: int, directions: int, quantities: list, repeat: int,
         "field": field,
         "size": n,
         "directions": directions,
+        "radius": radius,
         "seconds": best,
         "msteps": n * n * directions / best / 1e6,
         "peak_mib": peak / 1024,
@@ -100,17 +114,28 @@ def main() -> None:
         default=None,
         help="SIMD level: 0 scalar, 1 AVX2, 2 AVX-512 (default: the widest)",
     )
+    ap.add_argument(
+        "--radii",
+        type=float,
+        nargs="+",
+        default=[float("inf")],
+        help="max_distance in cells (inf: unlimited)",
+    )
     ap.add_argument("--case", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.case:
-        field, n, d = args.case.split(":")
-        print(
-            json.dumps(
-                run_case(
-                    field, int(n), int(d), args.quantities, args.repeat, args.threads, args.lanes
-                )
-            )
+        field, n, d, radius = args.case.split(":")
+        result = run_case(
+            field,
+            int(n),
+            int(d),
+            float(radius),
+            args.quantities,
+            args.repeat,
+            args.threads,
+            args.lanes,
         )
+        print(json.dumps(result))
         return
     import hfao
 
@@ -120,33 +145,37 @@ def main() -> None:
         f"lanes {'widest' if args.lanes is None else args.lanes}, "
         f"best of {args.repeat}\n"
     )
-    print("| field | size | D | seconds | Msteps/s | peak RSS MiB | over in+out MiB |")
-    print("|---|---|---|---|---|---|---|")
-    for field in args.fields:
-        for n in args.sizes:
-            for d in args.directions:
-                cmd = [
-                    sys.executable,
-                    __file__,
-                    "--case",
-                    f"{field}:{n}:{d}",
-                    "--repeat",
-                    str(args.repeat),
-                    "--quantities",
-                    *args.quantities,
-                ]
-                if args.threads:
-                    cmd += ["--threads", str(args.threads)]
-                if args.lanes is not None:
-                    cmd += ["--lanes", str(args.lanes)]
-                r = json.loads(
-                    subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
-                )
-                print(
-                    f"| {field} | {n}² | {d} | {r['seconds']:.3f} | {r['msteps']:.0f} | "
-                    f"{r['peak_mib']:.0f} | {r['extra_mib']:.0f} |",
-                    flush=True,
-                )
+    print("| field | size | D | radius | seconds | Msteps/s | peak RSS MiB | over in+out MiB |")
+    print("|---|---|---|---|---|---|---|---|")
+    cases = [
+        (f, n, d, r)
+        for f in args.fields
+        for n in args.sizes
+        for d in args.directions
+        for r in args.radii
+    ]
+    for field, n, d, radius in cases:
+        cmd = [
+            sys.executable,
+            __file__,
+            "--case",
+            f"{field}:{n}:{d}:{radius}",
+            "--repeat",
+            str(args.repeat),
+            "--quantities",
+            *args.quantities,
+        ]
+        if args.threads:
+            cmd += ["--threads", str(args.threads)]
+        if args.lanes is not None:
+            cmd += ["--lanes", str(args.lanes)]
+        r = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout)
+        label = "unlimited" if np.isinf(radius) else f"{radius:g}"
+        print(
+            f"| {field} | {n}² | {d} | {label} | {r['seconds']:.3f} | {r['msteps']:.0f} | "
+            f"{r['peak_mib']:.0f} | {r['extra_mib']:.0f} |",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

@@ -1,12 +1,14 @@
 """GPU benchmark: the CUDA sweep against a brute-force ray-marching kernel, same run.
 
     python benchmarks/bench_gpu.py [--sizes 1024 4096 8192] [--directions 64] [--out DIR]
+                                   [--radii 10 100 1000]
 
 Full-radius SVF + AO from one sweep, float32 heights on the device (CuPy), timed
 with CUDA events after a warm-up, median of many runs; host transfers timed apart.
 The brute-force kernel (one thread per texel, marching every direction one texel
 per step over the same bilinear samples, SVF + AO) runs at radius 64 and at full
-radius on the same data. Prints a Markdown table; --out also writes JSON.
+radius on the same data. --radii adds a table of radius-limited sweeps (max_distance
+in cells) against the march at the same radius. Prints Markdown; --out also JSON.
 """
 
 from __future__ import annotations
@@ -98,6 +100,7 @@ def main() -> None:
     ap.add_argument("--march-full-max", type=int, default=1024, help="largest for full radius")
     ap.add_argument("--near-field", type=int, default=hfao.DEFAULT_NEAR_FIELD)
     ap.add_argument("--svf-only", action="store_true", help="time the sweep for SVF alone")
+    ap.add_argument("--radii", type=int, nargs="*", default=[], help="max_distance, cells")
     ap.add_argument("--out", type=Path)
     args = ap.parse_args()
     dev = cp.cuda.runtime.getDeviceProperties(cp.cuda.Device().id)
@@ -120,7 +123,7 @@ def main() -> None:
 
         outputs = dict(sky_view_factor=svf, ambient_occlusion=None if args.svf_only else ao)
 
-        def run_sweep():
+        def run_sweep(radius=float("inf")):
             return hfao._core.sweep_cuda(
                 field,
                 1.0,
@@ -138,6 +141,7 @@ def main() -> None:
                 None,
                 near_field=args.near_field,
                 stream=cp.cuda.get_current_stream().ptr,
+                max_distance=radius,
             )
 
         reps = max(3, args.repeat * 1024 * 1024 // (n * n))
@@ -188,6 +192,28 @@ def main() -> None:
                     ),
                 )
                 row[key] = time_ms(launch, max(3, reps // 4) if radius > 64 else reps)
+        for radius in args.radii:
+            ms, ma = cp.empty_like(zd), cp.empty_like(zd)
+            t_r = time_ms(lambda r=radius: run_sweep(float(r)), reps)
+            blocks = (n * n + 255) // 256
+            work = n * n * radius
+            args_r = lambda r: (  # noqa: E731
+                zd,
+                np.int32(n),
+                np.int32(n),
+                np.float32(1),
+                np.float32(1),
+                np.int32(D),
+                np.int32(r),
+                ms,
+                ma,
+            )
+            t_m = (
+                time_ms(lambda r=radius: march((blocks,), (256,), args_r(r)), 3)
+                if work <= 4096 * 4096 * 100
+                else None
+            )
+            row.setdefault("radii", []).append(dict(radius=radius, sweep_ms=t_r, march_ms=t_m))
         rows.append(row)
         # The sweep is exact where the march samples the same surface: check agreement.
         cpu_check = (
@@ -220,6 +246,15 @@ def main() -> None:
             f"{r['scratch_mib']:.0f}",
         ]
         print("| " + " | ".join(cells) + " |")
+    if args.radii:
+        print("\n| size | radius (cells) | sweep ms | march ms | march / sweep |")
+        print("|---|---|---|---|---|")
+        for r in rows:
+            for q in r["radii"]:
+                m, t = q["march_ms"], q["sweep_ms"]
+                march_cell = f"{m:.2f}" if m else "-"
+                ratio_cell = f"{m / t:.1f}x" if m else "-"
+                print(f"| {r['size']}² | {q['radius']} | {t:.3f} | {march_cell} | {ratio_cell} |")
     for r in rows:
         if "max_abs_vs_cpu" in r:
             print(f"\n{r['size']}²: max |SVF(cuda) - SVF(cpu)| = {r['max_abs_vs_cpu']:.2e}")

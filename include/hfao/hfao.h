@@ -49,8 +49,16 @@ struct SweepOptions {
     int threads = 0;     // OpenMP threads; 0 = the OpenMP default
     int simd = 2;        // widest lanes to use where the processor has them:
                          // 0 scalar, 1 AVX2 (8 lines), 2 AVX-512 (16 lines)
+    // Horizon search radius in map units along each ray (> 0); infinity = unlimited.
+    double max_distance = __builtin_inf();
     ProgressFn progress = nullptr;
     void* progress_context = nullptr;
+    // The field as part of a larger grid whose sweep it must reproduce exactly (a
+    // tile with its halo, a padded field): its first row and column there and that
+    // grid's size. Rows/cols 0: the field is the whole grid.
+    struct Placement {
+        int64_t row = 0, col = 0, rows = 0, cols = 0;
+    } placement;
 };
 
 // Thrown when a progress callback asked to stop; the outputs are then undefined.
@@ -67,7 +75,8 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
 // the bilinear surface in steps of 1/substeps texel (along the faster-moving axis)
 // and keeps the steepest rise. Writes n_directions planes of g (rad) in float64.
 // Cost O(rows * cols * n_directions * length * substeps): small fields only.
+// Samples beyond `max_distance` (map units) along the ray are ignored.
 void horizon_reference(const HeightField& field, const double* azimuths, int n_directions,
-                       int substeps, int threads, double* horizon);
+                       int substeps, int threads, double max_distance, double* horizon);
 
 }  // namespace hfao

@@ -98,7 +98,19 @@ def _sweep(kernel, z, dx, dy, sweep: Sweep, outputs: set, xp=np, **options) -> d
     return buffers
 
 
-def cpu(z, dx, dy, sweep: Sweep, outputs: set, *, threads: int, near_field: int, progress=None):
+def cpu(
+    z,
+    dx,
+    dy,
+    sweep: Sweep,
+    outputs: set,
+    *,
+    threads,
+    near_field,
+    max_distance,
+    placement,
+    progress=None,
+):
     return _sweep(
         _core.sweep_cpu,
         z,
@@ -108,6 +120,8 @@ def cpu(z, dx, dy, sweep: Sweep, outputs: set, *, threads: int, near_field: int,
         outputs,
         near_field=near_field,
         threads=threads,
+        max_distance=max_distance,
+        placement=placement,
         progress=progress,
     )
 
@@ -121,11 +135,13 @@ def reference(
     *,
     threads: int,
     near_field: int,
+    max_distance: float,
+    placement: tuple,
     progress=None,
     substeps: int = 4,
 ) -> dict:
-    del near_field  # the oracle marches every ray in full
-    g = _core.horizon_reference(z, dx, dy, sweep.azimuths, substeps, threads)
+    del near_field, placement  # the oracle marches every ray in full, from each texel
+    g = _core.horizon_reference(z, dx, dy, sweep.azimuths, substeps, threads, max_distance)
     if progress is not None:
         progress(len(sweep.azimuths), len(sweep.azimuths))
     result = _reference.quantities(z, g, sweep.azimuths, dx, dy, outputs - {"sun"})
@@ -135,7 +151,19 @@ def reference(
     return {k: np.asarray(v, np.float32) for k, v in result.items()}
 
 
-def cuda(z, dx, dy, sweep: Sweep, outputs: set, *, threads: int, near_field: int, progress=None):
+def cuda(
+    z,
+    dx,
+    dy,
+    sweep: Sweep,
+    outputs: set,
+    *,
+    threads,
+    near_field,
+    max_distance,
+    placement,
+    progress=None,
+):
     """numpy in: copied to the GPU and back. CuPy in: stays on the device, on CuPy's
     current stream, and CuPy arrays come out."""
     del threads
@@ -151,6 +179,8 @@ def cuda(z, dx, dy, sweep: Sweep, outputs: set, *, threads: int, near_field: int
         xp,
         near_field=near_field,
         stream=stream,
+        max_distance=max_distance,
+        placement=placement,
         progress=progress,
     )
 

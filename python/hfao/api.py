@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 
 import numpy as np
 
-from . import _backends, _validate
+from . import _backends, _boundary, _validate
 from ._backends import Sweep
 
 #: Quantities `compute` knows, with what each returns.
@@ -56,6 +57,8 @@ def compute(
     sun_elevation: float | None = None,
     sun_radius: float = 0.0,
     near_field: int = DEFAULT_NEAR_FIELD,
+    max_distance: float | None = None,
+    boundary: str = "open",
     progress=None,
 ) -> dict:
     """Compute several horizon quantities of a height field in one sweep.
@@ -85,6 +88,18 @@ def compute(
     near_field : int
         Texels marched exactly from each texel centre before the line hulls take
         over (accuracy against speed; 0 uses the hulls alone; at most 32).
+    max_distance : float, optional
+        Search radius in map units: the horizon considers exactly the terrain within
+        this horizontal distance along each ray (as RVT's radius, SAGA's and
+        WhiteboxTools' maximum distance). None: unlimited. The cost does not grow
+        with it (``math.inf`` is accepted for None).
+    boundary : {"open", "wrap", "reflect"}
+        Beyond the edges: nothing (``"open"``), the field repeated periodically
+        (``"wrap"``, for tileable textures: the result tiles without a seam), or
+        mirrored (``"reflect"``). Without a radius, wrap and reflect see one copy
+        of the field beyond each edge (wrap then equals the centre tile of a 3 x 3
+        tiling), at up to 9x the cost of an open field; with one, only the copies
+        within reach.
     progress : callable(done, total), optional
         Called between directions (summed over this call's sweeps) on the calling
         thread. An exception it raises stops the computation and propagates; so
@@ -107,9 +122,17 @@ def compute(
     scale = _validate.positive_number(z_scale, "z_scale")
     near = _validate.count(near_field, "near_field", minimum=0, maximum=MAX_NEAR_FIELD)
     n_threads = 0 if threads is None else _validate.count(threads, "threads")
+    unlimited = max_distance is None or (
+        isinstance(max_distance, float) and max_distance == math.inf
+    )
+    reach = math.inf if unlimited else _validate.positive_number(max_distance, "max_distance")
+    edge = _boundary.name(boundary)
     if progress is not None and not callable(progress):
         raise TypeError(f"progress must be callable(done, total), got {progress!r}")
     field = _validate.height_field(z, scale)
+    shape = field.shape
+    pad = _boundary.padding(shape, edge, reach, dx, dy)
+    field = _boundary.extend(field, edge, pad, _backends.array_module(field))
 
     # The sweeps this call needs: (field, directions, outputs, the quantity they make).
     main = {q for q in names if q in _backends.SWEEP_OUTPUTS}
@@ -123,8 +146,8 @@ def compute(
             raise ValueError("shadow needs sun_azimuth and sun_elevation (radians)")
         az = _validate.angle(sun_azimuth, "sun_azimuth", -4 * np.pi, 4 * np.pi) % (2 * np.pi)
         el = _validate.angle(sun_elevation, "sun_elevation", -np.pi / 2, np.pi / 2)
-        radius = _validate.angle(sun_radius, "sun_radius", 0.0, np.pi / 4)
-        sweeps.append((field, Sweep.sun_disk(az, el, radius), {"sun"}, "shadow"))
+        disk = _validate.angle(sun_radius, "sun_radius", 0.0, np.pi / 4)
+        sweeps.append((field, Sweep.sun_disk(az, el, disk), {"sun"}, "shadow"))
 
     total = sum(len(s.azimuths) for _, s, _, _ in sweeps)
     result, done = {}, 0
@@ -141,6 +164,8 @@ def compute(
             outputs,
             threads=n_threads,
             near_field=near,
+            max_distance=reach,
+            placement=_boundary.placement(shape, pad),
             progress=report,
         )
         done += len(sweep.azimuths)
@@ -149,6 +174,7 @@ def compute(
             result[rename] = value
         else:
             result.update(out)
+    result = _boundary.centre(result, pad, shape)
     return {q: result[q] for q in names}
 
 

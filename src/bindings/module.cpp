@@ -2,12 +2,15 @@
 // API is the Python package, which validates inputs and allocates outputs.
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
+#include <nanobind/stl/array.h>
 #include <nanobind/stl/optional.h>
 
+#include <array>
 #include <cmath>
 #include <vector>
 
 #include "../core/hull_stack.h"
+#include "../core/hull_window.h"
 #include "../cpu/sweep_cpu.h"
 #include "../cuda/compute_cuda.h"
 #include "hfao/hfao.h"
@@ -102,6 +105,19 @@ void run_with_progress(Sweep&& sweep) {
     }
 }
 
+double checked_radius(double max_distance) {
+    if (!(max_distance > 0)) throw nb::value_error("max_distance must be > 0 (inf: unlimited)");
+    return max_distance;
+}
+
+// (row, col, rows, cols) of the field in the grid whose sweep it reproduces.
+using Placement = std::array<int64_t, 4>;
+
+hfao::SweepOptions::Placement make_placement(const Placement& p) {
+    if (p[2] < 0 || p[3] < 0) throw nb::value_error("placement: grid size must be >= 0");
+    return {p[0], p[1], p[2], p[3]};
+}
+
 std::vector<hfao::Direction> make_directions(const F64& azimuths, const F32& weights,
                                              const F32& sun_low, const F32& sun_high,
                                              const F32& sun_weight) {
@@ -121,7 +137,8 @@ void sweep_cpu(const Field& z, double dx, double dy, const F64& azimuths, const 
                std::optional<Plane> horizon, std::optional<Plane> sky_view_factor,
                std::optional<Plane> ambient_occlusion, std::optional<Plane> openness,
                std::optional<Plane> bent_normals, std::optional<Plane> sun_visibility,
-               int near_field, int threads, int simd, nb::object progress) {
+               int near_field, int threads, int simd, double max_distance,
+               const Placement& placement, nb::object progress) {
     const hfao::HeightField field = make_field(z, dx, dy);
     const std::vector<hfao::Direction> dirs =
         make_directions(azimuths, weights, sun_low, sun_high, sun_weight);
@@ -133,9 +150,12 @@ void sweep_cpu(const Field& z, double dx, double dy, const F64& azimuths, const 
     options.near_field = near_field;
     options.threads = threads;
     options.simd = simd;
+    options.max_distance = checked_radius(max_distance);
+    options.placement = make_placement(placement);
     ProgressHook hook{std::move(progress)};
     hook.attach(&options);
-    run_with_progress([&] { hfao::compute_cpu(field, dirs.data(), static_cast<int>(n), options, out); });
+    run_with_progress(
+        [&] { hfao::compute_cpu(field, dirs.data(), static_cast<int>(n), options, out); });
 }
 
 // The CUDA sweep. z and the outputs are all host (numpy) arrays, copied to and
@@ -146,7 +166,8 @@ nb::dict sweep_cuda(const AnyField& z, double dx, double dy, const F64& azimuths
                     std::optional<AnyPlane> sky_view_factor,
                     std::optional<AnyPlane> ambient_occlusion, std::optional<AnyPlane> openness,
                     std::optional<AnyPlane> bent_normals, std::optional<AnyPlane> sun_visibility,
-                    int near_field, uintptr_t stream, nb::object progress) {
+                    int near_field, uintptr_t stream, double max_distance,
+                    const Placement& placement, nb::object progress) {
     const hfao::HeightField field = make_field(z, dx, dy);
     const bool on_device = z.device_type() == nb::device::cuda::value;
     const std::vector<hfao::Direction> dirs =
@@ -156,6 +177,8 @@ nb::dict sweep_cuda(const AnyField& z, double dx, double dy, const F64& azimuths
                                            bent_normals, sun_visibility, plane, n, on_device);
     hfao::SweepOptions options;
     options.near_field = near_field;
+    options.max_distance = checked_radius(max_distance);
+    options.placement = make_placement(placement);
     hfao::CudaStats stats;
     ProgressHook hook{std::move(progress)};
     hook.attach(&options);
@@ -173,9 +196,11 @@ nb::dict sweep_cuda(const AnyField& z, double dx, double dy, const F64& azimuths
 }
 
 nb::ndarray<nb::numpy, double> horizon_reference(const Field& z, double dx, double dy,
-                                                 const F64& azimuths, int substeps, int threads) {
+                                                 const F64& azimuths, int substeps, int threads,
+                                                 double max_distance) {
     const hfao::HeightField field = make_field(z, dx, dy);
     if (substeps < 1) throw nb::value_error("substeps must be >= 1");
+    const double radius = checked_radius(max_distance);
     const size_t n = azimuths.shape(0);
     const size_t count = n * static_cast<size_t>(field.rows * field.cols);
     double* buffer = new double[count];
@@ -183,32 +208,51 @@ nb::ndarray<nb::numpy, double> horizon_reference(const Field& z, double dx, doub
     {
         nb::gil_scoped_release release;
         hfao::horizon_reference(field, azimuths.data(), static_cast<int>(n), substeps, threads,
-                                buffer);
+                                radius, buffer);
     }
     return nb::ndarray<nb::numpy, double>(
         buffer, {n, static_cast<size_t>(field.rows), static_cast<size_t>(field.cols)}, owner);
 }
 
-// The hull on its own, for exactness tests: profile samples sit at positions
+// The hulls on their own, for exactness tests: profile samples sit at positions
 // 0..n-1 (NaN = no sample); query i sees from (i, query[i]) the samples at positions
-// >= i + 1 + skip. Returns the steepest rise per unit position (-inf: none).
-nb::ndarray<nb::numpy, float> hull_horizons(const F32& profile, const F32& query, int skip) {
+// i + 1 + skip .. i + skip + window (window 0: all beyond). Returns the steepest
+// rise per unit position (kNoHorizon: none).
+template <class Hull>
+void scan_profile(Hull& hull, const float* h, const float* query, int64_t n, int skip,
+                  float* result) {
+    for (int64_t i = n - 1; i >= 0; --i) {
+        const int64_t j = i + 1 + skip;  // the sample that enters the window now
+        if (j < n) hull.push(static_cast<float>(j), h[j], h[j] == h[j]);
+        result[i] = hull.horizon_slope(static_cast<float>(i), query[i], true);
+    }
+}
+
+nb::ndarray<nb::numpy, float> hull_horizons(const F32& profile, const F32& query, int skip,
+                                            int64_t window) {
     const int64_t n = static_cast<int64_t>(profile.shape(0));
     if (static_cast<int64_t>(query.shape(0)) != n)
         throw nb::value_error("profile and query differ in length");
     if (skip < 0) throw nb::value_error("skip must be >= 0");
-    std::vector<float> pos(n + 1), height(n + 1);
-    hfao::HullStack<hfao::ScalarLanes> hull;
-    hull.store.pos = pos.data();
-    hull.store.height = height.data();
-    hull.clear();
+    if (window < 0) throw nb::value_error("window must be >= 0");
     float* result = new float[n > 0 ? n : 1];
     nb::capsule owner(result, [](void* p) noexcept { delete[] static_cast<float*>(p); });
-    const float* h = profile.data();
-    for (int64_t i = n - 1; i >= 0; --i) {
-        const int64_t j = i + 1 + skip;  // the sample that enters the window now
-        if (j < n && h[j] == h[j]) hull.push(static_cast<float>(j), h[j], true);
-        result[i] = hull.horizon_slope(static_cast<float>(i), query.data()[i], true);
+    using L = hfao::ScalarLanes;
+    if (window == 0) {
+        std::vector<float> pos(n + 1), height(n + 1);
+        hfao::HullStack<L> hull;
+        hull.store = {pos.data(), height.data()};
+        hull.clear();
+        scan_profile(hull, profile.data(), query.data(), n, skip, result);
+    } else {
+        std::vector<float> pos(4 * window), height(4 * window);
+        hfao::WindowedHull<L> hull;
+        L::HullStore* parts[4] = {&hull.near.store, &hull.far.store, &hull.samples, &hull.popped};
+        for (int i = 0; i < 4; ++i)
+            *parts[i] = {pos.data() + i * window, height.data() + i * window};
+        hull.length = static_cast<hfao::Index>(window);
+        hull.clear();
+        scan_profile(hull, profile.data(), query.data(), n, skip, result);
     }
     return nb::ndarray<nb::numpy, float>(result, {static_cast<size_t>(n)}, owner);
 }
@@ -221,14 +265,16 @@ NB_MODULE(_core, m) {
           "sun_high"_a, "sun_weight"_a, "horizon"_a.none(), "sky_view_factor"_a.none(),
           "ambient_occlusion"_a.none(), "openness"_a.none(), "bent_normals"_a.none(),
           "sun_visibility"_a.none(), "near_field"_a, "threads"_a, "simd"_a = 2,
+          "max_distance"_a = INFINITY, "placement"_a = Placement{0, 0, 0, 0},
           "progress"_a = nb::none());
     m.def("horizon_reference", &horizon_reference, "z"_a, "dx"_a, "dy"_a, "azimuths"_a,
-          "substeps"_a, "threads"_a);
-    m.def("hull_horizons", &hull_horizons, "profile"_a, "query"_a, "skip"_a);
+          "substeps"_a, "threads"_a, "max_distance"_a = INFINITY);
+    m.def("hull_horizons", &hull_horizons, "profile"_a, "query"_a, "skip"_a, "window"_a = 0);
     m.def("sweep_cuda", &sweep_cuda, "z"_a, "dx"_a, "dy"_a, "azimuths"_a, "weights"_a, "sun_low"_a,
           "sun_high"_a, "sun_weight"_a, "horizon"_a.none(), "sky_view_factor"_a.none(),
           "ambient_occlusion"_a.none(), "openness"_a.none(), "bent_normals"_a.none(),
-          "sun_visibility"_a.none(), "near_field"_a, "stream"_a = 0, "progress"_a = nb::none());
+          "sun_visibility"_a.none(), "near_field"_a, "stream"_a = 0, "max_distance"_a = INFINITY,
+          "placement"_a = Placement{0, 0, 0, 0}, "progress"_a = nb::none());
     m.def("cpu_lanes", &hfao::cpu_lanes, "limit"_a = 2,
           "The widest CPU lanes this processor runs: 0 scalar, 1 AVX2, 2 AVX-512");
     m.def("cuda_device_available", &hfao::cuda_device_available,

@@ -18,13 +18,13 @@ HFAO_CORE_BEGIN
 // heights are in height units. Each lane needs room for every sample its line
 // pushes: the stack never drops a vertex. The two nearest vertices are also kept
 // in registers, where most pushes and queries end.
-template <class L>
+template <class L, class Store = typename L::HullStore>
 struct HullStack {
     using F = typename L::F;
     using I = typename L::I;
     using M = typename L::M;
 
-    typename L::HullStore store;
+    Store store;
     I size;
     F top_pos, top_height;    // vertex size-1, when size >= 1
     F next_pos, next_height;  // vertex size-2, when size >= 2
@@ -39,12 +39,18 @@ struct HullStack {
     // slope(C,B) <= slope(C,A), A being the vertex beyond B. Cross-multiplied, so no
     // division; amortised O(1) per sample.
     HFAO_HD void push(float p, F z, M valid) {
+        push(p, z, valid, [](M, F, F) {});
+    }
+    // The same, calling on_popped(lanes, pos, height) with each vertex it removes.
+    template <class OnPopped>
+    HFAO_HD void push(float p, F z, M valid, OnPopped&& on_popped) {
         const F P = L::splat(p);
         const I two = L::splat_int(2), one = L::splat_int(1);
         for (;;) {
             const M keep = (top_height - z) * (next_pos - P) > (next_height - z) * (top_pos - P);
             const M pop = L::mask_and(L::mask_and(valid, size >= two), L::mask_not(keep));
             if (!L::any(pop)) break;
+            on_popped(pop, top_pos, top_height);
             size = L::select_int(pop, size - one, size);
             top_pos = L::select(pop, next_pos, top_pos);
             top_height = L::select(pop, next_height, top_height);
@@ -57,6 +63,13 @@ struct HullStack {
         top_pos = L::select(valid, P, top_pos);
         top_height = L::select(valid, z, top_height);
         size = L::select_int(valid, size + one, size);
+    }
+
+    // Reloads the register cache from the store after its size was changed directly.
+    HFAO_HD void reload(M lanes) {
+        const I one = L::splat_int(1), two = L::splat_int(2);
+        L::read_vertex(store, size - one, L::mask_and(lanes, size >= one), &top_pos, &top_height);
+        L::read_vertex(store, size - two, L::mask_and(lanes, size >= two), &next_pos, &next_height);
     }
 
     // Seen from (p, z): is vertex i-1 above the ray through vertex i (i >= 1)?

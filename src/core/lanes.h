@@ -49,6 +49,8 @@ struct ScalarLanes {
         float* pos = nullptr;
         float* height = nullptr;
     };
+    // Storage for the windowed hull's other parts (hull_window.h): the same here.
+    using PoolStore = HullStore;
     // Vertex `slot` of the lanes in m into *p and *h (others keep theirs).
     static HFAO_HD void read_vertex(const HullStore& s, I slot, M m, F* p, F* h) {
         if (m) {

@@ -91,9 +91,16 @@ HFAO_HD DirectionTerms direction_terms(const SweepFrame& f, const Direction& dir
     return t;
 }
 
+// Frame f of a field placed as `p` says (SweepOptions::placement).
+inline void place(SweepFrame* f, const SweepOptions::Placement& p, int64_t rows, int64_t cols) {
+    place_frame(f, static_cast<Index>(p.row), static_cast<Index>(p.col),
+                static_cast<Index>(p.rows > 0 ? p.rows : rows),
+                static_cast<Index>(p.cols > 0 ? p.cols : cols));
+}
+
 // Gap k holds texel k + ceil(s*a) of column a: gaps first_gap(f) .. n_minor-1 cover the grid.
 HFAO_HD Index first_gap(const SweepFrame& f) {
-    return -static_cast<Index>(ceil(f.slope * static_cast<double>(f.n_major - 1)));
+    return -static_cast<Index>(ceil(f.slope * static_cast<double>(f.n_major - 1) + f.phase()));
 }
 
 HFAO_CORE_END

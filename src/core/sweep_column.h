@@ -19,12 +19,11 @@ HFAO_CORE_BEGIN
 // nearer of the two lines, the exact near field, and the accumulated quantities.
 // `from_lane_below(v)` returns, in lane l, lane l-1's value of v (every lane must
 // call it: on a GPU it is a warp shuffle).
-template <class L, class FromLaneBelow>
+template <class L, class Hull, class FromLaneBelow>
 HFAO_HD void finish_column(const float* z, const SweepFrame& f, const DirectionTerms& terms,
                            const QuantityBuffers& q, const NearField& near, Index ap,
-                           const ColumnStep& ct, Index k0, typename L::M owner,
-                           const HullStack<L>& hull, float per_step_to_slope,
-                           FromLaneBelow&& from_lane_below) {
+                           const ColumnStep& ct, Index k0, typename L::M owner, const Hull& hull,
+                           float per_step_to_slope, FromLaneBelow&& from_lane_below) {
     using F = typename L::F;
     using M = typename L::M;
     const float pa = static_cast<float>(ap);

@@ -25,6 +25,11 @@ struct SweepFrame {
     bool major_is_col = true;  // a runs along columns (else along rows)
     bool flip_major = false;   // a = n_major-1-index
     bool flip_minor = false;   // b = n_minor-1-index
+    // Lines are those of a larger grid's sweep when this field is part of one (a
+    // tile with its halo, a padded field): there, canonical column a is a + anchor,
+    // and line k is line k + floor(s * anchor). 0 for a field swept on its own.
+    Index anchor = 0;
+    Index anchor_lines = 0;  // floor(s * anchor)
 
     // The same frame over the transposed copy of the field (element (row, col) at
     // col * rows + row), where a major-is-column frame finds its minor axis contiguous.
@@ -41,6 +46,11 @@ struct SweepFrame {
         return t;
     }
 
+    // Where line 0 crosses column 0, in [0, 1): non-zero only for anchored frames.
+    HFAO_HD double phase() const {
+        return slope * static_cast<double>(anchor) - static_cast<double>(anchor_lines);
+    }
+
     HFAO_HD Index offset(Index a, Index b) const {
         return origin + a * stride_major + b * stride_minor;
     }
@@ -52,6 +62,17 @@ struct SweepFrame {
         *row = major_is_col ? ib : ia;
     }
 };
+
+// Places frame f in a larger grid: this field's first row/column lie at
+// (row_offset, col_offset) there, and that grid has total_rows x total_cols texels.
+HFAO_HD void place_frame(SweepFrame* f, Index row_offset, Index col_offset, Index total_rows,
+                         Index total_cols) {
+    const Index offset = f->major_is_col ? col_offset : row_offset;
+    const Index total = f->major_is_col ? total_cols : total_rows;
+    // The larger grid's canonical a runs from its own far corner when flipped.
+    f->anchor = f->flip_major ? total - f->n_major - offset : offset;
+    f->anchor_lines = static_cast<Index>(floor(f->slope * static_cast<double>(f->anchor)));
+}
 
 // Directions within this of an axis or a diagonal are snapped onto it, so that
 // rays along the grid do not drift off it by rounding (and leave the grid early).

@@ -31,14 +31,16 @@ struct ColumnStep {
 constexpr double kOnTexel = 1e-9;
 
 HFAO_HD ColumnStep column_step(const SweepFrame& f, Index a) {
-    double sa = f.slope * static_cast<double>(a);
+    // Computed as the larger grid would (sweep_frame.h, anchor), then shifted by
+    // whole lines: the same fractions, bit for bit.
+    double sa = f.slope * static_cast<double>(a + f.anchor);
     const double nearest = floor(sa + 0.5);
     if (fabs(sa - nearest) < kOnTexel) sa = nearest;
     ColumnStep c;
     const double fl = floor(sa), cl = ceil(sa);
-    c.floor_sa = static_cast<Index>(fl);
+    c.floor_sa = static_cast<Index>(fl) - f.anchor_lines;
     c.frac_sa = static_cast<float>(sa - fl);
-    c.ceil_sa = static_cast<Index>(cl);
+    c.ceil_sa = static_cast<Index>(cl) - f.anchor_lines;
     c.above = static_cast<float>(cl - sa);
     return c;
 }
@@ -56,8 +58,9 @@ HFAO_HD void line_columns(const SweepFrame& f, Index k, Index* first, Index* las
         *last = hit ? n - 1 : -1;
         return;
     }
-    const double lo = floor(static_cast<double>(-k - 1) / s);
-    const double hi = floor(static_cast<double>(f.n_minor - k) / s) + 1.0;
+    const double phase = f.phase();
+    const double lo = floor((static_cast<double>(-k - 1) - phase) / s) - 1.0;
+    const double hi = floor((static_cast<double>(f.n_minor - k) - phase) / s) + 1.0;
     *first = lo <= 0.0 ? 0 : (lo >= static_cast<double>(n) ? n : static_cast<Index>(lo));
     *last = hi >= static_cast<double>(n - 1) ? n - 1 : (hi < 0.0 ? -1 : static_cast<Index>(hi));
 }
@@ -88,9 +91,9 @@ HFAO_HD typename L::F column_heights(const float* z, const SweepFrame& f, Index 
 }
 
 // The samples of lines k0 + l in column a, pushed onto their hulls.
-template <class L>
+template <class L, class Hull>
 HFAO_HD void push_samples(const float* z, const SweepFrame& f, Index k0, Index a,
-                          const ColumnStep& c, HullStack<L>& hull) {
+                          const ColumnStep& c, Hull& hull) {
     typename L::M valid;
     const typename L::F v = column_heights<L>(z, f, a, k0 + c.floor_sa, c.frac_sa, &valid);
     hull.push(static_cast<float>(a), v, valid);
@@ -119,15 +122,18 @@ struct NearField {
 
 // Plans the near field of frame f: in order of distance, each minor-line crossing
 // (on the row between two columns) and each column crossing (between two texels of
-// the column); crossings within kOnTexel of a texel centre are on it.
-HFAO_HD NearField make_near_field(const SweepFrame& f, int steps) {
+// the column) up to `max_distance` (map units) from the centre; crossings within
+// kOnTexel of a texel centre are on it.
+HFAO_HD NearField make_near_field(const SweepFrame& f, int steps, double max_distance = INFINITY) {
     NearField nf;
     nf.steps = steps < 0 ? 0 : (steps > kMaxNearField ? kMaxNearField : steps);
+    const double reach = max_distance / f.step_length + kOnTexel;  // in major steps
     const double s = f.slope;
     Index m = 1;  // the next minor line lies at b + m, after m / s major steps
     double t_cross = s > 0.0 ? 1.0 / s : INFINITY;
     for (int j = 1; j <= nf.steps; ++j) {
         for (; t_cross < j - kOnTexel; t_cross = static_cast<double>(++m) / s) {
+            if (t_cross > reach) return nf;
             NearSample& r = nf.samples[nf.count++];
             r.major = j - 1;
             r.minor = static_cast<int32_t>(m);
@@ -137,6 +143,7 @@ HFAO_HD NearField make_near_field(const SweepFrame& f, int steps) {
             r.first = r.major * f.stride_major + r.minor * f.stride_minor;
             r.second = f.stride_major;
         }
+        if (j > reach) return nf;
         if (t_cross <= j + kOnTexel) t_cross = static_cast<double>(++m) / s;
         double sj = s * j;
         const double on = floor(sj + 0.5);
@@ -151,6 +158,18 @@ HFAO_HD NearField make_near_field(const SweepFrame& f, int steps) {
         c.second = f.stride_minor;
     }
     return nf;
+}
+
+// The far field's window under a radius: a line's samples N+1 .. floor(R / step)
+// major steps ahead of the texel, i.e. floor(R / step) - N columns (0: no far field
+// at all). kUnlimited where there is no radius or the window is longer than any line.
+constexpr Index kUnlimited = -1;
+
+HFAO_HD Index far_window(const SweepFrame& f, const NearField& near, double max_distance) {
+    const double reach = floor(max_distance / f.step_length + kOnTexel);
+    if (!(reach < static_cast<double>(f.n_major + near.steps))) return kUnlimited;  // also inf
+    const Index columns = static_cast<Index>(reach) - near.steps;
+    return columns > 0 ? columns : 0;
 }
 
 // Steepest rise per major step from the centres of texels (a, b0 + l) at heights zt

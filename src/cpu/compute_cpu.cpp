@@ -70,10 +70,27 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
     const int threads = options.threads > 0 ? options.threads : omp_get_max_threads();
     const int lanes = cpu_lanes(options.simd);
 
+    // Per direction: its frame, near field and far-field window.
+    struct DirectionPlan {
+        SweepFrame frame;
+        NearField near;
+        Index window;
+    };
+    std::vector<DirectionPlan> plans(n_directions);
     bool any_transposed = false;
-    for (int d = 0; d < n_directions; ++d)
-        any_transposed |=
-            make_sweep_frame(directions[d].azimuth, rows, cols, field.dx, field.dy).major_is_col;
+    int64_t hull_capacity = 1;
+    for (int d = 0; d < n_directions; ++d) {
+        DirectionPlan& p = plans[d];
+        p.frame = make_sweep_frame(directions[d].azimuth, rows, cols, field.dx, field.dy);
+        place(&p.frame, options.placement, rows, cols);
+        if (p.frame.major_is_col) {
+            any_transposed = true;
+            p.frame = p.frame.over_transposed(rows, cols);
+        }
+        p.near = make_near_field(p.frame, near, options.max_distance);
+        p.window = far_window(p.frame, p.near, options.max_distance);
+        hull_capacity = std::max(hull_capacity, hull_slots(p.frame.n_major, p.window));
+    }
     bool want[kSumPlanes];
     wanted_sums(out, want);
     const bool normals = out.ambient_occlusion || out.bent_normals;
@@ -119,16 +136,15 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
 
         // Hull storage for one band, per thread, for the whole call.
         BandStorage storage;
-        storage.capacity = std::max(rows, cols) + 1;
+        storage.capacity = hull_capacity;
         std::vector<float> hull_pos(storage.capacity * BandStorage::kMaxLines),
             hull_height(hull_pos.size());
         storage.pos = hull_pos.data();
         storage.height = hull_height.data();
 
         for (int d = 0; d < n_directions; ++d) {
-            SweepFrame f = make_sweep_frame(directions[d].azimuth, rows, cols, field.dx, field.dy);
+            const SweepFrame& f = plans[d].frame;
             const int l = f.major_is_col ? 1 : 0;
-            if (l == 1) f = f.over_transposed(rows, cols);
             LayoutPlanes& lp = layout[l];
             const float* zl = l == 1 ? lp.z.data() : z;
             QuantityBuffers q = sum_buffers(lp.sum_ptrs, lp.grad_east.data(), lp.grad_north.data(),
@@ -137,13 +153,14 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
                 q.horizon = l == 1 ? horizon_transposed.data() : out.horizon + d * plane;
             const DirectionTerms terms = direction_terms(f, directions[d]);
             const int64_t gap0 = first_gap(f), n_gaps = f.n_minor - gap0;
-            const NearField near_field = make_near_field(f, near);
+            const NearField& nf = plans[d].near;
+            const Index w = plans[d].window;
             if (lanes == 2)
-                sweep_direction_avx512(zl, f, terms, q, near_field, gap0, n_gaps, storage);
+                sweep_direction_avx512(zl, f, terms, q, nf, w, gap0, n_gaps, storage);
             else if (lanes == 1)
-                sweep_direction_avx2(zl, f, terms, q, near_field, gap0, n_gaps, storage);
+                sweep_direction_avx2(zl, f, terms, q, nf, w, gap0, n_gaps, storage);
             else
-                sweep_direction<ScalarLanes>(zl, f, terms, q, near_field, gap0, n_gaps, storage);
+                sweep_direction<ScalarLanes>(zl, f, terms, q, nf, w, gap0, n_gaps, storage);
             if (out.horizon && l == 1)  // back from the transposed layout
                 transpose(horizon_transposed.data(), cols, rows, out.horizon + d * plane);
             if (options.progress) {

@@ -10,12 +10,12 @@
 namespace hfao {
 
 void sweep_direction_avx512(const float* z, const SweepFrame& f, const DirectionTerms& terms,
-                            const QuantityBuffers& q, const NearField& near, int64_t first_gap,
-                            int64_t n_gaps, const BandStorage& storage) {
+                            const QuantityBuffers& q, const NearField& near, Index window,
+                            int64_t first_gap, int64_t n_gaps, const BandStorage& storage) {
 #if HFAO_HAVE_AVX512
-    sweep_direction<Avx512Lanes>(z, f, terms, q, near, first_gap, n_gaps, storage);
+    sweep_direction<Avx512Lanes>(z, f, terms, q, near, window, first_gap, n_gaps, storage);
 #else
-    (void)z, (void)f, (void)terms, (void)q, (void)near, (void)first_gap, (void)n_gaps,
+    (void)z, (void)f, (void)terms, (void)q, (void)near, (void)window, (void)first_gap, (void)n_gaps,
         (void)storage;
 #endif
 }

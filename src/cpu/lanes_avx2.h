@@ -104,6 +104,8 @@ struct Avx2Lanes {
         float* pos = nullptr;
         float* height = nullptr;
     };
+    // Storage for the windowed hull's other parts (hull_window.h): the same here.
+    using PoolStore = HullStore;
     static __m256i slots(I slot) {
         return _mm256_add_epi32(_mm256_slli_epi32(slot.v, 3), lane_index().v);
     }

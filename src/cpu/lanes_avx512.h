@@ -89,6 +89,8 @@ struct Avx512Lanes {
         float* pos = nullptr;
         float* height = nullptr;
     };
+    // Storage for the windowed hull's other parts (hull_window.h): the same here.
+    using PoolStore = HullStore;
     static void read_vertex(const HullStore& s, I slot, M m, F* p, F* h) {
         const __m512i at = _mm512_add_epi32(_mm512_slli_epi32(slot.v, 4), lane_index().v);
         p->v = _mm512_mask_i32gather_ps(p->v, m, at, s.pos, 4);

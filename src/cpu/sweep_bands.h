@@ -6,9 +6,11 @@
 
 #include <stdint.h>
 
+#include <algorithm>
 #include <vector>
 
 #include "../core/hull_stack.h"
+#include "../core/hull_window.h"
 #include "../core/sweep_column.h"
 #include "../core/sweep_frame.h"
 
@@ -27,29 +29,51 @@ constexpr int64_t lines_per_band() {
 struct BandStorage {
     float* pos = nullptr;
     float* height = nullptr;
-    int64_t capacity = 0;  // samples per line, at most (the longest line + 1)
+    int64_t capacity = 0;                      // slots per line: the longest line + 1, or 4 windows
     static constexpr int64_t kMaxLines = 256;  // the widest band (static_assert below)
 };
+
+// Slots a line's hull needs: every sample of the line, or four windows' worth
+// (WindowedHull: near, far, the samples and the log).
+inline int64_t hull_slots(int64_t n_major, Index window) {
+    return window == kUnlimited ? n_major + 1 : 4 * window;
+}
+
+// Lane group g's hull in the band's storage (slot j of lane l at j * W + l).
+template <class L>
+void place_hull(HullStack<L>* h, const BandStorage& s, int64_t g, Index /*window*/) {
+    h->store.pos = s.pos + g * s.capacity * L::kWidth;
+    h->store.height = s.height + g * s.capacity * L::kWidth;
+    h->clear();
+}
+template <class L>
+void place_hull(WindowedHull<L>* h, const BandStorage& s, int64_t g, Index window) {
+    typename L::HullStore* parts[4] = {&h->near.store, &h->far.store, &h->samples, &h->popped};
+    for (int i = 0; i < 4; ++i) {
+        const int64_t at = (g * s.capacity + i * window) * L::kWidth;
+        parts[i]->pos = s.pos + at;
+        parts[i]->height = s.height + at;
+    }
+    h->length = window;
+    h->clear();
+}
 
 // Sweeps lines line_begin .. line_begin + lines_per_band - 1 of frame `f` and
 // finishes the texels of the gaps between them. Line k is the lower line of gap k
 // and the upper line of gap k-1; lane l of group g is line line_begin + g*W + l.
-template <class L>
+// Hull is HullStack<L> (every sample ahead) or WindowedHull<L> (`window` columns).
+template <class L, class Hull>
 void sweep_band(const float* z, const SweepFrame& f, const DirectionTerms& terms,
-                const QuantityBuffers& q, const NearField& near_field, int64_t line_begin,
-                const BandStorage& storage) {
+                const QuantityBuffers& q, const NearField& near_field, Index window,
+                int64_t line_begin, const BandStorage& storage) {
     using F = typename L::F;
     using M = typename L::M;
     constexpr int W = L::kWidth;
     constexpr int64_t kGroups = lines_per_band<L>() / W;
     static_assert(lines_per_band<L>() <= BandStorage::kMaxLines, "band storage too small");
-    HullStack<L> hulls[kGroups];
+    Hull hulls[kGroups];
     int64_t first = f.n_major, last = -1;  // the columns any line of the band visits
-    for (int64_t g = 0; g < kGroups; ++g) {
-        hulls[g].store.pos = storage.pos + g * storage.capacity * W;
-        hulls[g].store.height = storage.height + g * storage.capacity * W;
-        hulls[g].clear();
-    }
+    for (int64_t g = 0; g < kGroups; ++g) place_hull<L>(&hulls[g], storage, g, window);
     for (int64_t i = 0; i < lines_per_band<L>(); ++i) {
         int64_t lo, hi;
         line_columns(f, line_begin + i, &lo, &hi);
@@ -89,13 +113,18 @@ void sweep_band(const float* z, const SweepFrame& f, const DirectionTerms& terms
 // parallel region (an orphaned work-sharing loop; it ends with a barrier).
 template <class L>
 void sweep_direction(const float* z, const SweepFrame& f, const DirectionTerms& terms,
-                     const QuantityBuffers& q, const NearField& near, int64_t first_gap,
-                     int64_t n_gaps, const BandStorage& storage) {
+                     const QuantityBuffers& q, const NearField& near, Index window,
+                     int64_t first_gap, int64_t n_gaps, const BandStorage& storage) {
     const int64_t step = lines_per_band<L>() - 1;  // bands share their edge lines
     const int64_t n_bands = (n_gaps + step - 1) / step;
 #pragma omp for schedule(dynamic, 1)
-    for (int64_t band = 0; band < n_bands; ++band)
-        sweep_band<L>(z, f, terms, q, near, first_gap + band * step, storage);
+    for (int64_t band = 0; band < n_bands; ++band) {
+        const int64_t begin = first_gap + band * step;
+        if (window == kUnlimited)
+            sweep_band<L, HullStack<L>>(z, f, terms, q, near, window, begin, storage);
+        else
+            sweep_band<L, WindowedHull<L>>(z, f, terms, q, near, window, begin, storage);
+    }
 }
 
 }  // namespace hfao

@@ -16,10 +16,10 @@ int cpu_lanes(int limit);
 // unit with that instruction set enabled (compute_cpu_avx512.cpp, _avx2.cpp); stubs,
 // never called, where the compiler lacks it.
 void sweep_direction_avx512(const float* z, const SweepFrame& f, const DirectionTerms& terms,
-                            const QuantityBuffers& q, const NearField& near, int64_t first_gap,
-                            int64_t n_gaps, const BandStorage& storage);
+                            const QuantityBuffers& q, const NearField& near, Index window,
+                            int64_t first_gap, int64_t n_gaps, const BandStorage& storage);
 void sweep_direction_avx2(const float* z, const SweepFrame& f, const DirectionTerms& terms,
-                          const QuantityBuffers& q, const NearField& near, int64_t first_gap,
-                          int64_t n_gaps, const BandStorage& storage);
+                          const QuantityBuffers& q, const NearField& near, Index window,
+                          int64_t first_gap, int64_t n_gaps, const BandStorage& storage);
 
 }  // namespace hfao

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "../core/hull_window.h"
 #include "../core/layouts.h"
 #include "../core/sweep_column.h"
 #include "../core/sweep_frame.h"
@@ -45,6 +46,7 @@ struct DirectionLaunch {
     SweepFrame frame;
     DirectionTerms terms;
     NearField near;
+    Index window = kUnlimited;  // far-field window (WindowedHull), in columns
     DeviceLayout planes;
     int layout = 0;            // 0: as given, 1: transposed
     int64_t first_gap = 0;     // first gap of the sweep
@@ -52,7 +54,31 @@ struct DirectionLaunch {
     float* horizon = nullptr;  // its horizon plane (in its layout), or null
 };
 
+// A line's hull: its first slots in shared memory, the rest in its warp's slab of
+// the pool (pos, then heights `capacity` slots later).
+__device__ void place_hull(HullStack<L>* h, float* shared, float* slab, int64_t capacity,
+                           Index /*window*/) {
+    h->store.shared = shared;
+    h->store.shared_stride = kWarp * kWarpsPerBlock;
+    h->store.global = slab;
+    h->store.global_height = capacity * kWarp;
+    h->clear();
+}
+// A windowed hull: its near part as above, the others in four windows of the slab.
+__device__ void place_hull(WindowedHull<L>* h, float* shared, float* slab, int64_t capacity,
+                           Index window) {
+    place_hull(&h->near, shared, slab, capacity, window);
+    CudaLanes::PoolStore* parts[3] = {&h->far.store, &h->samples, &h->popped};
+    for (int i = 0; i < 3; ++i) {
+        parts[i]->global = slab + static_cast<int64_t>(i + 1) * window * kWarp;
+        parts[i]->height_offset = capacity * kWarp;
+    }
+    h->length = window;
+    h->clear();
+}
+
 // Eight blocks an SM: at most 64 registers, for latency hiding (measured 1.2-1.3x).
+template <class Hull>
 __global__ void __launch_bounds__(kWarp* kWarpsPerBlock, 8)
     sweep_kernel(const DirectionLaunch* __restrict__ launches, float* __restrict__ hull_pool,
                  int64_t capacity, int64_t warps_per_direction) {
@@ -71,14 +97,10 @@ __global__ void __launch_bounds__(kWarp* kWarpsPerBlock, 8)
     const Index k = k0 + lane;
     // The hull's two tiers: shared memory for its first slots, then the pool.
     __shared__ float shared_hulls[2 * CudaLanes::kSharedSlots * kWarp * kWarpsPerBlock];
-    HullStack<L> hull;
+    Hull hull;
     const int64_t slab =
         (static_cast<int64_t>(blockIdx.y) * warps_per_direction + warp) * capacity * kWarp;
-    hull.store.shared = shared_hulls + threadIdx.x;
-    hull.store.shared_stride = kWarp * kWarpsPerBlock;
-    hull.store.global = hull_pool + 2 * slab + lane;
-    hull.store.global_height = capacity * kWarp;
-    hull.clear();
+    place_hull(&hull, shared_hulls + threadIdx.x, hull_pool + 2 * slab + lane, capacity, dl.window);
 
     // The columns any line of the warp visits.
     Index first, last;
@@ -218,6 +240,7 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
     int64_t max_warps = 1;
     for (int d = 0; d < n_directions; ++d) {
         SweepFrame f = make_sweep_frame(directions[d].azimuth, rows, cols, field.dx, field.dy);
+        place(&f, options.placement, rows, cols);
         DirectionLaunch& dl = launches[d];
         dl.layout = f.major_is_col ? 1 : 0;
         if (dl.layout == 1) {
@@ -226,15 +249,26 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
         }
         dl.frame = f;
         dl.terms = direction_terms(f, directions[d]);
-        dl.near = make_near_field(f, near);
+        dl.near = make_near_field(f, near, options.max_distance);
+        dl.window = far_window(f, dl.near, options.max_distance);
         dl.first_gap = first_gap(f);
         dl.n_warps = (f.n_minor - dl.first_gap + kGapsPerWarp - 1) / kGapsPerWarp;
         max_warps = std::max(max_warps, dl.n_warps);
     }
     const int n_layouts = any_transposed ? 2 : 1;
+    // Under a radius every direction takes the windowed kernel; a window longer
+    // than the line is then simply never exceeded.
+    const bool windowed = options.max_distance < INFINITY;
+    int64_t capacity = std::max(rows, cols) + 1;
+    if (windowed) {
+        capacity = 1;
+        for (DirectionLaunch& dl : launches) {
+            if (dl.window == kUnlimited) dl.window = static_cast<Index>(dl.frame.n_major + 1);
+            capacity = std::max<int64_t>(capacity, 4 * static_cast<int64_t>(dl.window));
+        }
+    }
 
     // Directions run in batches whose hulls fit the memory left.
-    const int64_t capacity = std::max(rows, cols) + 1;
     const size_t hull_floats_per_direction = static_cast<size_t>(max_warps) * capacity * kWarp * 2;
     int n_sums = 0;
     for (bool w : want) n_sums += w;
@@ -308,8 +342,12 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
                               cudaMemcpyHostToDevice, stream),
               "copy directions");
         const dim3 grid(blocks_for(max_warps, kWarpsPerBlock), static_cast<unsigned>(n));
-        sweep_kernel<<<grid, kWarp * kWarpsPerBlock, 0, stream>>>(launches_dev, hull_pool, capacity,
-                                                                  max_warps);
+        if (windowed)
+            sweep_kernel<WindowedHull<L>><<<grid, kWarp * kWarpsPerBlock, 0, stream>>>(
+                launches_dev, hull_pool, capacity, max_warps);
+        else
+            sweep_kernel<HullStack<L>><<<grid, kWarp * kWarpsPerBlock, 0, stream>>>(
+                launches_dev, hull_pool, capacity, max_warps);
         check(cudaGetLastError(), "sweep_kernel launch");
         if (out.horizon)
             for (int i = 0; i < n; ++i)

@@ -46,6 +46,28 @@ struct CudaLanes : ScalarLanes {
             v[height_offset(s, slot)] = h;
         }
     }
+
+    // The windowed hull's other parts (hull_window.h) live in global memory alone,
+    // a warp interleaved: slot j at global + j * kWarp.
+    struct PoolStore {
+        float* global = nullptr;
+        int64_t height_offset = 0;
+    };
+    static __device__ __forceinline__ void read_vertex(const PoolStore& s, I slot, M m, F* p,
+                                                       F* h) {
+        if (m) {
+            const float* v = s.global + static_cast<int64_t>(slot) * kWarp;
+            *p = v[0];
+            *h = v[s.height_offset];
+        }
+    }
+    static __device__ __forceinline__ void write_vertex(const PoolStore& s, I slot, M m, F p, F h) {
+        if (m) {
+            float* v = s.global + static_cast<int64_t>(slot) * kWarp;
+            v[0] = p;
+            v[s.height_offset] = h;
+        }
+    }
 };
 
 HFAO_CORE_END

@@ -39,7 +39,7 @@ bool bilinear(const float* z, int64_t rows, int64_t cols, double r, double c, do
 }  // namespace
 
 void horizon_reference(const HeightField& field, const double* azimuths, int n_directions,
-                       int substeps, int threads, double* horizon) {
+                       int substeps, int threads, double max_distance, double* horizon) {
     const int64_t rows = field.rows, cols = field.cols, plane = rows * cols;
     const double nan = std::numeric_limits<double>::quiet_NaN();
     for (int d = 0; d < n_directions; ++d) {
@@ -48,6 +48,8 @@ void horizon_reference(const HeightField& field, const double* azimuths, int n_d
         if (std::fabs(north) < 1e-12) north = 0.0;
         const double dcol = east / field.dx, drow = -north / field.dy;  // texels per map unit
         const double step = 1.0 / (substeps * std::fmax(std::fabs(dcol), std::fabs(drow)));
+        // A sample exactly at the radius counts (within rounding of a texel step).
+        const double reach = max_distance + 1e-9 * step * substeps;
         double* out = horizon + d * plane;
 #pragma omp parallel for schedule(dynamic, 16) \
     num_threads(threads > 0 ? threads : omp_get_max_threads())
@@ -63,6 +65,7 @@ void horizon_reference(const HeightField& field, const double* azimuths, int n_d
             // surface's own derivative in this direction, often the steepest of all.
             for (int64_t i = 0;; ++i) {
                 const double dist = i == 0 ? 1e-6 * step : i * step;
+                if (dist > reach) break;
                 double v;
                 const double r = row + drow * dist, c = col + dcol * dist;
                 if (r < -1e-9 || c < -1e-9 || r > rows - 1 + 1e-9 || c > cols - 1 + 1e-9) break;

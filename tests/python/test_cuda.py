@@ -18,9 +18,10 @@ SUN = dict(sun_azimuth=2.2, sun_elevation=0.35, sun_radius=0.01)
 TOL = 1e-5
 
 
-def assert_backends_agree(z, cell, directions, quantities=ALL):
-    cpu = hfao.compute(z, quantities, cell_size=cell, directions=directions, backend="cpu", **SUN)
-    gpu = hfao.compute(z, quantities, cell_size=cell, directions=directions, backend="cuda", **SUN)
+def assert_backends_agree(z, cell, directions, quantities=ALL, **kwargs):
+    kw = dict(cell_size=cell, directions=directions, **SUN, **kwargs)
+    cpu = hfao.compute(z, quantities, backend="cpu", **kw)
+    gpu = hfao.compute(z, quantities, backend="cuda", **kw)
     for q in quantities:
         assert isinstance(gpu[q], np.ndarray) and gpu[q].shape == cpu[q].shape
         np.testing.assert_array_equal(np.isnan(gpu[q]), np.isnan(cpu[q]), err_msg=q)
@@ -49,6 +50,20 @@ def test_cuda_equals_cpu_on_tiny_and_thin_fields(shape, directions):
     rng = np.random.default_rng()
     z = rng.normal(size=shape).astype(np.float32)
     assert_backends_agree(z, (1.0, 2.0), directions)
+
+
+@pytest.mark.parametrize("cells", [0.5, 3, 10, 100, 1000])
+@pytest.mark.parametrize("name", ["slovenia_lidar", "srtm_rainier_voids"])
+def test_cuda_equals_cpu_under_a_radius(name, cells):
+    z, cell = load_crop(name)
+    assert_backends_agree(z, cell, 24, max_distance=cells * min(cell))
+
+
+@pytest.mark.parametrize("boundary", ["wrap", "reflect"])
+@pytest.mark.parametrize("max_distance", [None, 9.0])
+def test_cuda_equals_cpu_with_wrap_and_reflect(boundary, max_distance):
+    z, cell = load_crop("swisstopo_heightmap")
+    assert_backends_agree(z[:90, :70], cell, 16, boundary=boundary, max_distance=max_distance)
 
 
 def test_cuda_writes_every_output_texel():

@@ -1,4 +1,5 @@
-"""The hull on its own (hfao._core.hull_horizons) against an O(n^2) scan of every sample."""
+"""The hulls on their own (hfao._core.hull_horizons) against a scan of every sample:
+the plain stack (everything ahead) and the windowed hull (radius-limited)."""
 
 from __future__ import annotations
 
@@ -13,8 +14,9 @@ from hfao import _core
 F32_EPS = float(np.finfo(np.float32).eps)
 
 
-def scan_horizons(profile: np.ndarray, query: np.ndarray, skip: int) -> np.ndarray:
-    """Steepest (profile[j] - query[i]) / (j - i) over j >= i + 1 + skip, in float64."""
+def scan_horizons(profile: np.ndarray, query: np.ndarray, skip: int, window: int = 0):
+    """Steepest (profile[j] - query[i]) / (j - i) over i + 1 + skip <= j, and
+    j <= i + skip + window when window > 0, in float64: O(n * window)."""
     p = profile.astype(np.float64)
     q = query.astype(np.float64)
     n = len(p)
@@ -22,16 +24,18 @@ def scan_horizons(profile: np.ndarray, query: np.ndarray, skip: int) -> np.ndarr
     j = np.arange(n)
     for i in range(n):
         ahead = (j >= i + 1 + skip) & ~np.isnan(p)
+        if window:
+            ahead &= j <= i + skip + window
         if ahead.any():
             out[i] = np.max((p[ahead] - q[i]) / (j[ahead] - i))
     return out
 
 
-def assert_matches_scan(profile, query, skip: int) -> None:
+def assert_matches_scan(profile, query, skip: int, window: int = 0) -> None:
     profile = np.ascontiguousarray(profile, np.float32)
     query = np.ascontiguousarray(query, np.float32)
-    got = np.asarray(_core.hull_horizons(profile, query, skip))
-    want = scan_horizons(profile, query, skip)
+    got = np.asarray(_core.hull_horizons(profile, query, skip, window))
+    want = scan_horizons(profile, query, skip, window)
     assert got.shape == want.shape and got.dtype == np.float32
     none = np.isneginf(want)
     np.testing.assert_array_equal(np.isneginf(got), none, err_msg="-inf (nothing ahead) differs")
@@ -43,7 +47,11 @@ def assert_matches_scan(profile, query, skip: int) -> None:
     # A slope below float32's smallest subnormal rounds to zero.
     tiny = float(np.finfo(np.float32).smallest_subnormal)
     np.testing.assert_allclose(
-        got[~none], want[~none], rtol=1e-5, atol=8 * F32_EPS * scale + tiny, err_msg=f"skip={skip}"
+        got[~none],
+        want[~none],
+        rtol=1e-5,
+        atol=8 * F32_EPS * scale + tiny,
+        err_msg=f"skip={skip} window={window}",
     )
 
 
@@ -106,9 +114,30 @@ TARGETED = {
 }
 
 
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(profiles(), st.integers(1, 40) | st.integers(1, 400))
+def test_windowed_hull_horizon_equals_scan_of_the_window(case, window):
+    profile, query, skip = case
+    assert_matches_scan(profile, query, skip, window)
+
+
+def test_windowed_hull_sees_a_popped_vertex_again_once_its_occluder_leaves():
+    # From position 0 (window 6 beyond skip 0: positions 1..6) the peak at 3 is the
+    # horizon; the tower at 7 hides it from every query that reaches 7, and drops
+    # out of reach again, so the peak must come back.
+    profile = np.zeros(12, np.float32)
+    profile[3], profile[7] = 2.0, 40.0
+    query = np.zeros(12, np.float32)
+    got = np.asarray(_core.hull_horizons(profile, query, 0, 6))
+    np.testing.assert_allclose(got[0], 2.0 / 3)  # the tower is 7 away: out of reach
+    np.testing.assert_allclose(got[1], 40.0 / 6)  # now it is in reach and hides the peak
+    assert_matches_scan(profile, query, 0, 6)
+
+
+@pytest.mark.parametrize("window", [0, 1, 2, 5, 64, 1000])
 @pytest.mark.parametrize("skip", [0, 1, 3, 17])
 @pytest.mark.parametrize("name", sorted(TARGETED))
-def test_hull_horizon_equals_scan_on_shaped_profiles(name, skip):
+def test_hull_horizon_equals_scan_on_shaped_profiles(name, skip, window):
     profile = np.asarray(TARGETED[name], np.float32)
     queries = {
         "same": np.nan_to_num(profile, nan=0.0),
@@ -116,7 +145,7 @@ def test_hull_horizon_equals_scan_on_shaped_profiles(name, skip):
         "below": np.nan_to_num(profile, nan=0.0) - 5.0,
     }
     for query in queries.values():
-        assert_matches_scan(profile, query, skip)
+        assert_matches_scan(profile, query, skip, window)
 
 
 def test_hull_horizon_is_minus_inf_where_nothing_lies_ahead():
@@ -140,3 +169,5 @@ def test_hull_horizons_rejects_mismatched_lengths_and_negative_skip():
         _core.hull_horizons(np.zeros(5, np.float32), np.zeros(4, np.float32), 0)
     with pytest.raises(ValueError, match="skip"):
         _core.hull_horizons(np.zeros(5, np.float32), np.zeros(5, np.float32), -1)
+    with pytest.raises(ValueError, match="window"):
+        _core.hull_horizons(np.zeros(5, np.float32), np.zeros(5, np.float32), 0, -2)

@@ -1,0 +1,71 @@
+"""What lies beyond the edges of a height field: nothing, or the field repeated.
+
+The core sweeps an open field (outside the grid nothing blocks). The other
+boundaries are made of that: the field is padded with its periodic or mirrored
+continuation far enough for every ray, swept open, and the centre is cut out.
+"""
+
+from __future__ import annotations
+
+import math
+
+#: Boundary names and what lies beyond the edges.
+BOUNDARIES = {
+    "open": "nothing: rays leave the grid unobstructed",
+    "wrap": "the field repeated periodically (seamless, tileable textures)",
+    "reflect": "the field mirrored at its edges (edge texels not repeated, as numpy's 'reflect')",
+}
+
+
+def name(value) -> str:
+    if not isinstance(value, str) or value not in BOUNDARIES:
+        raise ValueError(f"unknown boundary {value!r}; choose from {', '.join(BOUNDARIES)}")
+    return value
+
+
+def padding(shape: tuple, boundary: str, max_distance: float, dx: float, dy: float):
+    """Texels to add on each side, (rows, cols): enough for a ray of `max_distance`
+    (plus the texel its last sample interpolates from), or, without a radius, one
+    copy of the field (wrap then equals the centre tile of a 3 x 3 tiling)."""
+    if boundary == "open":
+        return 0, 0
+    rows, cols = shape
+    if math.isinf(max_distance):
+        return rows, cols
+    return math.ceil(max_distance / dy) + 1, math.ceil(max_distance / dx) + 1
+
+
+def extend(z, boundary: str, pad: tuple, xp):
+    """`z` with its continuation beyond the edges; `pad` texels on each side."""
+    if pad == (0, 0):
+        return z
+    mode = {"wrap": "wrap", "reflect": "reflect"}[boundary]
+    # numpy's reflect needs n > 1 texels per repeat; every field is at least 2 x 2.
+    return xp.ascontiguousarray(xp.pad(z, ((pad[0], pad[0]), (pad[1], pad[1])), mode=mode))
+
+
+def placement(shape: tuple, pad: tuple) -> tuple:
+    """(row, col, rows, cols): the padded field inside the 3 x 3 tiling of the field,
+    whose sweep lines it takes (SweepOptions::placement). The answer then equals
+    the centre tile of that tiling's, whatever the padding."""
+    if pad == (0, 0):
+        return (0, 0, 0, 0)
+    rows, cols = shape
+    return (rows - pad[0], cols - pad[1], 3 * rows, 3 * cols)
+
+
+def centre(result: dict, pad: tuple, shape: tuple) -> dict:
+    """Cut each output back to the field's own texels."""
+    if pad == (0, 0):
+        return result
+    r, c = pad
+    rows, cols = shape
+    out = {}
+    for key, value in result.items():
+        if value.ndim == 3 and value.shape[-1] == 3 and key == "bent_normals":
+            out[key] = value[r : r + rows, c : c + cols, :].copy()
+        elif value.ndim == 3:  # horizon: (directions, rows, cols)
+            out[key] = value[:, r : r + rows, c : c + cols].copy()
+        else:
+            out[key] = value[r : r + rows, c : c + cols].copy()
+    return out

@@ -1,0 +1,103 @@
+"""Boundaries: open (nothing beyond the edges), wrap (periodic), reflect (mirrored)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import hfao
+
+
+def periodic_field(rows: int, cols: int, seed: int) -> np.ndarray:
+    """A smooth random field that is exactly periodic on the grid (Fourier modes)."""
+    rng = np.random.default_rng(seed)
+    y, x = np.mgrid[0:rows, 0:cols]
+    z = np.zeros((rows, cols))
+    for _ in range(12):
+        ky, kx = rng.integers(-3, 4, size=2)
+        z += rng.normal() * np.cos(2 * np.pi * (ky * y / rows + kx * x / cols) + rng.uniform(0, 6))
+    return (0.3 * z).astype(np.float32)  # slopes up to about 1, as steep terrain
+
+
+def centre_tile(a: np.ndarray, rows: int, cols: int) -> np.ndarray:
+    return a[..., rows : 2 * rows, cols : 2 * cols]
+
+
+@pytest.mark.parametrize("max_distance", [None, 7.0, 20.0])
+def test_wrap_equals_the_centre_tile_of_a_3x3_tiling(max_distance):
+    z = periodic_field(36, 44, seed=1)
+    kw = dict(directions=16, max_distance=max_distance, cell_size=(1.0, 1.5))
+    wrapped = hfao.compute(z, ("ao", "svf", "horizon"), boundary="wrap", **kw)
+    tiled = hfao.compute(np.tile(z, (3, 3)), ("ao", "svf", "horizon"), **kw)
+    for q in ("ao", "svf", "horizon"):
+        np.testing.assert_allclose(wrapped[q], centre_tile(tiled[q], 36, 44), atol=1e-4, err_msg=q)
+
+
+@pytest.mark.parametrize("boundary", ["wrap", "open"])
+def test_wrap_tiles_without_a_seam(boundary):
+    # Tiled 2 x 2, the result jumps across the tile edges no more than between any
+    # two neighbours inside; an open boundary (sky beyond the edges) jumps far more.
+    z = periodic_field(40, 40, seed=2)
+    ao = hfao.ambient_occlusion(z, directions=16, max_distance=12.0, boundary=boundary)
+    tiled = np.tile(ao, (2, 2))
+    seam = max(np.abs(tiled[:, 40] - tiled[:, 39]).max(), np.abs(tiled[40] - tiled[39]).max())
+    inside = max(np.abs(np.diff(ao, axis=0)).max(), np.abs(np.diff(ao, axis=1)).max())
+    assert (seam <= inside) == (boundary == "wrap"), (seam, inside)
+
+
+def test_wrap_does_not_depend_on_where_the_tile_starts():
+    # Shifting the texture by half a period shifts the answer, up to where the
+    # sweep's lines fall relative to the texels (its accuracy against the
+    # reference); with an open boundary the moved edges differ by far more.
+    z = periodic_field(40, 40, seed=2)
+    kw = dict(directions=16, max_distance=12.0)
+    shifted = np.roll(z, (20, 20), axis=(0, 1))
+    diff = {}
+    for boundary in ("wrap", "open"):
+        a = hfao.ambient_occlusion(z, boundary=boundary, **kw)
+        b = hfao.ambient_occlusion(shifted, boundary=boundary, **kw)
+        diff[boundary] = np.abs(a - np.roll(b, (-20, -20), axis=(0, 1))).max()
+    assert diff["wrap"] < 5e-3 and diff["open"] > 10 * diff["wrap"], diff
+
+
+def test_wrap_agrees_with_the_reference_on_the_tiled_field():
+    z = periodic_field(30, 30, seed=3)
+    kw = dict(directions=16, max_distance=15.0)
+    got = hfao.sky_view_factor(z, boundary="wrap", **kw)
+    want = centre_tile(hfao.sky_view_factor(np.tile(z, (3, 3)), backend="reference", **kw), 30, 30)
+    diff = np.abs(got - want)
+    assert diff.mean() < 3e-3 and np.percentile(diff, 99) < 2e-2
+
+
+@pytest.mark.parametrize("max_distance", [None, 6.0])
+def test_reflect_is_the_mirrored_padding(max_distance):
+    rng = np.random.default_rng(5)
+    z = rng.random((25, 31)).astype(np.float32) * 4
+    kw = dict(directions=8, max_distance=max_distance)
+    got = hfao.compute(z, ("svf", "bent_normals"), boundary="reflect", **kw)
+    pr, pc = (25, 31) if max_distance is None else (7, 7)
+    padded = np.pad(z, ((pr, pr), (pc, pc)), mode="reflect")
+    want = hfao.compute(padded, ("svf", "bent_normals"), **kw)
+    np.testing.assert_array_equal(got["svf"], want["svf"][pr:-pr, pc:-pc])
+    np.testing.assert_array_equal(got["bent_normals"], want["bent_normals"][pr:-pr, pc:-pc])
+
+
+def test_open_boundary_sees_nothing_beyond_the_edge():
+    # A bowl cut off by the edge: open sees sky there, wrap sees the opposite rim.
+    z = np.zeros((20, 20), np.float32)
+    z[:, :2] = 10.0
+    svf_open = hfao.sky_view_factor(z, directions=16)
+    svf_wrap = hfao.sky_view_factor(z, directions=16, boundary="wrap")
+    assert svf_wrap[10, 19] < svf_open[10, 19] - 0.05  # the wall at columns 0-1 is next door
+
+
+def test_nan_stays_nan_and_blocks_nothing_across_a_wrapped_edge():
+    z = periodic_field(24, 24, seed=6)
+    z[0, :] = np.nan
+    out = hfao.sky_view_factor(z, directions=8, boundary="wrap")
+    assert np.isnan(out[0]).all() and np.isfinite(out[1:]).all()
+
+
+def test_unknown_boundary_is_rejected():
+    with pytest.raises(ValueError, match="boundary"):
+        hfao.sky_view_factor(np.zeros((8, 8)), boundary="periodic")

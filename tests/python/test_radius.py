@@ -1,0 +1,143 @@
+"""Radius-limited horizons (max_distance): exact windows, agreement with the
+reference at equal radius, and the properties any radius must have."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from test_reference import MEAN_LIMIT, P99_LIMIT, difference
+
+import hfao
+
+#: Radii of the issue, in cells.
+RADII = (10, 100, 1000)
+
+
+@pytest.fixture(scope="module")
+def radius_results(crop):
+    """(name, radius in cells) -> (cpu, reference) quantities at that radius."""
+    cache: dict = {}
+
+    def get(name: str, cells: int):
+        key = (name, cells)
+        if key not in cache:
+            z, cell = crop(name)
+            kwargs = dict(cell_size=cell, directions=16, max_distance=cells * min(cell))
+            cache[key] = tuple(
+                hfao.compute(z, ("svf", "openness", "ao"), backend=b, **kwargs)
+                for b in ("cpu", "reference")
+            )
+        return cache[key]
+
+    return get
+
+
+@pytest.mark.parametrize("cells", RADII)
+@pytest.mark.parametrize("name", ["slovenia_lidar", "minnesota_lidar", "srtm_rainier_voids"])
+@pytest.mark.parametrize("quantity", ["svf", "openness", "ao"])
+def test_radius_limited_quantities_agree_with_reference(
+    name, cells, quantity, crop, radius_results
+):
+    z, _ = crop(name)
+    got, want = radius_results(name, cells)
+    diff = difference(quantity, got[quantity], want[quantity], ~np.isnan(z))
+    assert np.isfinite(diff).all()
+    mean, p99 = diff.mean(), np.percentile(diff, 99)
+    assert mean <= MEAN_LIMIT and p99 <= P99_LIMIT, (
+        f"{name} R={cells} {quantity}: mean {mean:.2e}, p99 {p99:.2e}, max {diff.max():.2e}"
+    )
+
+
+def test_a_small_radius_changes_the_answer(crop, radius_results):
+    # Guards the test above: at 10 cells the reference itself differs from the
+    # unlimited one, so agreeing with it means the radius was honoured.
+    z, cell = crop("slovenia_lidar")
+    unlimited = hfao.compute(z, "openness", cell_size=cell, directions=16, backend="reference")
+    _, at_10 = radius_results("slovenia_lidar", 10)
+    assert np.nanmean(np.abs(at_10["openness"] - unlimited["openness"])) > 0.01
+
+
+@pytest.mark.parametrize("backend", ["cpu", "reference"])
+def test_horizon_never_drops_as_the_radius_grows(backend):
+    rng = np.random.default_rng(3)
+    z = rng.normal(size=(48, 56)).cumsum(axis=0).cumsum(axis=1).astype(np.float32) / 10
+    radii = [0.5, 1.0, 3.0, 4.5, 7.0, 12.0, 30.0, None]
+    kw = dict(directions=12, cell_size=(1.0, 1.3), backend=backend)
+    horizons = [hfao.horizon_angles(z, max_distance=r, **kw) for r in radii]
+    for near, far in zip(horizons, horizons[1:]):
+        assert (far >= near).all()  # the windows are nested, so exactly
+    assert (horizons[-1] > horizons[0]).any()
+
+
+def test_a_radius_longer_than_the_field_is_unlimited():
+    rng = np.random.default_rng(4)
+    z = rng.random((40, 30)).astype(np.float32) * 5
+    kw = dict(directions=16, cell_size=2.0)
+    np.testing.assert_array_equal(
+        hfao.horizon_angles(z, max_distance=1e6, **kw), hfao.horizon_angles(z, **kw)
+    )
+
+
+@pytest.mark.parametrize("near_field", [0, 1, 4, 12])
+@pytest.mark.parametrize("azimuth", [0, 90, 180, 270])
+def test_a_wall_is_seen_exactly_from_within_reach(near_field, azimuth):
+    # A wall 5 high at 20 cells from texel (30, 30) in the direction of `azimuth`.
+    z = np.zeros((61, 61), np.float32)
+    step = {0: (-1, 0), 90: (0, 1), 180: (1, 0), 270: (0, -1)}[azimuth]
+    z[30 + 20 * step[0], 30 + 20 * step[1]] = 5.0
+    d = {0: 0, 90: 1, 180: 2, 270: 3}[azimuth]  # index of the azimuth among 4
+    for radius, seen in [(19.0, False), (19.999, False), (20.0, True), (25.0, True)]:
+        g = hfao.horizon_angles(z, directions=4, max_distance=radius, near_field=near_field)
+        expected = np.arctan(5.0 / 20) if seen else 0.0
+        np.testing.assert_allclose(g[d, 30, 30], expected, atol=1e-6, err_msg=f"R={radius}")
+
+
+def test_cpu_simd_levels_agree_under_a_radius(crop):
+    # Every lane width runs the same windowed hull: bit for bit.
+    from hfao import _backends, _core
+
+    z, cell = crop("slovenia_lidar")
+    sweep = _backends.Sweep.uniform(12)
+    outs = []
+    for simd in (0, 1, 2):
+        svf = np.empty_like(z)
+        args = (sweep.azimuths, sweep.weights, sweep.sun_low, sweep.sun_high, sweep.sun_weight)
+        _core.sweep_cpu(z, *cell, *args, None, svf, None, None, None, None, 4, 0, simd, 37.0)
+        outs.append(svf)
+    np.testing.assert_array_equal(outs[0], outs[1])
+    np.testing.assert_array_equal(outs[0], outs[2])
+
+
+@pytest.mark.parametrize("bad", [0, -3.0, float("nan"), "10"])
+def test_max_distance_must_be_a_positive_number(bad):
+    with pytest.raises((ValueError, TypeError), match="max_distance"):
+        hfao.sky_view_factor(np.zeros((8, 8)), max_distance=bad)
+
+
+@pytest.mark.parametrize("cell", [(1.0, 1.0), (1.0, 1.7)])
+def test_a_tile_with_its_halo_reproduces_the_whole_field(crop, cell):
+    # The seam-free tiling that out-of-core runs build on: a tile cut out with a
+    # halo of the radius, swept with the whole field's lines (placement), equals
+    # the whole field's answer on the tile.
+    from hfao import _backends
+
+    z, _ = crop("slovenia_lidar")
+    radius = 9.0
+    sweep = _backends.Sweep.uniform(16)
+    options = dict(threads=0, near_field=4, max_distance=radius)
+    outputs = {"svf", "ao", "horizon"}
+    whole = _backends.cpu(z, *cell, sweep, outputs, placement=(0, 0, 0, 0), **options)
+    halo_r, halo_c = int(np.ceil(radius / cell[1])) + 2, int(np.ceil(radius / cell[0])) + 2
+    r0, r1, c0, c1 = 50, 101, 37, 120  # the tile
+    part = np.ascontiguousarray(z[r0 - halo_r : r1 + halo_r, c0 - halo_c : c1 + halo_c])
+    placed = (r0 - halo_r, c0 - halo_c, *z.shape)
+    tile = _backends.cpu(part, *cell, sweep, outputs, placement=placed, **options)
+    inner = (slice(halo_r, halo_r + r1 - r0), slice(halo_c, halo_c + c1 - c0))
+    for q in ("svf", "ao"):
+        np.testing.assert_allclose(tile[q][inner], whole[q][r0:r1, c0:c1], atol=1e-6, err_msg=q)
+    np.testing.assert_allclose(
+        tile["horizon"][:, inner[0], inner[1]], whole["horizon"][:, r0:r1, c0:c1], atol=1e-6
+    )
+    # Without the placement the tile's lines fall elsewhere: the test can tell.
+    alone = _backends.cpu(part, *cell, sweep, outputs, placement=(0, 0, 0, 0), **options)
+    assert np.abs(alone["svf"][inner] - whole["svf"][r0:r1, c0:c1]).max() > 1e-4
