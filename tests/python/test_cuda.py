@@ -25,7 +25,15 @@ def assert_backends_agree(z, cell, directions, quantities=ALL, **kwargs):
     for q in quantities:
         assert isinstance(gpu[q], np.ndarray) and gpu[q].shape == cpu[q].shape
         np.testing.assert_array_equal(np.isnan(gpu[q]), np.isnan(cpu[q]), err_msg=q)
-        np.testing.assert_allclose(gpu[q], cpu[q], atol=TOL, rtol=0, equal_nan=True, err_msg=q)
+        tol = TOL
+        if q == "bent_normals" and "ao" in cpu:
+            # A bent normal is the direction of a sum of per-azimuth vectors that
+            # nearly cancel where little sky is left: its condition number grows as
+            # 1 / AO. Below AO 0.01 (horizon above ~80 degrees all round) the float32
+            # rounding of the sums, in the GPU's order, is amplified by it.
+            tol = TOL * np.maximum(1.0, 0.01 / np.nan_to_num(cpu["ao"], nan=1.0))[..., None]
+        diff = np.abs(np.nan_to_num(gpu[q]) - np.nan_to_num(cpu[q]))
+        assert (diff <= tol).all(), f"{q}: max |cuda - cpu| {diff.max():.2e} (tolerance {TOL})"
 
 
 @pytest.mark.parametrize("name", CROPS)
