@@ -6,6 +6,8 @@ CUDA GPUs.
 """
 
 from ._backends import cuda_available
+from ._xarray import open_dataarray as open  # noqa: F401  (hfao.open; not in __all__: a builtin)
+from ._xarray import save
 from .api import (
     DEFAULT_NEAR_FIELD,
     QUANTITIES,
@@ -28,6 +30,7 @@ __all__ = [
     "compute",
     "cuda_available",
     "horizon_angles",
+    "save",
     "openness",
     "sky_view_factor",
     "sun_shadow",

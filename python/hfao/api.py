@@ -8,6 +8,7 @@ import numpy as np
 
 from . import _backends, _validate
 from ._backends import Sweep
+from ._xarray import accept_dataarray
 
 #: Quantities `compute` knows, with what each returns.
 QUANTITIES = {
@@ -43,6 +44,7 @@ def _quantity_names(quantities) -> tuple:
     return tuple(names)
 
 
+@accept_dataarray
 def compute(
     z,
     quantities=("svf", "ao"),
@@ -62,10 +64,12 @@ def compute(
 
     Parameters
     ----------
-    z : array_like, shape (rows, cols)
+    z : array_like or xarray.DataArray, shape (rows, cols)
         Heights (any real dtype; cast to float32, never modified). Row 0 is north,
         the last column east. NaN cells are nodata: they block nothing and their
-        outputs are NaN.
+        outputs are NaN. A DataArray gives DataArrays back (same dims, coords, attrs
+        and CRS, named after the quantity); its cell size comes from its coordinates
+        unless `cell_size` is given, in metres per row for geographic grids.
     quantities : str or sequence of str
         Names from ``hfao.QUANTITIES``. All but ``negative_openness`` and ``shadow``
         come from one sweep; those two add a sweep each (of ``-z``, and of the sun's
@@ -92,7 +96,7 @@ def compute(
 
     Returns
     -------
-    dict of str to numpy.ndarray (float32)
+    dict of str to numpy.ndarray (float32), or to xarray.DataArray for a DataArray in
 
     Examples
     --------

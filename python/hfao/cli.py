@@ -1,4 +1,4 @@
-"""The `hfao` command line: `hfao demo` and `hfao compute`.
+"""The `hfao` command line: `hfao demo`, `compute`, `info` and `preview`.
 
 Errors a user can fix (bad options, unreadable input, an existing output) end
 with one line ``hfao: error: ...`` on stderr and exit status 2, no traceback.
@@ -6,14 +6,16 @@ with one line ``hfao: error: ...`` on stderr and exit status 2, no traceback.
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 import time
 from pathlib import Path
 
 import click
+import numpy as _np
 
-from . import __version__, _backends, api, io, preview
+from . import __version__, _backends, _geo, api, io, preview
 
 #: CLI spellings of `hfao.QUANTITIES`, with hyphens as options usually have.
 CLI_QUANTITIES = {name.replace("_", "-"): name for name in api.QUANTITIES}
@@ -196,9 +198,7 @@ def demo(out_dir: Path, directions: int, backend: str, threads: int | None):
         "ao.png": preview.add_colorbar(
             preview.quantity_image(out["ao"], 0.0, 1.0), 0.0, 1.0, label="ambient occlusion"
         ),
-        "preview.png": preview.add_scale_bar(
-            preview.shaded_relief(z, cell_size=(dx, dy), light=out["ao"]), dx
-        ),
+        "preview.png": preview.relief_figure(z, cell_size=(dx, dy), light=out["ao"]),
     }
     try:
         for name, rgb in images.items():
@@ -231,51 +231,247 @@ def _check_sun(quantity: str, azimuth, elevation, radius) -> None:
         raise click.UsageError(f"{' and '.join(given)} {verb} only to --quantity shadow")
 
 
-@cli.command(short_help="Compute one quantity of a height-field file.")
-@click.argument(
+class _Quantities(click.ParamType):
+    """``svf,ao,openness``: names from `CLI_QUANTITIES`, comma-separated."""
+
+    name = "NAME[,NAME...]"
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, tuple):
+            return value
+        names = [part.strip() for part in str(value).split(",") if part.strip()]
+        unknown = [n for n in names if n.replace("_", "-") not in CLI_QUANTITIES]
+        if unknown or not names:
+            self.fail(
+                f"{', '.join(map(repr, unknown)) or repr(value)} is not a quantity; choose "
+                f"from {', '.join(CLI_QUANTITIES)}",
+                param,
+                ctx,
+            )
+        return tuple(CLI_QUANTITIES[n.replace("_", "-")] for n in names)
+
+
+class _CreationOption(click.ParamType):
+    """``KEY=VALUE``, as GDAL's ``-co``."""
+
+    name = "KEY=VALUE"
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, tuple):
+            return value
+        key, sep, val = str(value).partition("=")
+        if not sep or not key.strip():
+            self.fail(f"{value!r} is not KEY=VALUE (e.g. COMPRESS=DEFLATE)", param, ctx)
+        return key.strip().upper(), val.strip()
+
+
+def _input_path(input_path, input_option) -> Path:
+    if (input_path is None) == (input_option is None):
+        raise click.UsageError("give the input once: as INPUT or as -i/--input")
+    return input_path if input_path is not None else input_option
+
+
+def _read(source: Path):
+    try:
+        return io.read_height_field(source)
+    except (OSError, ValueError) as err:
+        _fail(_os_message(err) if isinstance(err, OSError) else str(err))
+
+
+def _crs_label(crs) -> str:
+    if crs is None:
+        return "none"
+    text = crs.to_string()
+    if not text.startswith(("EPSG:", "ESRI:", "IAU:")):
+        wkt = crs.to_wkt()
+        text = wkt.split('"')[1] if '"' in wkt else text
+    return text
+
+
+def _grid_of(source, z, meta, cell_size):
+    """(crs, transform, geographic, per-row dx and dy in metres or map units) of a
+    file, refusing to take degrees for metres."""
+    crs, transform = meta.get("crs"), meta.get("transform")
+    if cell_size is not None:
+        rows = z.shape[0]
+        return crs, transform, False, _np.full(rows, cell_size[0]), _np.full(rows, cell_size[1])
+    if transform is None:
+        rows = z.shape[0]
+        return crs, None, False, _np.ones(rows), _np.ones(rows)
+    if crs is None and _geo.looks_like_degrees(transform, z.shape):
+        click.echo(
+            f"hfao: warning: {source} has no CRS and its cells ({transform.a:g}) look like degrees",
+            err=True,
+        )
+        _fail(f"{source}: cell size unknown in metres; give --cell-size DX[,DY] in metres")
+    geographic = _geo.is_geographic(crs)
+    try:
+        dx, dy = _geo.cell_sizes(crs, transform, z.shape[0], geographic)
+    except ValueError as err:
+        _fail(f"{source}: {err}")
+    return crs, transform, geographic, dx, dy
+
+
+def _cell_summary(geographic, dx, dy) -> dict:
+    summary = {"dx": [float(dx.min()), float(dx.max())], "dy": [float(dy.min()), float(dy.max())]}
+    summary["strips"] = len(_geo.strips(dx)) if geographic else 1
+    return summary
+
+
+def _cell_text(geographic, dx, dy, units: str) -> str:
+    if not geographic:
+        return f"{dx[0]:g} x {dy[0]:g} {units}"
+    strips = len(_geo.strips(dx))
+    return (
+        f"dx {dx.min():.3f}..{dx.max():.3f} m, dy {dy.min():.3f}..{dy.max():.3f} m per row "
+        f"(from latitude, on the CRS's ellipsoid; {strips} strip{'s' * (strips != 1)} "
+        f"within {100 * _geo.STRIP_TOLERANCE:g} %)"
+    )
+
+
+def _units(crs, transform) -> str:
+    if transform is None:
+        return "units (no georeference)"
+    if crs is None:
+        return "map units (no CRS)"
+    return "degree" if crs.is_geographic else (crs.linear_units or "map units")
+
+
+def _output_shape(name: str, shape: tuple, directions: int) -> tuple:
+    if name == "horizon":
+        return (directions, *shape)
+    if name == "bent_normals":
+        return (*shape, 3)
+    return shape
+
+
+def _output_paths(output: Path, names: tuple) -> dict:
+    """One file per quantity: OUTPUT itself for one, OUTPUT_<name>.ext for several."""
+    if len(names) == 1:
+        return {names[0]: output}
+    return {n: output.with_name(f"{output.stem}_{n}{output.suffix}") for n in names}
+
+
+def _memory_bytes(shape: tuple, names, directions: int) -> int:
+    """About what a run needs: the float32 field and its transposed copy, two layouts'
+    gradient, normal and sum planes, and the outputs."""
+    cells = shape[0] * shape[1]
+    channels = sum(directions if n == "horizon" else 3 if n == "bent_normals" else 1 for n in names)
+    return cells * 4 * (2 + 2 * (3 + channels) + channels)
+
+
+class _ProgressBar:
+    """A tqdm bar on stderr, shown only after a second, fed by compute's callback."""
+
+    def __init__(self, enabled: bool, label: str):
+        self.bar = None
+        if enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(
+                desc=label, unit="dir", delay=1.0, leave=False, file=sys.stderr, dynamic_ncols=True
+            )
+
+    def __call__(self, done: int, total: int) -> None:
+        if self.bar.total != total:
+            self.bar.total = total
+        self.bar.update(done - self.bar.n)
+
+    def __enter__(self):
+        return self if self.bar is not None else None
+
+    def __exit__(self, *exc):
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _show_progress(quiet: bool) -> bool:
+    return not quiet and sys.stderr.isatty()
+
+
+_input_argument = click.argument(
     "input_path", metavar="[INPUT]", required=False, type=click.Path(dir_okay=False, path_type=Path)
 )
-@click.option(
+_input_option = click.option(
     "-i",
     "--input",
     "input_option",
     type=click.Path(dir_okay=False, path_type=Path),
-    help="Height field to read (.npy, 2-D, row 0 north); instead of INPUT.",
+    help="Height field to read, instead of INPUT: GeoTIFF (.tif), 8/16-bit grayscale "
+    ".png, raw 16-bit .r16/.raw, .npy" + (", .exr" if ".exr" in io.READERS else "") + ".",
 )
-@click.option(
-    "-o",
-    "--output",
-    type=click.Path(dir_okay=False, path_type=Path),
-    required=True,
-    help="Result file to write (.npy, float32).",
-)
-@click.option(
-    "-q",
-    "--quantity",
-    type=click.Choice(tuple(CLI_QUANTITIES)),
-    default="svf",
-    show_default=True,
-    help="What to compute. svf and ao: 0..1, shape (rows, cols). openness and "
-    "negative-openness: radians. horizon: horizon elevation in radians, shape "
-    "(directions, rows, cols). bent-normals: unit (east, north, up), shape "
-    "(rows, cols, 3). shadow: visible fraction of the sun disk, 0..1.",
-)
-@_directions_option
-@click.option(
+_cell_size_option = click.option(
     "--cell-size",
     type=_CellSize(),
     default=None,
     help="Cell size in map units (metres if heights are in metres): DX, or DX,DY "
-    "for east-west and north-south sizes [default: 1].",
+    "for east-west and north-south sizes [default: from the GeoTIFF's transform, in "
+    "metres per row for geographic CRSs; else 1].",
 )
-@click.option(
+_z_scale_option = click.option(
     "--z-scale",
     type=float,
     default=1.0,
     show_default=True,
     help="Factor from height units to map units (e.g. 0.3048 for feet over metre "
-    "cells, or vertical exaggeration).",
+    "cells, 3000/65535 for a 16-bit heightmap spanning 3000 m, or vertical exaggeration).",
 )
+_quiet_option = click.option(
+    "-q", "--quiet", is_flag=True, help="No progress bar (it shows on a terminal after 1 s)."
+)
+_overwrite_option = click.option("--overwrite", is_flag=True, help="Replace existing outputs.")
+
+
+def _check_z_scale(z_scale: float) -> None:
+    if not (math.isfinite(z_scale) and z_scale > 0):
+        raise click.BadParameter(f"{z_scale!r} is not a positive number", param_hint="'--z-scale'")
+
+
+def _compute_on_file(source, z, grid, names, progress_label, quiet, **kwargs):
+    """`api.compute` over a file's grid (strips for geographic ones), timed, with a bar."""
+    crs, transform, geographic, dx, dy = grid
+    start = time.perf_counter()
+    with _ProgressBar(_show_progress(quiet), progress_label) as bar:
+        try:
+            if geographic:
+                out = _geo.compute_in_strips(api.compute, z, names, dx, dy, progress=bar, **kwargs)
+            else:
+                out = api.compute(
+                    z, names, cell_size=(float(dx[0]), float(dy[0])), progress=bar, **kwargs
+                )
+        except (ValueError, TypeError) as err:
+            _fail(f"{source}: {err}")
+        except MemoryError:
+            _fail(f"{source}: out of memory for {z.shape[0]} x {z.shape[1]} cells", _EXIT_FAILURE)
+    return out, time.perf_counter() - start
+
+
+@cli.command(short_help="Compute quantities of a height-field file.")
+@_input_argument
+@_input_option
+@click.option(
+    "-o",
+    "--output",
+    type=click.Path(dir_okay=False, path_type=Path),
+    required=True,
+    help="Result file: .tif (float32 Cloud-Optimized GeoTIFF, the input's CRS and "
+    "transform, NaN nodata), .npy (float32), .png (16-bit gray, 8 with --co NBITS=8), "
+    ".r16/.raw (16-bit); 8/16-bit files map fixed ranges (svf, ao, shadow 0..1, "
+    "openness 0..pi). With several quantities: OUTPUT_<quantity>.ext each.",
+)
+@click.option(
+    "--quantity",
+    "quantities",
+    type=_Quantities(),
+    multiple=True,
+    help="What to compute, comma-separated or repeated [default: svf]. svf and ao: "
+    "0..1. openness and negative-openness: radians. horizon: radians, one band per "
+    "direction. bent-normals: unit (east, north, up), 3 bands. shadow: visible "
+    "fraction of the sun disk, 0..1.",
+)
+@_directions_option
+@_cell_size_option
+@_z_scale_option
 @_backend_option
 @_threads_option
 @click.option(
@@ -305,12 +501,22 @@ def _check_sun(quantity: str, azimuth, elevation, radius) -> None:
     help="Angular radius of the sun disk for shadow, degrees; 0 gives a hard "
     "0/1 shadow, the real sun is about 0.27 [default: 0].",
 )
-@click.option("--overwrite", is_flag=True, help="Replace OUTPUT if it exists.")
+@click.option(
+    "--co",
+    "creation_options",
+    type=_CreationOption(),
+    multiple=True,
+    help="Creation option for the output, repeatable: GDAL's for GeoTIFF (e.g. "
+    "COMPRESS=DEFLATE), NBITS=8|16 for PNG.",
+)
+@_overwrite_option
+@_quiet_option
+@click.option("--json", "as_json", is_flag=True, help="Print a JSON summary on stdout.")
 def compute(
     input_path,
     input_option,
     output,
-    quantity,
+    quantities,
     directions,
     cell_size,
     z_scale,
@@ -320,57 +526,72 @@ def compute(
     sun_azimuth_deg,
     sun_elevation_deg,
     sun_radius_deg,
+    creation_options,
     overwrite,
+    quiet,
+    as_json,
 ):
-    """Compute one quantity of the height field INPUT and write it to OUTPUT.
+    """Compute quantities of the height field INPUT and write them to OUTPUT.
 
     \b
-    Example:
-      hfao compute dem.npy -o svf.npy --quantity svf --cell-size 1 --directions 64
+    Examples:
+      hfao compute -i dem.tif -o svf.tif --quantity svf
+      hfao compute -i dem.tif -o out.tif --quantity svf,ao,openness   # out_svf.tif, ...
+      hfao compute heightmap.png -o ao.png --quantity ao --cell-size 10 --z-scale 0.0458
     """
-    if (input_path is None) == (input_option is None):
-        raise click.UsageError("give the input once: as INPUT or as -i/--input")
-    source = input_path if input_path is not None else input_option
-    _check_sun(quantity, sun_azimuth_deg, sun_elevation_deg, sun_radius_deg)
-    if not (math.isfinite(z_scale) and z_scale > 0):
-        raise click.BadParameter(f"{z_scale!r} is not a positive number", param_hint="'--z-scale'")
+    started = time.perf_counter()
+    source = _input_path(input_path, input_option)
+    names = tuple(dict.fromkeys(n for group in quantities for n in group)) or ("svf",)
+    _check_sun("shadow" if "shadow" in names else names[0], sun_azimuth_deg, sun_elevation_deg,
+               sun_radius_deg)  # fmt: skip
+    _check_z_scale(z_scale)
     if sun_azimuth_deg is not None and not math.isfinite(sun_azimuth_deg):
         raise click.BadParameter(
             f"{sun_azimuth_deg!r} is not finite", param_hint="'--sun-azimuth-deg'"
         )
-    # Check the output before the (possibly long) computation, not after it.
-    if output.suffix.lower() not in io.WRITERS:
-        raise click.BadParameter(
-            f"{output}: cannot write {output.suffix or 'no extension'}; "
-            f"supported: {', '.join(sorted(io.WRITERS))}",
-            param_hint="'-o' / '--output'",
-        )
-    if output.exists() and not overwrite:
-        _fail(f"{output}: already exists (use --overwrite to replace it)")
-    if not output.parent.is_dir():
-        _fail(f"{output.parent}: not an existing directory")
+    # Check the outputs before the (possibly long) computation, not after it.
+    outputs = _output_paths(output, names)
+    for path in outputs.values():
+        if path.suffix.lower() not in io.WRITERS:
+            raise click.BadParameter(
+                f"{path}: cannot write {path.suffix or 'no extension'}; "
+                f"supported: {', '.join(sorted(io.WRITERS))}",
+                param_hint="'-o' / '--output'",
+            )
+        if path.exists() and not overwrite:
+            _fail(f"{path}: already exists (use --overwrite to replace it)")
+        if not path.parent.is_dir():
+            _fail(f"{path.parent}: not an existing directory")
     resolved = _backend_name(backend)
 
-    try:
-        z, meta = io.read_height_field(source)
-    except (OSError, ValueError) as err:
-        _fail(_os_message(err) if isinstance(err, OSError) else str(err))
-    if cell_size is None:
-        cell_size = meta.get("cell_size") or (1.0, 1.0)
+    z, meta = _read(source)
+    read_done = time.perf_counter()
+    grid = _grid_of(source, z, meta, cell_size)
+    like = {"crs": meta.get("crs"), "transform": meta.get("transform")}
+    write_metas = {}
+    for name, path in outputs.items():
+        write_metas[name] = io.write_meta(
+            like, quantity=name, creation_options=dict(creation_options)
+        )
+        try:
+            io.check_output(path, _output_shape(name, z.shape, directions), write_metas[name])
+        except ValueError as err:
+            _fail(str(err))
 
-    name = CLI_QUANTITIES[quantity]
     sun = {}
-    if name == "shadow":
+    if "shadow" in names:
         sun = dict(
             sun_azimuth=math.radians(sun_azimuth_deg % 360.0),
             sun_elevation=math.radians(sun_elevation_deg),
             sun_radius=math.radians(sun_radius_deg or 0.0),
         )
-    out, seconds = _run_compute(
+    out, seconds = _compute_on_file(
         source,
         z,
-        (name,),
-        cell_size=cell_size,
+        grid,
+        names,
+        ", ".join(names),
+        quiet,
         directions=directions,
         z_scale=z_scale,
         backend=backend,
@@ -378,19 +599,256 @@ def compute(
         near_field=near_field,
         **sun,
     )
-    result = out[name]
+    write_start = time.perf_counter()
+    for name, path in outputs.items():
+        try:
+            io.write_array(path, out[name], overwrite=overwrite, meta=write_metas[name])
+        except FileExistsError:
+            _fail(f"{path}: already exists (use --overwrite to replace it)")
+        except ValueError as err:
+            _fail(f"cannot write {path}: {err}", _EXIT_FAILURE)
+        except OSError as err:
+            _fail(f"cannot write {path}: {_os_message(err)}", _EXIT_FAILURE)
+    finished = time.perf_counter()
+
+    crs, transform, geographic, dx, dy = grid
+    if as_json:
+        summary = {
+            "input": str(source),
+            "format": meta["format"],
+            "rows": z.shape[0],
+            "cols": z.shape[1],
+            "crs": None if crs is None else _crs_label(crs),
+            "geographic": geographic,
+            "cell_size": _cell_summary(geographic, dx, dy),
+            "nodata_cells": int(meta.get("nodata_count", 0)),
+            "z_scale": z_scale,
+            "backend": resolved,
+            "directions": directions,
+            "quantities": list(names),
+            "outputs": [
+                {
+                    "quantity": n,
+                    "path": str(p),
+                    "dtype": str(out[n].dtype),
+                    "shape": list(out[n].shape),
+                }  # fmt: skip
+                for n, p in outputs.items()
+            ],
+            "seconds": {
+                "read": round(read_done - started, 4),
+                "compute": round(seconds, 4),
+                "write": round(finished - write_start, 4),
+                "total": round(finished - started, 4),
+            },
+            "hfao_version": __version__,
+        }
+        click.echo(json.dumps(summary, indent=2))
+        return
+    dirs = "" if names == ("shadow",) else f", {directions} directions"
+    for name, path in outputs.items():
+        result = out[name]
+        click.echo(
+            f"{path}: {name.replace('_', '-')} {result.dtype} {'x'.join(map(str, result.shape))}"
+            f" from {source} ({z.shape[1]} x {z.shape[0]} cells{dirs}, backend {resolved}, "
+            f"{seconds:.2f} s)"
+        )
+
+
+@cli.command(short_help="Show what hfao would assume about a height-field file.")
+@_input_argument
+@_input_option
+@_cell_size_option
+@click.option(
+    "--quantity",
+    "quantities",
+    type=_Quantities(),
+    multiple=True,
+    help="Quantities to estimate the memory for [default: svf].",
+)
+@_directions_option
+@click.option("--json", "as_json", is_flag=True, help="Print the same as JSON.")
+def info(input_path, input_option, cell_size, quantities, directions, as_json):
+    """Print the size, CRS, cell size in metres, nodata and memory hfao would use
+    for INPUT, without computing anything.
+    """
+    source = _input_path(input_path, input_option)
+    names = tuple(dict.fromkeys(n for group in quantities for n in group)) or ("svf",)
+    z, meta = _read(source)
+    crs, transform, geographic, dx, dy = _grid_of(source, z, meta, cell_size)
+    finite = _np.isfinite(z)
+    nan_cells = int(z.size - finite.sum()) if z.dtype.kind == "f" else 0
+    heights = [float(z[finite].min()), float(z[finite].max())] if finite.any() else None
+    memory = _memory_bytes(z.shape, names, directions)
+    units = "metre" if cell_size is None and geographic else _units(crs, transform)
+    if cell_size is not None:
+        units = "(from --cell-size)"
+    if as_json:
+        bounds = None
+        if transform is not None:
+            rows, cols = z.shape
+            bounds = [transform.c, transform.f + transform.e * rows,
+                      transform.c + transform.a * cols, transform.f]  # fmt: skip
+        click.echo(
+            json.dumps(
+                {
+                    "input": str(source),
+                    "format": meta["format"],
+                    "dtype": str(meta.get("source_dtype", z.dtype)),
+                    "rows": z.shape[0],
+                    "cols": z.shape[1],
+                    "crs": None if crs is None else _crs_label(crs),
+                    "geographic": geographic,
+                    "transform": None if transform is None else list(transform)[:6],
+                    "bounds": bounds,
+                    "cell_size": _cell_summary(geographic, dx, dy),
+                    "cell_units": units,
+                    "nodata": meta.get("nodata"),
+                    "nodata_cells": nan_cells,
+                    "heights": heights,
+                    "memory_bytes": memory,
+                    "memory_for": {"quantities": list(names), "directions": directions},
+                },
+                indent=2,
+            )
+        )
+        return
+    click.echo(f"file:      {source} ({meta['format']}, {meta.get('source_dtype', z.dtype)})")
+    click.echo(f"size:      {z.shape[1]} x {z.shape[0]} cells (columns x rows)")
+    kind = ", geographic" if geographic else ""
+    click.echo(f"CRS:       {_crs_label(crs)}{kind}")
+    if transform is not None:
+        click.echo(f"transform: origin ({transform.c:.10g}, {transform.f:.10g}), pixel size "
+                   f"({transform.a:.10g}, {transform.e:.10g})")  # fmt: skip
+    click.echo(f"cell size: {_cell_text(geographic, dx, dy, units)}")
+    declared = meta.get("nodata")
+    share = f" ({100 * nan_cells / z.size:.2f} %)" if nan_cells else ""
+    click.echo(
+        f"nodata:    {'declared ' + repr(declared) if declared is not None else 'none declared'}"
+        f", {nan_cells} cells{share} become NaN"
+    )
+    if heights:
+        click.echo(f"heights:   {heights[0]:.6g} .. {heights[1]:.6g}")
+    if transform is None:
+        click.echo("note:      no georeference: give --cell-size and --z-scale")
+    click.echo(
+        f"memory:    about {memory / 2**20:.0f} MiB for {', '.join(names)} at "
+        f"{directions} directions"
+    )
+
+
+@cli.command(short_help="Render a shaded-relief picture of a height-field file.")
+@_input_argument
+@_input_option
+@click.option(
+    "-o",
+    "--output",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default="preview.png",
+    show_default=True,
+    help="PNG to write.",
+)
+@click.option(
+    "--light",
+    type=click.Choice(("ao", "svf", "none")),
+    default="ao",
+    show_default=True,
+    help="What darkens occluded ground: ambient occlusion, sky-view factor, or nothing.",
+)
+@click.option("--shadows", is_flag=True, help="Cast sun shadows (hfao's soft sun shadow).")
+@click.option(
+    "--sun-azimuth-deg", type=float, default=315.0, show_default=True,
+    help="Light direction, degrees clockwise from north.",
+)  # fmt: skip
+@click.option(
+    "--sun-elevation-deg", type=click.FloatRange(0.0, 90.0), default=35.0, show_default=True,
+    help="Light elevation, degrees above the horizon.",
+)  # fmt: skip
+@click.option(
+    "--directions",
+    type=click.IntRange(min=1),
+    default=32,
+    show_default=True,
+    help="Azimuths for the ambient occlusion or sky-view factor.",
+)
+@_cell_size_option
+@_z_scale_option
+@_backend_option
+@_threads_option
+@_overwrite_option
+@_quiet_option
+def preview_command(
+    input_path,
+    input_option,
+    output,
+    light,
+    shadows,
+    sun_azimuth_deg,
+    sun_elevation_deg,
+    directions,
+    cell_size,
+    z_scale,
+    backend,
+    threads,
+    overwrite,
+    quiet,
+):
+    """Render INPUT as a shaded relief: hillshade times ambient occlusion (or sky-view
+    factor), optionally with sun shadows, with a height colour bar and a scale bar.
+
+    \b
+    Example:
+      hfao preview dem.tif -o preview.png --shadows
+    """
+    source = _input_path(input_path, input_option)
+    _check_z_scale(z_scale)
+    if output.suffix.lower() != ".png":
+        raise click.BadParameter(f"{output}: a preview is a .png", param_hint="'-o' / '--output'")
+    if output.exists() and not overwrite:
+        _fail(f"{output}: already exists (use --overwrite to replace it)")
+    _backend_name(backend)
+    z, meta = _read(source)
+    grid = _grid_of(source, z, meta, cell_size)
+    crs, transform, geographic, dx, dy = grid
+    names = () if light == "none" else (light,)
+    sun = {}
+    if shadows:
+        names = (*names, "shadow")
+        sun = dict(
+            sun_azimuth=math.radians(sun_azimuth_deg % 360.0),
+            sun_elevation=math.radians(sun_elevation_deg),
+            sun_radius=math.radians(0.27),
+        )
+    out = {}
+    if names:
+        out, _ = _compute_on_file(
+            source, z, grid, names, "preview", quiet, directions=directions, z_scale=z_scale,
+            backend=backend, threads=threads, **sun,
+        )  # fmt: skip
+    middle = z.shape[0] // 2
+    units = "m" if geographic or (crs is not None and crs.linear_units == "metre") else ""
+    rgb = preview.relief_figure(
+        z,
+        cell_size=(float(dx[middle]), float(dy[middle])),
+        light=out.get(light),
+        shadow=out.get("shadow"),
+        z_scale=z_scale,
+        sun_azimuth_deg=sun_azimuth_deg,
+        sun_elevation_deg=sun_elevation_deg,
+        units=units,
+    )
     try:
-        io.write_array(output, result, overwrite=overwrite)
+        preview.save_png(output, rgb, overwrite=overwrite)
     except FileExistsError:
         _fail(f"{output}: already exists (use --overwrite to replace it)")
     except OSError as err:
         _fail(f"cannot write {output}: {_os_message(err)}", _EXIT_FAILURE)
-    dirs = "" if name == "shadow" else f", {directions} directions"
-    click.echo(
-        f"{output}: {quantity} {result.dtype} {'x'.join(map(str, result.shape))} from "
-        f"{source} ({z.shape[1]} x {z.shape[0]} cells{dirs}, backend {resolved}, "
-        f"{seconds:.2f} s)"
-    )
+    if not quiet:
+        what = " x ".join(["hillshade", *names])
+        click.echo(f"{output}: {what} of {source} ({z.shape[1]} x {z.shape[0]} cells)")
+
+
+preview_command.name = "preview"
 
 
 def main(argv=None) -> None:

@@ -1,23 +1,43 @@
 """Reading height fields and writing results: the only module that touches paths.
 
-Readers and writers are looked up by file extension in `READERS` and `WRITERS`.
-To add a format (GeoTIFF, 16-bit PNG, ...), write a reader that returns
-``(array, meta)`` and a writer that takes ``(file, array)``, and register both
-under the extension; nothing else in hfao needs to change.
+Readers and writers are looked up by file extension in `READERS` and `WRITERS`. A
+reader takes a path and returns ``(array, meta)``; a writer writes ``(array, meta)``
+to a path that `write_array` made temporary, so a failed write leaves nothing
+behind. To add a format, register both under its extension; nothing else in hfao
+needs to change. The formats themselves live in ``_geotiff`` (rasterio) and
+``_heightmap`` (PNG, raw R16, EXR).
 """
 
 from __future__ import annotations
 
+import math
 import os
 import secrets
 from collections.abc import Callable
+from contextlib import contextmanager
 from pathlib import Path
-from typing import BinaryIO
+from typing import BinaryIO, NamedTuple
 
 import numpy as np
 
+from . import _geotiff, _heightmap
+from ._meta import empty_meta, no_creation_options
+
 #: The demo terrain shipped inside the package (see data/README.md).
 DEMO_PATH = Path(__file__).parent / "data" / "slovenia_ptuj_1m.npz"
+
+#: The fixed ranges that 8- and 16-bit outputs map linearly onto 0..2**bits - 1
+#: (values outside are clipped, NaN becomes 0). Never a per-file stretch, so files of
+#: different tiles compare directly. Openness spans 0..pi (flat ground is pi/2).
+VALUE_RANGES = {
+    "svf": (0.0, 1.0),
+    "ao": (0.0, 1.0),
+    "shadow": (0.0, 1.0),
+    "openness": (0.0, math.pi),
+    "negative_openness": (0.0, math.pi),
+    "horizon": (-math.pi / 2, math.pi / 2),
+    "bent_normals": (-1.0, 1.0),
+}
 
 _NPY_MAGIC = b"\x93NUMPY"
 
@@ -38,18 +58,50 @@ def _read_npy(path: Path) -> tuple[np.ndarray, dict]:
     except EOFError:
         raise ValueError(f"{path}: corrupt .npy file (truncated)") from None
     # .npy carries no georeferencing: the caller supplies cell size and CRS.
-    return arr, {"format": "npy", "cell_size": None, "crs": None}
+    return arr, empty_meta("npy")
 
 
-def _write_npy(file: BinaryIO, array: np.ndarray) -> None:
-    np.save(file, array, allow_pickle=False)
+def _write_npy(path: Path, array: np.ndarray, meta: dict) -> None:
+    with open(path, "wb") as file:
+        np.save(file, array, allow_pickle=False)
+
+
+def _check_npy(path: Path, shape: tuple, meta: dict) -> None:
+    no_creation_options(path, meta)
+
+
+class Writer(NamedTuple):
+    """How to write one format: ``write(path, array, meta)``, and ``check(path, shape,
+    meta)``, which raises ValueError before a long computation if the format cannot
+    hold an array of `shape` (with ``meta["quantity"]``, ``meta["creation_options"]``)."""
+
+    write: Callable[[Path, np.ndarray, dict], None]
+    check: Callable[[Path, tuple, dict], None]
 
 
 #: Height-field readers by lower-case extension: ``reader(path) -> (array, meta)``.
-READERS: dict[str, Callable[[Path], tuple[np.ndarray, dict]]] = {".npy": _read_npy}
+READERS: dict[str, Callable[[Path], tuple[np.ndarray, dict]]] = {
+    ".npy": _read_npy,
+    ".tif": _geotiff.read,
+    ".tiff": _geotiff.read,
+    ".png": _heightmap.read_png,
+    ".r16": _heightmap.read_raw16,
+    ".raw": _heightmap.read_raw,
+}
 
-#: Array writers by lower-case extension: ``writer(binary_file, array)``.
-WRITERS: dict[str, Callable[[BinaryIO, np.ndarray], None]] = {".npy": _write_npy}
+#: Array writers by lower-case extension.
+WRITERS: dict[str, Writer] = {
+    ".npy": Writer(_write_npy, _check_npy),
+    ".tif": Writer(_geotiff.write, _geotiff.check),
+    ".tiff": Writer(_geotiff.write, _geotiff.check),
+    ".png": Writer(_heightmap.write_png, _heightmap.check_png),
+    ".r16": Writer(_heightmap.write_raw16, _heightmap.check_raw16),
+    ".raw": Writer(_heightmap.write_raw16, _heightmap.check_raw16),
+}
+
+if _heightmap.exr_available():
+    READERS[".exr"] = _heightmap.read_exr
+    WRITERS[".exr"] = Writer(_heightmap.write_exr, _heightmap.check_exr)
 
 
 def _lookup(table: dict, path: Path, what: str):
@@ -68,23 +120,28 @@ def read_height_field(path) -> tuple[np.ndarray, dict]:
     Parameters
     ----------
     path : str or os.PathLike
-        A file whose extension is in `READERS` (for now ``.npy``).
+        A file whose extension is in `READERS`: GeoTIFF (``.tif``), 8/16-bit
+        grayscale PNG, raw little-endian 16-bit (``.r16``, ``.raw``), ``.npy``,
+        ``.exr`` where OpenEXR is installed.
 
     Returns
     -------
     array : numpy.ndarray, shape (rows, cols)
-        Heights as stored (any real dtype); row 0 is north.
+        Heights, row 0 north. GeoTIFFs come as float32 (float64 if stored so) with
+        NaN where the file declares nodata; the other formats as stored.
     meta : dict
-        ``format``, plus ``cell_size`` ((dx, dy) in map units) and ``crs`` where the
-        format records them, else None.
+        ``format``; ``cell_size`` ((dx, dy) in CRS units, from the transform),
+        ``crs`` (a rasterio CRS), ``transform`` (an affine.Affine) where the format
+        records them, else None; ``nodata`` (the declared value, or None) and
+        ``nodata_count`` (cells now NaN).
 
     Raises
     ------
     OSError
         The file is missing or unreadable (FileNotFoundError, PermissionError, ...).
     ValueError
-        Unsupported extension, corrupt file, object or non-numeric dtype, not 2-D,
-        or empty. The message starts with the path.
+        Unsupported extension, corrupt or truncated file, several bands, object or
+        non-numeric dtype, not 2-D, or empty. The message starts with the path.
 
     Examples
     --------
@@ -108,7 +165,37 @@ def read_height_field(path) -> tuple[np.ndarray, dict]:
         raise ValueError(f"{path}: a height field must be 2-D (rows, cols), got shape {arr.shape}")
     if arr.size == 0:
         raise ValueError(f"{path}: the height field is empty (shape {arr.shape})")
+    meta.setdefault("path", str(path))
     return arr, meta
+
+
+@contextmanager
+def _replaced_atomically(path, overwrite: bool):
+    """Yield a fresh temporary path beside `path`; rename it onto `path` if the block
+    succeeds, remove it if anything goes wrong (an exception, Ctrl-C)."""
+    path = Path(path)
+    if path.is_dir():
+        raise IsADirectoryError(f"{path}: is a directory")
+    if path.exists() and not overwrite:
+        raise FileExistsError(f"{path}: already exists (pass overwrite to replace it)")
+    parent = path.parent
+    if not parent.is_dir():
+        raise FileNotFoundError(f"{parent}: output directory does not exist")
+    tmp = parent / f".{path.name}.{secrets.token_hex(4)}.tmp"
+    # O_EXCL with mode 0o666: a fresh file that the umask restricts like any other.
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666)
+    os.close(fd)
+    try:
+        yield tmp
+        with open(tmp, "rb+") as file:
+            os.fsync(file.fileno())
+        if overwrite:
+            os.replace(tmp, path)
+        else:
+            _rename_no_clobber(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def atomic_write(path, write: Callable[[BinaryIO], None], *, overwrite: bool = False) -> None:
@@ -123,29 +210,8 @@ def atomic_write(path, write: Callable[[BinaryIO], None], *, overwrite: bool = F
     FileExistsError
         `path` exists and `overwrite` is false.
     """
-    path = Path(path)
-    if path.is_dir():
-        raise IsADirectoryError(f"{path}: is a directory")
-    if path.exists() and not overwrite:
-        raise FileExistsError(f"{path}: already exists (pass overwrite to replace it)")
-    parent = path.parent
-    if not parent.is_dir():
-        raise FileNotFoundError(f"{parent}: output directory does not exist")
-    tmp = parent / f".{path.name}.{secrets.token_hex(4)}.tmp"
-    # O_EXCL with mode 0o666: a fresh file that the umask restricts like any other.
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666)
-    try:
-        with os.fdopen(fd, "wb") as file:
-            write(file)
-            file.flush()
-            os.fsync(file.fileno())
-        if overwrite:
-            os.replace(tmp, path)
-        else:
-            _rename_no_clobber(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    with _replaced_atomically(path, overwrite) as tmp, open(tmp, "wb") as file:
+        write(file)
 
 
 def _rename_no_clobber(tmp: Path, path: Path) -> None:
@@ -163,22 +229,56 @@ def _rename_no_clobber(tmp: Path, path: Path) -> None:
     tmp.unlink()
 
 
-def write_array(path, array, overwrite: bool = False) -> None:
+def write_meta(
+    like: dict | None = None,
+    *,
+    quantity: str | None = None,
+    creation_options: dict | None = None,
+    value_range: tuple | None = None,
+) -> dict:
+    """The meta a writer takes: the georeference of `like` (a reader's meta) plus
+    what to write. `value_range` overrides `VALUE_RANGES` for 8/16-bit formats."""
+    like = like or {}
+    if value_range is None and quantity is not None:
+        value_range = VALUE_RANGES.get(quantity)
+    return {
+        "crs": like.get("crs"),
+        "transform": like.get("transform"),
+        "quantity": quantity,
+        "creation_options": {str(k).upper(): str(v) for k, v in (creation_options or {}).items()},
+        "value_range": value_range,
+        "directions": like.get("directions"),
+    }
+
+
+def check_output(path, shape: tuple, meta: dict | None = None) -> None:
+    """Raise ValueError if `path`'s format cannot hold an array of `shape` (see
+    `write_meta`); cheap, so callers check before a long computation."""
+    path = Path(path)
+    _lookup(WRITERS, path, "write").check(path, tuple(shape), meta or write_meta())
+
+
+def write_array(path, array, overwrite: bool = False, *, meta: dict | None = None) -> None:
     """Write a numeric array to `path` atomically, in the format its extension names.
 
     Parameters
     ----------
     path : str or os.PathLike
-        Output file; its extension must be in `WRITERS` (for now ``.npy``).
+        Output file; its extension must be in `WRITERS`. GeoTIFF: float32 with NaN
+        nodata, the CRS and transform of ``meta``, a Cloud-Optimized layout. PNG,
+        R16: ``meta["value_range"]`` mapped onto the full integer range.
     array : array_like
-        Real numbers of any shape (object, string and structured arrays are refused).
+        Real numbers: (rows, cols), (bands, rows, cols), or bent normals (rows,
+        cols, 3) when ``meta["quantity"]`` says so.
     overwrite : bool
         Replace `path` if it exists; otherwise an existing file raises.
+    meta : dict, optional
+        From `write_meta`: georeference, quantity, creation options, value range.
 
     Raises
     ------
     ValueError
-        Unsupported extension or non-numeric array.
+        Unsupported extension, non-numeric array, or an array the format cannot hold.
     FileExistsError
         `path` exists and `overwrite` is false.
     """
@@ -187,7 +287,10 @@ def write_array(path, array, overwrite: bool = False) -> None:
     arr = np.asarray(array)
     if arr.dtype.kind not in "biuf":
         raise ValueError(f"{path}: refusing to write dtype {arr.dtype}; only real numbers")
-    atomic_write(path, lambda file: writer(file, arr), overwrite=overwrite)
+    meta = meta or write_meta()
+    writer.check(path, arr.shape, meta)
+    with _replaced_atomically(path, overwrite) as tmp:
+        writer.write(tmp, arr, meta)
 
 
 def load_demo() -> tuple[np.ndarray, dict]:

@@ -153,6 +153,10 @@ def shaded_relief(
         sun_azimuth_deg=sun_azimuth_deg,
         sun_elevation_deg=sun_elevation_deg,
     )
+    return _shade_and_tint(z, shade, light, sun_elevation_deg, ambient)
+
+
+def _shade_and_tint(z, shade, light, sun_elevation_deg: float, ambient: float = 0.3):
     brightness = ambient + (1.0 - ambient) * shade
     if light is not None:
         occ = np.asarray(light, np.float64)
@@ -244,3 +248,40 @@ def save_png(path, rgb, *, overwrite: bool = False) -> None:
         raise ValueError(f"save_png needs uint8 (rows, cols[, 3]), got {arr.dtype} {arr.shape}")
     image = Image.fromarray(arr)
     atomic_write(path, lambda file: image.save(file, format="PNG"), overwrite=overwrite)
+
+
+def relief_figure(
+    z,
+    *,
+    cell_size=1.0,
+    light=None,
+    shadow=None,
+    z_scale: float = 1.0,
+    sun_azimuth_deg: float = 315.0,
+    sun_elevation_deg: float = 45.0,
+    units: str = "m",
+) -> np.ndarray:
+    """`shaded_relief` with a colour bar of the height tint and a scale bar.
+
+    `shadow` (0..1, e.g. ``hfao.sun_shadow`` for the same sun) darkens the sunlit
+    term where the terrain casts shadows; `light` (ambient occlusion or sky-view
+    factor) darkens occluded ground. `units` names the map units of the scale bar
+    and the heights.
+    """
+    dx, dy = _validate.cell_size(cell_size)
+    shade = hillshade(
+        z,
+        cell_size=(dx, dy),
+        z_scale=z_scale,
+        sun_azimuth_deg=sun_azimuth_deg,
+        sun_elevation_deg=sun_elevation_deg,
+    )
+    if shadow is not None:
+        shade = shade * np.clip(np.asarray(shadow, np.float64), 0.0, 1.0)
+    rgb = _shade_and_tint(z, shade, light, sun_elevation_deg)
+    h = np.asarray(z, np.float64) * float(z_scale)
+    finite = h[np.isfinite(h)]
+    lo, hi = np.percentile(finite, [2, 98]) if finite.size else (0.0, 1.0)
+    rgb = add_scale_bar(rgb, dx, units)
+    label = f"height ({units})" if units else "height"
+    return add_colorbar(rgb, round(float(lo), 1), round(float(hi), 1), "terrain", label)

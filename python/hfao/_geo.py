@@ -1,0 +1,139 @@
+"""Cell sizes in metres for geographic (longitude, latitude) grids, and strips.
+
+A degree of longitude shrinks with latitude, so a geographic grid has no single
+cell size. On the CRS's ellipsoid (WGS84 unless it says otherwise), the row at
+latitude phi has
+
+    dx = N(phi) cos(phi) dlambda,    dy = M(phi) dphi    (radians)
+
+with N the prime-vertical and M the meridional radius of curvature. The core takes
+one (dx, dy) per call, so the rows are cut into strips over which dx varies by at
+most `STRIP_TOLERANCE`; each strip is computed over the whole field with its own
+mid-range (dx, dy), so its horizons see all the terrain, and only its own rows are
+kept. Cost: one sweep per strip.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+
+import numpy as np
+
+#: WGS84 semi-major axis (m) and flattening.
+WGS84 = (6378137.0, 1.0 / 298.257223563)
+
+#: Largest relative spread of dx within one strip (0.25 %): each row's dx is then
+#: within 0.125 % of the value it is computed with.
+STRIP_TOLERANCE = 0.0025
+
+_ELLIPSOID_WKT = re.compile(r'(?:SPHEROID|ELLIPSOID)\["[^"]*",\s*([0-9.eE+-]+),\s*([0-9.eE+-]+)')
+
+
+def ellipsoid(crs) -> tuple[float, float]:
+    """(semi-major axis in metres, flattening) of `crs`; WGS84 if it names none."""
+    if crs is None:
+        return WGS84
+    match = _ELLIPSOID_WKT.search(crs.to_wkt() if hasattr(crs, "to_wkt") else str(crs))
+    if not match:
+        return WGS84
+    a, inverse_f = float(match.group(1)), float(match.group(2))
+    return a, (1.0 / inverse_f if inverse_f else 0.0)
+
+
+def row_cell_sizes(latitudes_deg, dlon_deg: float, dlat_deg: float, crs=None):
+    """(dx, dy) in metres of rows centred at `latitudes_deg`, float64 arrays."""
+    a, f = ellipsoid(crs)
+    e2 = f * (2.0 - f)
+    lat = np.radians(np.asarray(latitudes_deg, np.float64))
+    if np.any(np.abs(lat) >= math.pi / 2):
+        raise ValueError("a row lies at or beyond a pole; geographic cell sizes need |lat| < 90")
+    w = np.sqrt(1.0 - e2 * np.sin(lat) ** 2)
+    dx = (a / w) * np.cos(lat) * math.radians(abs(dlon_deg))
+    dy = (a * (1.0 - e2) / w**3) * math.radians(abs(dlat_deg))
+    return dx, dy
+
+
+def strips(dx, tolerance: float = STRIP_TOLERANCE) -> list:
+    """Row ranges ``(start, stop)`` over which max(dx) / min(dx) - 1 <= tolerance."""
+    dx = np.asarray(dx, np.float64)
+    out, start, low, high = [], 0, dx[0], dx[0]
+    for row in range(1, len(dx)):
+        low, high = min(low, dx[row]), max(high, dx[row])
+        if high / low - 1.0 > tolerance:
+            out.append((start, row))
+            start, low, high = row, dx[row], dx[row]
+    out.append((start, len(dx)))
+    return out
+
+
+def latitudes(transform, rows: int) -> np.ndarray:
+    """Latitudes (degrees) of the row centres of a north-up `transform`."""
+    return transform.f + transform.e * (np.arange(rows) + 0.5)
+
+
+def _row_axis(name: str) -> int:
+    return 1 if name == "horizon" else 0
+
+
+def compute_in_strips(compute, z, quantities, dx, dy, *, progress=None, **kwargs) -> dict:
+    """`compute` with per-row cell sizes (dx, dy): one call per strip, each keeping
+    its own rows. `progress(done, total)` counts the directions of all strips."""
+    plan = strips(dx)
+    result = {}
+    for k, (start, stop) in enumerate(plan):
+        cell = (
+            0.5 * float(dx[start:stop].min() + dx[start:stop].max()),
+            0.5 * float(dy[start:stop].min() + dy[start:stop].max()),
+        )
+        report = None
+        if progress is not None:
+            report = lambda d, t, k=k: progress(k * t + d, len(plan) * t)  # noqa: E731
+        out = compute(z, quantities, cell_size=cell, progress=report, **kwargs)
+        for name, value in out.items():
+            if name not in result:
+                result[name] = np.empty_like(value)
+            rows = [slice(None)] * value.ndim
+            rows[_row_axis(name)] = slice(start, stop)
+            result[name][tuple(rows)] = value[tuple(rows)]
+    return result
+
+
+def looks_like_degrees(transform, shape) -> bool:
+    """A transform without a CRS whose cells and extent look like degrees."""
+    if transform is None:
+        return False
+    rows, cols = shape
+    west, north = transform.c, transform.f
+    east, south = west + transform.a * cols, north + transform.e * rows
+    small = abs(transform.a) < 0.1 and abs(transform.e) < 0.1
+    lon_like = -180 <= min(west, east) and max(west, east) <= 360
+    return small and lon_like and -90 <= south < north <= 90
+
+
+def is_geographic(crs) -> bool:
+    return bool(crs is not None and getattr(crs, "is_geographic", False))
+
+
+def cell_sizes(crs, transform, rows: int, geographic: bool | None = None):
+    """Per-row (dx, dy) in metres, float64 arrays of length `rows`, of a north-up grid.
+
+    Geographic grids get the ellipsoid's row sizes; projected ones the transform's
+    pixel size in map units.
+    """
+    if geographic is None:
+        geographic = is_geographic(crs)
+    if geographic:
+        return row_cell_sizes(latitudes(transform, rows), transform.a, transform.e, crs)
+    return np.full(rows, abs(transform.a)), np.full(rows, abs(transform.e))
+
+
+def compute_on_grid(compute, z, quantities, *, crs, transform, geographic=None, **kwargs):
+    """`compute` with the cell size a georeferenced grid implies: `cell_size` if the
+    caller gives one, else the transform's (in strips for geographic grids)."""
+    if "cell_size" in kwargs or transform is None:
+        return compute(z, quantities, **kwargs)
+    dx, dy = cell_sizes(crs, transform, z.shape[0], geographic)
+    if dx.min() == dx.max() and dy.min() == dy.max():
+        return compute(z, quantities, cell_size=(float(dx[0]), float(dy[0])), **kwargs)
+    return compute_in_strips(compute, z, quantities, dx, dy, **kwargs)

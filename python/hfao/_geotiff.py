@@ -1,0 +1,209 @@
+"""GeoTIFF in and out through rasterio: georeference kept, nodata as NaN, COG layout.
+
+Outputs are float32 with NaN nodata and the input's CRS and transform, written as a
+Cloud-Optimized GeoTIFF (tiles of 512, ZSTD or DEFLATE with the floating-point
+predictor, averaged overviews): GDAL's COG driver where it has one, else GTiff
+with ``COPY_SRC_OVERVIEWS``. The overviews are built in memory first, so GDAL
+writes no temporary files of its own beside the output.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from ._meta import as_bands, band_count
+
+_BLOCK = 512
+_UNITS = {
+    "svf": "1",
+    "ao": "1",
+    "shadow": "1",
+    "openness": "rad",
+    "negative_openness": "rad",
+    "horizon": "rad",
+    "bent_normals": "1",
+}
+
+
+def _env():
+    """A GDAL environment that writes no .aux.xml side files."""
+    import rasterio
+
+    return rasterio.Env(GDAL_PAM_ENABLED="NO", CPL_LOG_ERRORS="OFF")
+
+
+def _reason(err: Exception) -> str:
+    text = " ".join(str(err).split())
+    # GDAL repeats the path; the caller prints it once already.
+    return text.split(": ", 1)[1] if text.startswith(("/", "'")) and ": " in text else text
+
+
+def read(path: Path) -> tuple[np.ndarray, dict]:
+    import rasterio
+    from rasterio.errors import NotGeoreferencedWarning, RasterioError
+
+    try:
+        with _env(), warnings.catch_warnings():
+            warnings.simplefilter("ignore", NotGeoreferencedWarning)
+            with rasterio.open(path) as ds:
+                meta = _describe(path, ds)
+                band = ds.read(1, masked=True)
+    except RasterioError as err:
+        raise ValueError(f"{path}: not a readable GeoTIFF ({_reason(err)})") from None
+    dtype = np.float64 if band.dtype == np.float64 else np.float32
+    values = band.data.astype(dtype)
+    mask = np.ma.getmaskarray(band) | np.isnan(values)
+    nodata = meta["nodata"]
+    if nodata is not None and not math.isnan(nodata):
+        # Odd values such as -3.4028230607e38 round on the way to float32: catch both.
+        mask |= values == dtype(nodata)
+    values[mask] = np.nan
+    meta["nodata_count"] = int(mask.sum())
+    return values, meta
+
+
+def _describe(path: Path, ds) -> dict:
+    if ds.count != 1:
+        kinds = ", ".join(c.name for c in ds.colorinterp)
+        raise ValueError(
+            f"{path}: {ds.count} bands ({kinds}); a height field has one band "
+            "(pick one first, e.g. gdal_translate -b 1)"
+        )
+    if ds.width == 0 or ds.height == 0:
+        raise ValueError(f"{path}: the raster is empty ({ds.width} x {ds.height})")
+    if ds.dtypes[0] not in ("uint8", "int8", "uint16", "int16", "uint32", "int32", "float32",
+                            "float64"):  # fmt: skip
+        raise ValueError(f"{path}: band type {ds.dtypes[0]} is not a real number type")
+    tr = ds.transform
+    georeferenced = ds.crs is not None or not tr.is_identity
+    if georeferenced and (tr.b != 0 or tr.d != 0):
+        raise ValueError(f"{path}: the grid is rotated or sheared; warp it north-up first")
+    if georeferenced and tr.e > 0:
+        raise ValueError(f"{path}: row 0 is south (positive y pixel size); warp it north-up first")
+    return {
+        "format": "GTiff" if ds.driver in ("GTiff", "COG") else ds.driver,
+        "cell_size": (abs(tr.a), abs(tr.e)) if georeferenced else None,
+        "crs": ds.crs,
+        "transform": tr if georeferenced else None,
+        "nodata": ds.nodata,
+        "source_dtype": ds.dtypes[0],
+    }
+
+
+@functools.cache
+def _default_compression() -> str:
+    """ZSTD where this GDAL has it, else DEFLATE."""
+    import rasterio
+    from rasterio.io import MemoryFile
+
+    try:
+        with _env(), warnings.catch_warnings(), MemoryFile() as mem:
+            warnings.simplefilter("ignore", rasterio.errors.NotGeoreferencedWarning)
+            profile = dict(driver="GTiff", width=1, height=1, count=1, dtype="float32")
+            with mem.open(**profile, compress="ZSTD") as ds:
+                ds.write(np.zeros((1, 1, 1), np.float32))
+        return "ZSTD"
+    except rasterio.errors.RasterioError:
+        return "DEFLATE"
+
+
+@functools.cache
+def _has_cog_driver() -> bool:
+    import rasterio
+
+    with rasterio.Env() as env:
+        return "COG" in env.drivers()
+
+
+def _creation_options(user: dict) -> tuple[str, dict]:
+    compress = _default_compression()
+    if _has_cog_driver():
+        driver = "COG"
+        options = {"BLOCKSIZE": _BLOCK, "COMPRESS": compress, "PREDICTOR": "YES"}
+    else:
+        driver = "GTiff"
+        options = {
+            "TILED": "YES",
+            "BLOCKXSIZE": _BLOCK,
+            "BLOCKYSIZE": _BLOCK,
+            "COMPRESS": compress,
+            "PREDICTOR": 3,
+            "COPY_SRC_OVERVIEWS": "YES",
+        }
+    options.update(BIGTIFF="IF_SAFER", **user)
+    return driver, options
+
+
+def _overview_factors(width: int, height: int) -> list:
+    factors, f = [], 2
+    while max(width, height) / f >= _BLOCK / 2:
+        factors.append(f)
+        f *= 2
+    return factors
+
+
+def band_names(quantity: str | None, count: int, meta: dict) -> list:
+    if quantity == "bent_normals" and count == 3:
+        return ["bent_normal_east", "bent_normal_north", "bent_normal_up"]
+    if quantity == "horizon":
+        return [f"horizon_azimuth_{360.0 * k / count:g}_deg" for k in range(count)]
+    if count == 1:
+        return [quantity or "value"]
+    return [f"{quantity or 'band'}_{k + 1}" for k in range(count)]
+
+
+def check(path: Path, shape: tuple, meta: dict) -> None:
+    band_count(shape, meta.get("quantity"))
+    if 0 in shape:
+        raise ValueError(f"{path}: cannot write an empty raster of shape {shape}")
+    for key in meta.get("creation_options", {}):
+        if not key.replace("_", "").isalnum():
+            raise ValueError(f"{path}: {key!r} is not a GDAL creation option name")
+
+
+def write(path: Path, array: np.ndarray, meta: dict) -> None:
+    import rasterio
+    import rasterio.shutil
+    from rasterio.enums import Resampling
+    from rasterio.errors import NotGeoreferencedWarning
+    from rasterio.io import MemoryFile
+
+    quantity = meta.get("quantity")
+    bands = as_bands(array, quantity).astype(np.float32, copy=False)
+    count, height, width = bands.shape
+    profile = dict(
+        driver="GTiff",
+        width=width,
+        height=height,
+        count=count,
+        dtype="float32",
+        nodata=float("nan"),
+        tiled=True,
+        blockxsize=_BLOCK,
+        blockysize=_BLOCK,
+    )
+    if meta.get("crs") is not None:
+        profile["crs"] = meta["crs"]
+    if meta.get("transform") is not None:
+        profile["transform"] = meta["transform"]
+    driver, options = _creation_options(meta.get("creation_options", {}))
+    with _env(), warnings.catch_warnings(), MemoryFile() as mem:
+        warnings.simplefilter("ignore", NotGeoreferencedWarning)
+        with mem.open(**profile) as src:
+            src.write(bands)
+            for k, name in enumerate(band_names(quantity, count, meta), start=1):
+                src.set_band_description(k, name)
+                if quantity in _UNITS:
+                    src.set_band_unit(k, _UNITS[quantity])
+            if quantity:
+                src.update_tags(HFAO_QUANTITY=quantity)
+            factors = _overview_factors(width, height)
+            if factors:
+                src.build_overviews(factors, Resampling.average)
+        with mem.open() as src:
+            rasterio.shutil.copy(src, str(path), driver=driver, **options)

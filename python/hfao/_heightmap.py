@@ -1,0 +1,193 @@
+"""Game-engine heightmaps: 8/16-bit grayscale PNG (Pillow), raw R16, float EXR.
+
+These formats carry no georeference: heights come as stored (0..255 or 0..65535
+for integers; scale them with ``z_scale``) and the cell size is the caller's. Out,
+8- and 16-bit files map a fixed value range (``meta["value_range"]``, see
+``io.VALUE_RANGES``) onto the full integer range, never a per-file stretch; EXR
+keeps float32.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ._meta import as_bands, band_count, empty_meta, no_creation_options
+
+_GRAY_MODES = {"L": 8, "I;16": 16, "I;16L": 16, "I;16B": 16, "I": 16}
+_MODE_NAMES = {
+    "RGB": "a 3-band RGB",
+    "RGBA": "a 4-band RGBA",
+    "LA": "a grayscale image with alpha (2 bands)",
+    "P": "a palette (colour-indexed)",
+    "1": "a 1-bit",
+    "CMYK": "a CMYK",
+}
+
+
+def read_png(path: Path) -> tuple[np.ndarray, dict]:
+    from PIL import Image
+
+    try:
+        with Image.open(path) as image:
+            if image.format != "PNG":
+                raise ValueError(f"{path}: not a PNG file (it is {image.format})")
+            if image.mode not in _GRAY_MODES:
+                kind = _MODE_NAMES.get(image.mode, f"a {image.mode}")
+                raise ValueError(
+                    f"{path}: {kind} image; a heightmap is one grayscale band (8 or 16 bit)"
+                )
+            bits = _GRAY_MODES[image.mode]
+            array = np.array(image)
+    except ValueError:
+        raise
+    except (OSError, SyntaxError, Image.DecompressionBombError) as err:
+        raise ValueError(f"{path}: not a readable PNG ({err})") from None
+    if array.size == 0:
+        raise ValueError(f"{path}: the image is empty ({array.shape[1]} x {array.shape[0]})")
+    if bits == 16:
+        array = array.astype(np.uint16)
+    meta = empty_meta("png")
+    meta["bits"] = bits
+    return array, meta
+
+
+def _raw_side(path: Path, nbytes: int, bytes_per_sample: int) -> int | None:
+    samples, rest = divmod(nbytes, bytes_per_sample)
+    side = math.isqrt(samples)
+    return side if rest == 0 and side * side == samples and side > 0 else None
+
+
+def read_raw16(path: Path) -> tuple[np.ndarray, dict]:
+    return _read_raw(path, (2,))
+
+
+def read_raw(path: Path) -> tuple[np.ndarray, dict]:
+    # 2 * side**2 and side**2 are never both squares: the size tells 16 from 8 bit.
+    return _read_raw(path, (2, 1))
+
+
+def _read_raw(path: Path, widths: tuple) -> tuple[np.ndarray, dict]:
+    nbytes = path.stat().st_size
+    if nbytes == 0:
+        raise ValueError(f"{path}: the file is empty")
+    for width in widths:
+        side = _raw_side(path, nbytes, width)
+        if side:
+            dtype = "<u2" if width == 2 else "u1"
+            array = np.fromfile(path, dtype=dtype).reshape(side, side).astype(dtype[-2:])
+            meta = empty_meta("raw")
+            meta["bits"] = 8 * width
+            return array, meta
+    bits = " or ".join(f"{8 * w}-bit" for w in widths)
+    raise ValueError(
+        f"{path}: {nbytes} bytes is not a square {bits} heightmap; raw heightmaps are "
+        "square, little-endian, e.g. 513 x 513 or 1025 x 1025 (Unity-style 2^n+1)"
+    )
+
+
+def _quantise(array: np.ndarray, value_range, bits: int, path: Path) -> np.ndarray:
+    if value_range is None:
+        raise ValueError(
+            f"{path}: a {bits}-bit file needs a fixed value range to map onto 0..{2**bits - 1}"
+            " (pass value_range=(low, high))"
+        )
+    low, high = (float(v) for v in value_range)
+    top = 2**bits - 1
+    with np.errstate(invalid="ignore"):
+        t = np.clip((np.asarray(array, np.float64) - low) / (high - low), 0.0, 1.0)
+    # NaN (nodata) has no integer code: it becomes 0.
+    return np.rint(np.nan_to_num(t, nan=0.0) * top).astype(np.uint16 if bits == 16 else np.uint8)
+
+
+def _png_bits(path: Path, meta: dict) -> int:
+    options = dict(meta.get("creation_options") or {})
+    bits = options.pop("NBITS", "16")
+    if options:
+        raise ValueError(f"{path}: PNG takes only the creation option NBITS=8|16, not {options}")
+    if bits not in ("8", "16"):
+        raise ValueError(f"{path}: NBITS must be 8 or 16, got {bits}")
+    return int(bits)
+
+
+def check_png(path: Path, shape: tuple, meta: dict) -> None:
+    bits = _png_bits(path, meta)
+    count = band_count(shape, meta.get("quantity"))
+    if count == 3 and meta.get("quantity") == "bent_normals":
+        if bits != 8:
+            raise ValueError(f"{path}: bent normals go into an 8-bit RGB PNG (NBITS=8)")
+    elif count != 1:
+        raise ValueError(f"{path}: a PNG holds one band, this has {count}; write .tif or .npy")
+    if 0 in shape:
+        raise ValueError(f"{path}: cannot write an empty image of shape {shape}")
+
+
+def write_png(path: Path, array: np.ndarray, meta: dict) -> None:
+    from PIL import Image
+
+    quantity = meta.get("quantity")
+    bits = _png_bits(path, meta) if quantity != "bent_normals" else 8
+    codes = _quantise(as_bands(array, quantity), meta.get("value_range"), bits, path)
+    # Bent normals as an RGB normal map (east, north, up); else one gray band.
+    image = Image.fromarray(np.moveaxis(codes, 0, -1) if len(codes) == 3 else codes[0])
+    image.save(path, format="PNG")
+
+
+def check_raw16(path: Path, shape: tuple, meta: dict) -> None:
+    no_creation_options(path, meta)
+    if len(shape) != 2:
+        raise ValueError(f"{path}: a raw heightmap holds one 2-D band, not shape {shape}")
+    if shape[0] != shape[1] or 0 in shape:
+        raise ValueError(
+            f"{path}: raw heightmaps must be square (e.g. 513 x 513 or 1025 x 1025, "
+            f"Unity-style 2^n+1), not {shape[1]} x {shape[0]}"
+        )
+
+
+def write_raw16(path: Path, array: np.ndarray, meta: dict) -> None:
+    codes = _quantise(array, meta.get("value_range"), 16, path)
+    codes.astype("<u2").tofile(path)
+
+
+def exr_available() -> bool:
+    try:
+        import OpenEXR  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def read_exr(path: Path) -> tuple[np.ndarray, dict]:
+    import OpenEXR
+
+    try:
+        with OpenEXR.File(str(path)) as exr:
+            channels = exr.channels()
+            names = sorted(channels)
+            if len(names) != 1:
+                raise ValueError(
+                    f"{path}: {len(names)} channels ({', '.join(names)}); a heightmap has one"
+                )
+            array = np.array(channels[names[0]].pixels)
+    except ValueError:
+        raise
+    except Exception as err:  # OpenEXR raises plain RuntimeErrors for bad files
+        raise ValueError(f"{path}: not a readable EXR file ({err})") from None
+    return array, empty_meta("exr")
+
+
+def check_exr(path: Path, shape: tuple, meta: dict) -> None:
+    no_creation_options(path, meta)
+    if len(shape) != 2 or 0 in shape:
+        raise ValueError(f"{path}: an EXR output holds one 2-D band, not shape {shape}")
+
+
+def write_exr(path: Path, array: np.ndarray, meta: dict) -> None:
+    import OpenEXR
+
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    pixels = np.ascontiguousarray(array, dtype=np.float32)
+    with OpenEXR.File(header, {"Y": pixels}) as exr:
+        exr.write(str(path))

@@ -1,0 +1,42 @@
+"""What readers return and writers take besides the array: shared by the formats."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def empty_meta(fmt: str) -> dict:
+    """The meta of a format that records no georeference."""
+    return {
+        "format": fmt,
+        "cell_size": None,
+        "crs": None,
+        "transform": None,
+        "nodata": None,
+        "nodata_count": 0,
+    }
+
+
+def no_creation_options(path: Path, meta: dict) -> None:
+    if meta.get("creation_options"):
+        raise ValueError(f"{path}: {path.suffix} files take no creation options (--co)")
+
+
+def band_count(shape: tuple, quantity: str | None) -> int:
+    """Bands of an array of `shape`: bent normals are (rows, cols, 3), the rest band-first."""
+    if len(shape) == 2:
+        return 1
+    if len(shape) == 3:
+        return shape[2] if quantity == "bent_normals" else shape[0]
+    raise ValueError(f"cannot write an array of shape {shape} as an image (2-D or 3-D only)")
+
+
+def as_bands(array: np.ndarray, quantity: str | None) -> np.ndarray:
+    """(bands, rows, cols) view of a 2-D array, a band-first stack or bent normals."""
+    if array.ndim == 2:
+        return array[None]
+    if quantity == "bent_normals":
+        return np.moveaxis(array, -1, 0)
+    return array

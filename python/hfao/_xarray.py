@@ -1,0 +1,291 @@
+"""xarray in, xarray out: DataArrays keep their dims, coords, attrs and CRS.
+
+xarray and rioxarray stay optional: nothing here imports them until a DataArray
+arrives or `open_dataarray` is called. The cell size comes from the coordinates
+(or rioxarray's transform) unless the caller passes ``cell_size``; geographic
+grids are computed in strips like geographic files (see ``_geo``).
+"""
+
+from __future__ import annotations
+
+import functools
+import inspect
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _geo
+
+_LAT_NAMES = {"lat", "latitude"}
+_LON_NAMES = {"lon", "long", "longitude"}
+_DEGREE_UNITS = {"degrees_north", "degrees_east", "degree_north", "degree_east", "degrees"}
+#: Attributes that describe the input's values, not the grid: not carried over.
+_VALUE_ATTRS = {"_FillValue", "missing_value", "scale_factor", "add_offset", "units",
+                "long_name", "standard_name", "valid_min", "valid_max", "valid_range",
+                "nodata"}  # fmt: skip
+_UNITS = {"openness": "rad", "negative_openness": "rad", "horizon": "rad"}
+
+
+def is_dataarray(obj) -> bool:
+    return type(obj).__name__ == "DataArray" and type(obj).__module__.startswith("xarray")
+
+
+def _rio(da):
+    """rioxarray's accessor, or None where rioxarray is not installed."""
+    try:
+        import rioxarray  # noqa: F401  (registers .rio)
+    except ImportError:
+        return None
+    return da.rio
+
+
+@dataclass
+class _Grid:
+    crs: object  # rasterio CRS or None
+    transform: object  # affine.Affine of the north-up grid, or None
+    geographic: bool
+    south_up: bool  # row 0 is south in the DataArray
+
+
+def _spacing(coord, name: str) -> float:
+    values = np.asarray(coord, np.float64)
+    steps = np.diff(values)
+    step = float(steps.mean())
+    if step == 0 or not np.allclose(steps, step, rtol=1e-3, atol=0):
+        raise ValueError(f"coordinate {name!r} is not evenly spaced; hfao needs a regular grid")
+    return step
+
+
+def _crs(da):
+    rio = _rio(da)
+    if rio is not None and rio.crs is not None:
+        return rio.crs
+    text = da.attrs.get("crs") or da.attrs.get("crs_wkt")
+    if text:
+        from rasterio.crs import CRS
+
+        return CRS.from_user_input(text)
+    return None
+
+
+def _named_geographic(da, ydim: str, xdim: str) -> bool:
+    def degrees(dim):
+        return dim in da.coords and da[dim].attrs.get("units") in _DEGREE_UNITS
+
+    names = ydim.lower() in _LAT_NAMES and xdim.lower() in _LON_NAMES
+    return names or (degrees(ydim) and degrees(xdim))
+
+
+def grid(da) -> _Grid:
+    """The georeference of a 2-D DataArray from its CRS and coordinates."""
+    from affine import Affine
+
+    ydim, xdim = da.dims
+    crs = _crs(da)
+    if ydim not in da.coords or xdim not in da.coords or min(da.shape) < 2:
+        return _Grid(crs, None, _geo.is_geographic(crs), False)
+    x, y = np.asarray(da[xdim], np.float64), np.asarray(da[ydim], np.float64)
+    dx, dy = _spacing(x, xdim), _spacing(y, ydim)
+    if dx < 0:
+        raise ValueError(f"coordinate {xdim!r} decreases (column 0 east); hfao needs west to east")
+    south_up = dy > 0
+    north = y.max() + abs(dy) / 2
+    transform = Affine(dx, 0.0, x[0] - dx / 2, 0.0, -abs(dy), north)
+    geographic = _geo.is_geographic(crs) or (crs is None and _named_geographic(da, ydim, xdim))
+    if crs is None and not geographic and _geo.looks_like_degrees(transform, da.shape):
+        raise ValueError(
+            f"coordinates {ydim!r}, {xdim!r} look like degrees (spacing {abs(dx):g}) but the "
+            "DataArray has no CRS: pass cell_size in metres, or set one (da.rio.write_crs)"
+        )
+    return _Grid(crs, transform, geographic, south_up)
+
+
+def _heights(da) -> np.ndarray:
+    z = np.asarray(da.values)
+    rio = _rio(da)
+    nodata = rio.nodata if rio is not None else da.attrs.get("_FillValue", da.attrs.get("nodata"))
+    if nodata is not None and not (isinstance(nodata, float) and math.isnan(nodata)):
+        z = np.where(z == nodata, np.nan, z.astype(np.float32))
+    return z
+
+
+def _rows_reversed(out: dict) -> dict:
+    """Results of the north-up field in the row order of a south-up DataArray."""
+    return {
+        name: np.ascontiguousarray(value[:, ::-1] if name == "horizon" else value[::-1])
+        for name, value in out.items()
+    }
+
+
+def _wrap(value, da, name: str):
+    import xarray as xr
+
+    from .api import QUANTITIES
+
+    attrs = {k: v for k, v in da.attrs.items() if k not in _VALUE_ATTRS}
+    attrs["long_name"] = QUANTITIES[name]
+    attrs["units"] = _UNITS.get(name, "1")
+    coords = {k: c for k, c in da.coords.items()}
+    dims = da.dims
+    if name == "horizon":
+        dims = ("azimuth", *dims)
+        coords["azimuth"] = ("azimuth", 2 * np.pi * np.arange(value.shape[0]) / value.shape[0])
+    elif name == "bent_normals":
+        dims = (*dims, "component")
+        coords["component"] = ("component", ["east", "north", "up"])
+    out = xr.DataArray(value, dims=dims, coords=coords, attrs=attrs, name=name)
+    rio = _rio(da)
+    if rio is not None and rio.crs is not None:
+        out = out.rio.write_crs(rio.crs).rio.write_nodata(np.nan, encoded=False)
+    return out
+
+
+def compute_dataarray(compute, da, *args, **kwargs) -> dict:
+    """`compute` of a DataArray: a dict of DataArrays named after the quantities."""
+    if da.ndim != 2:
+        raise ValueError(
+            f"a DataArray height field must be 2-D, got dims {da.dims}; "
+            "select one band first, e.g. da.sel(band=1)"
+        )
+    if args:
+        quantities, args = args[0], args[1:]
+    else:
+        default = inspect.signature(compute).parameters["quantities"].default
+        quantities = kwargs.pop("quantities", default)
+    if args:
+        raise TypeError("compute takes the height field and the quantities as positional arguments")
+    where = grid(da)
+    z = _heights(da)
+    if where.south_up:
+        z = z[::-1]  # the same terrain with row 0 north, as the core wants it
+    out = _geo.compute_on_grid(
+        compute,
+        z,
+        quantities,
+        crs=where.crs,
+        transform=where.transform,
+        geographic=where.geographic,
+        **kwargs,
+    )
+    if where.south_up:
+        out = _rows_reversed(out)
+    return {name: _wrap(value, da, name) for name, value in out.items()}
+
+
+def accept_dataarray(compute):
+    """Decorate `compute` so a DataArray in gives DataArrays out; numpy is untouched."""
+
+    @functools.wraps(compute)
+    def wrapper(z, *args, **kwargs):
+        if is_dataarray(z):
+            return compute_dataarray(compute, z, *args, **kwargs)
+        return compute(z, *args, **kwargs)
+
+    return wrapper
+
+
+def _require_xarray():
+    try:
+        import xarray
+    except ImportError:
+        raise ImportError(
+            "hfao.open needs xarray (pip install 'hfao[xarray]'); without it use "
+            "hfao.io.read_height_field, which returns a numpy array and its metadata"
+        ) from None
+    return xarray
+
+
+def open_dataarray(path):
+    """Read a height field as an `xarray.DataArray` with dims ("y", "x").
+
+    Any format `hfao.io.read_height_field` reads. Georeferenced files get cell-centre
+    coordinates ``x``, ``y`` from their transform and, with rioxarray installed, their
+    CRS and transform on ``.rio`` (without it, the CRS as WKT in ``attrs["crs"]``).
+    Nodata is NaN; the declared value is kept in ``attrs["source_nodata"]``.
+
+    Examples
+    --------
+    >>> import numpy as np, tempfile, os, hfao
+    >>> path = os.path.join(tempfile.mkdtemp(), "z.npy")
+    >>> np.save(path, np.zeros((3, 4), np.float32))
+    >>> hfao.open(path).dims
+    ('y', 'x')
+    """
+    xr = _require_xarray()
+    from . import io
+
+    z, meta = io.read_height_field(path)
+    rows, cols = z.shape
+    coords = {}
+    tr = meta.get("transform")
+    if tr is not None:
+        coords = {
+            "y": tr.f + tr.e * (np.arange(rows) + 0.5),
+            "x": tr.c + tr.a * (np.arange(cols) + 0.5),
+        }
+    attrs = {"source": str(path), "source_format": meta["format"]}
+    if meta.get("nodata") is not None:
+        attrs["source_nodata"] = meta["nodata"]
+    da = xr.DataArray(z, dims=("y", "x"), coords=coords, attrs=attrs, name="height")
+    crs = meta.get("crs")
+    if crs is not None:
+        if _rio(da) is not None:
+            da = da.rio.write_crs(crs).rio.write_transform(tr).rio.write_nodata(np.nan)
+        else:
+            da.attrs["crs"] = crs.to_wkt()
+    return da
+
+
+def save(array, path, *, like=None, quantity=None, overwrite=False, creation_options=None,
+         value_range=None) -> None:  # fmt: skip
+    """Write a result or height field to `path`, atomically, in its extension's format.
+
+    Parameters
+    ----------
+    array : numpy.ndarray or xarray.DataArray
+        A DataArray brings its own CRS, transform and name (the quantity).
+    path : str or os.PathLike
+        ``.tif`` (float32 COG, georeferenced), ``.png``, ``.r16``/``.raw``, ``.npy``,
+        ``.exr``.
+    like : DataArray, path or the meta dict of ``hfao.io.read_height_field``, optional
+        Where the CRS and transform come from for a numpy `array`.
+    quantity : str, optional
+        What `array` holds (a name from ``hfao.QUANTITIES``): sets band names and the
+        fixed value range of 8/16-bit formats. Default: the DataArray's name.
+    overwrite : bool
+        Replace an existing file.
+    creation_options : dict, optional
+        GDAL creation options for GeoTIFF (e.g. ``{"COMPRESS": "DEFLATE"}``);
+        ``{"NBITS": 8}`` for an 8-bit PNG.
+    value_range : (low, high), optional
+        The values 8/16-bit formats map onto 0 and the top code; default by quantity
+        (``hfao.io.VALUE_RANGES``).
+    """
+    from . import io
+    from .api import QUANTITIES
+
+    georef = {}
+    if is_dataarray(array):
+        if quantity is None and array.name in QUANTITIES:
+            quantity = array.name
+        if like is None:
+            like = array
+        if "component" in array.dims:
+            array = array.transpose(..., "component")
+        values = np.asarray(array.values)
+    else:
+        values = np.asarray(array)
+    if is_dataarray(like):
+        where = grid(like.isel({d: 0 for d in ("azimuth", "component") if d in like.dims}))
+        georef = {"crs": where.crs, "transform": where.transform}
+        if where.south_up:
+            values = values[..., ::-1, :] if quantity != "bent_normals" else values[::-1]
+    elif isinstance(like, dict):
+        georef = like
+    elif like is not None:
+        georef = io.read_height_field(like)[1]
+    meta = io.write_meta(
+        georef, quantity=quantity, creation_options=creation_options, value_range=value_range
+    )
+    io.write_array(path, values, overwrite=overwrite, meta=meta)
