@@ -38,23 +38,29 @@ def _env():
 
 
 def _reason(err: Exception) -> str:
+    """GDAL's own words: the innermost cause ('See previous exception' says nothing)."""
+    while (err.__cause__ or err.__context__) is not None:
+        err = err.__cause__ or err.__context__
     text = " ".join(str(err).split())
-    # GDAL repeats the path; the caller prints it once already.
-    return text.split(": ", 1)[1] if text.startswith(("/", "'")) and ": " in text else text
+    return text
 
 
 def read(path: Path) -> tuple[np.ndarray, dict]:
     import rasterio
     from rasterio.errors import NotGeoreferencedWarning, RasterioError
 
-    try:
-        with _env(), warnings.catch_warnings():
-            warnings.simplefilter("ignore", NotGeoreferencedWarning)
-            with rasterio.open(path) as ds:
-                meta = _describe(path, ds)
+    with _env(), warnings.catch_warnings():
+        warnings.simplefilter("ignore", NotGeoreferencedWarning)
+        try:
+            ds = rasterio.open(path)
+        except RasterioError as err:
+            raise ValueError(f"{path}: not a readable GeoTIFF ({_reason(err)})") from None
+        with ds:
+            meta = _describe(path, ds)
+            try:
                 band = ds.read(1, masked=True)
-    except RasterioError as err:
-        raise ValueError(f"{path}: not a readable GeoTIFF ({_reason(err)})") from None
+            except RasterioError as err:
+                raise ValueError(f"{path}: truncated or corrupt ({_reason(err)})") from None
     dtype = np.float64 if band.dtype == np.float64 else np.float32
     values = band.data.astype(dtype)
     mask = np.ma.getmaskarray(band) | np.isnan(values)
@@ -140,10 +146,11 @@ def _creation_options(user: dict) -> tuple[str, dict]:
 
 
 def _overview_factors(width: int, height: int) -> list:
-    factors, f = [], 2
-    while max(width, height) / f >= _BLOCK / 2:
-        factors.append(f)
+    """Halvings until the overview fits one block, as GDAL's COG driver would make."""
+    factors, f = [], 1
+    while math.ceil(max(width, height) / f) > _BLOCK:
         f *= 2
+        factors.append(f)
     return factors
 
 

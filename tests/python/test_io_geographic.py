@@ -1,0 +1,108 @@
+"""Geographic (EPSG:4326) grids get metres per row from the ellipsoid and give the
+answer of the same terrain in a projected CRS."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+rasterio = pytest.importorskip("rasterio")
+
+import hfao  # noqa: E402
+from hfao import _geo, io  # noqa: E402
+
+from .io_files import SHARED, SRTM  # noqa: E402
+
+
+def test_row_cell_sizes_match_geodesic_distances():
+    pyproj = pytest.importorskip("pyproj")
+    geod = pyproj.Geod(ellps="WGS84")
+    step = 3 / 3600
+    for lat in (0.0, 30.0, 46.5, 70.0):
+        dx, dy = _geo.row_cell_sizes([lat], step, step)
+        along_parallel = geod.inv(0.0, lat, step, lat)[2]
+        along_meridian = geod.inv(0.0, lat - step / 2, 0.0, lat + step / 2)[2]
+        assert dx[0] == pytest.approx(along_parallel, rel=1e-6)
+        assert dy[0] == pytest.approx(along_meridian, rel=1e-6)
+
+
+def test_strips_keep_dx_within_the_tolerance_and_cover_every_row():
+    lat = np.linspace(60.0, 50.0, 1201)
+    dx, _ = _geo.row_cell_sizes(lat, 1 / 1200, 1 / 1200)
+    plan = _geo.strips(dx)
+    assert plan[0][0] == 0 and plan[-1][1] == len(dx) and len(plan) > 10
+    for (a, b), (c, _) in zip(plan, plan[1:]):
+        assert b == c
+    for a, b in plan:
+        assert dx[a:b].max() / dx[a:b].min() - 1 <= _geo.STRIP_TOLERANCE
+        # Greedy: one more row would break the tolerance.
+        if b < len(dx):
+            assert dx[a : b + 1].max() / dx[a : b + 1].min() - 1 > _geo.STRIP_TOLERANCE
+
+
+def test_each_strip_is_its_own_whole_field_computation():
+    z = np.random.default_rng(3).normal(size=(60, 40)).cumsum(0).astype(np.float32)
+    dx = np.linspace(50.0, 51.0, 60)  # 2 % over the rows: several strips
+    dy = np.full(60, 90.0)
+    out = _geo.compute_in_strips(hfao.compute, z, ("svf", "horizon"), dx, dy, directions=8)
+    plan = _geo.strips(dx)
+    assert len(plan) >= 4
+    for a, b in plan:
+        cell = (0.5 * (dx[a:b].min() + dx[a:b].max()), 90.0)
+        whole = hfao.compute(z, ("svf", "horizon"), cell_size=cell, directions=8)
+        np.testing.assert_array_equal(out["svf"][a:b], whole["svf"][a:b])
+        np.testing.assert_array_equal(out["horizon"][:, a:b], whole["horizon"][:, a:b])
+
+
+def _utm_agreement(path, resolution, directions=32):
+    """Mean |svf(geographic) - svf(UTM, warped back)| over the central half, its mean
+    bias, and the same for the wrong answer that takes dy for dx (square cells)."""
+    from rasterio.transform import array_bounds
+    from rasterio.warp import Resampling, calculate_default_transform, reproject
+
+    z, meta = io.read_height_field(path)
+    crs, tr = meta["crs"], meta["transform"]
+    rows, cols = z.shape
+    utm = "EPSG:32610"
+    utm_tr, w, h = calculate_default_transform(
+        crs, utm, cols, rows, *array_bounds(rows, cols, tr), resolution=resolution
+    )
+
+    def warp(src, src_tr, src_crs, shape, dst_tr, dst_crs):
+        dst = np.full(shape, np.nan, np.float32)
+        reproject(src, dst, src_transform=src_tr, src_crs=src_crs, dst_transform=dst_tr,
+                  dst_crs=dst_crs, resampling=Resampling.bilinear, src_nodata=np.nan,
+                  dst_nodata=np.nan)  # fmt: skip
+        return dst
+
+    z_utm = warp(z, tr, crs, (h, w), utm_tr, utm)
+    svf_utm = hfao.sky_view_factor(z_utm, cell_size=resolution, directions=directions)
+    svf_back = warp(svf_utm, utm_tr, utm, z.shape, tr, crs)
+    geographic = _geo.compute_on_grid(
+        hfao.compute, z, ("svf",), crs=crs, transform=tr, directions=directions
+    )["svf"]
+    dy = _geo.cell_sizes(crs, tr, rows)[1][rows // 2]
+    square = hfao.sky_view_factor(z, cell_size=dy, directions=directions)
+    centre = (slice(rows // 4, rows - rows // 4), slice(cols // 4, cols - cols // 4))
+    stats = []
+    for svf in (geographic, square):
+        d = (svf - svf_back)[centre]
+        d = d[np.isfinite(d)]
+        stats.append((float(np.abs(d).mean()), float(d.mean())))
+    return stats
+
+
+def test_geographic_srtm_matches_the_same_terrain_in_utm():
+    # Measured (2026-12, this crop, 45 m UTM, 32 directions): mean |diff| 0.0104, bias
+    # -0.0005; taking degrees' dy for dx gives 0.0277 and +0.026. The per-texel
+    # difference is mostly the two bilinear warps, the bias is the cell geometry.
+    (abs_geo, bias_geo), (abs_square, bias_square) = _utm_agreement(SRTM, 45.0)
+    assert abs_geo < 0.015 and abs(bias_geo) < 0.002
+    assert abs_square > 2 * abs_geo and abs(bias_square) > 10 * abs(bias_geo)
+
+
+@pytest.mark.skipif(not SHARED.is_dir(), reason="needs /work/shared/data (the full SRTM tile)")
+def test_full_srtm_tile_matches_utm():
+    path = SHARED / "srtm3_N46W122_mt_rainier_voids.tif"
+    (abs_geo, bias_geo), (_, bias_square) = _utm_agreement(path, 60.0, directions=16)
+    assert abs_geo < 0.015 and abs(bias_geo) < 0.003 and abs(bias_square) > 0.01
