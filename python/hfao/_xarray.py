@@ -77,7 +77,7 @@ def _named_geographic(da, ydim: str, xdim: str) -> bool:
     return names or (degrees(ydim) and degrees(xdim))
 
 
-def grid(da) -> _Grid:
+def grid(da, *, cell_size_given: bool = False) -> _Grid:
     """The georeference of a 2-D DataArray from its CRS and coordinates."""
     from affine import Affine
 
@@ -93,7 +93,8 @@ def grid(da) -> _Grid:
     north = y.max() + abs(dy) / 2
     transform = Affine(dx, 0.0, x[0] - dx / 2, 0.0, -abs(dy), north)
     geographic = _geo.is_geographic(crs) or (crs is None and _named_geographic(da, ydim, xdim))
-    if crs is None and not geographic and _geo.looks_like_degrees(transform, da.shape):
+    degrees = crs is None and not geographic and _geo.looks_like_degrees(transform, da.shape)
+    if degrees and not cell_size_given:
         raise ValueError(
             f"coordinates {ydim!r}, {xdim!r} look like degrees (spacing {abs(dx):g}) but the "
             "DataArray has no CRS: pass cell_size in metres, or set one (da.rio.write_crs)"
@@ -155,7 +156,7 @@ def compute_dataarray(compute, da, *args, **kwargs) -> dict:
         quantities = kwargs.pop("quantities", default)
     if args:
         raise TypeError("compute takes the height field and the quantities as positional arguments")
-    where = grid(da)
+    where = grid(da, cell_size_given="cell_size" in kwargs)
     z = _heights(da)
     if where.south_up:
         z = z[::-1]  # the same terrain with row 0 north, as the core wants it
@@ -277,7 +278,10 @@ def save(array, path, *, like=None, quantity=None, overwrite=False, creation_opt
     else:
         values = np.asarray(array)
     if is_dataarray(like):
-        where = grid(like.isel({d: 0 for d in ("azimuth", "component") if d in like.dims}))
+        where = grid(
+            like.isel({d: 0 for d in ("azimuth", "component") if d in like.dims}),
+            cell_size_given=True,
+        )
         georef = {"crs": where.crs, "transform": where.transform}
         if where.south_up:
             values = values[..., ::-1, :] if quantity != "bent_normals" else values[::-1]

@@ -20,7 +20,13 @@ HERE = Path(__file__).resolve().parent
 TIFFS = {
     "srtm_rainier_4326.tif": ("srtm3_N46W122_mt_rainier_voids.tif", 60, 160, 340, 240),
     "minnesota_lidar_26915.tif": ("small_lidar_minnesota_1m_400px.tif", 100, 100, 64, 64),
-    "slovenia_nanholes_3794.tif": ("medium_lidar_slovenia_TM1_564_146_nanholes.tif", 200, 0, 96, 96),
+    "slovenia_nanholes_3794.tif": (
+        "medium_lidar_slovenia_TM1_564_146_nanholes.tif",
+        200,
+        0,
+        96,
+        96,
+    ),
 }
 PNG = ("heightmap16_swisstopo.png", "heightmap16_swisstopo_bevy_terrain_1024.png", 400, 400, 128)
 

@@ -1,0 +1,131 @@
+"""DataArray in, DataArray out: dims, coords, attrs and CRS kept, cell size from the
+coordinates, geographic grids like geographic files; numpy stays numpy."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+xr = pytest.importorskip("xarray")
+pytest.importorskip("rasterio")
+
+import hfao  # noqa: E402
+from hfao import _geo, io  # noqa: E402
+
+from .io_files import SLOVENIA, SRTM  # noqa: E402
+
+
+def _terrain(rows=40, cols=50, seed=4):
+    return np.random.default_rng(seed).normal(size=(rows, cols)).cumsum(0).cumsum(1)
+
+
+def test_dataarray_in_gives_named_dataarrays_with_the_same_grid():
+    z = _terrain().astype(np.float32)
+    da = xr.DataArray(
+        z,
+        dims=("y", "x"),
+        coords={"y": 1000.0 - 3 * np.arange(40), "x": 2.0 * np.arange(50)},
+        attrs={"title": "test tile", "units": "m"},
+    )
+    out = hfao.compute(da, ("svf", "horizon", "bent_normals"), directions=8)
+    want = hfao.compute(z, ("svf", "horizon", "bent_normals"), cell_size=(2, 3), directions=8)
+    svf = out["svf"]
+    assert isinstance(svf, xr.DataArray) and svf.name == "svf" and svf.dims == ("y", "x")
+    xr.testing.assert_equal(svf.coords.to_dataset(), da.coords.to_dataset())
+    assert svf.attrs["title"] == "test tile" and svf.attrs["units"] == "1"
+    np.testing.assert_array_equal(svf.values, want["svf"])
+    assert out["horizon"].dims == ("azimuth", "y", "x")
+    np.testing.assert_allclose(out["horizon"].azimuth, 2 * np.pi * np.arange(8) / 8)
+    assert out["bent_normals"].dims == ("y", "x", "component")
+    np.testing.assert_array_equal(out["bent_normals"].values, want["bent_normals"])
+    # The per-quantity wrappers follow the type too.
+    assert isinstance(hfao.ambient_occlusion(da, directions=8), xr.DataArray)
+
+
+def test_numpy_in_gives_numpy_out():
+    out = hfao.compute(_terrain(), ("svf",), directions=8)
+    assert type(out["svf"]) is np.ndarray
+
+
+def test_cell_size_keyword_overrides_the_coordinates():
+    z = _terrain().astype(np.float32)
+    da = xr.DataArray(z, dims=("y", "x"), coords={"y": -np.arange(40.0), "x": np.arange(50.0)})
+    got = hfao.sky_view_factor(da, cell_size=(5.0, 7.0), directions=8)
+    np.testing.assert_array_equal(
+        got.values, hfao.sky_view_factor(z, cell_size=(5, 7), directions=8)
+    )
+
+
+def test_south_up_coordinates_give_the_same_terrain_result():
+    z = _terrain().astype(np.float32)
+    coords = {"y": 1000.0 - 3 * np.arange(40), "x": 2.0 * np.arange(50)}
+    da = xr.DataArray(z, dims=("y", "x"), coords=coords)
+    quantities = ("svf", "horizon", "bent_normals")
+    north_up = hfao.compute(da, quantities, directions=8)
+    south_up = hfao.compute(da.isel(y=slice(None, None, -1)), quantities, directions=8)
+    for q in quantities:
+        xr.testing.assert_equal(south_up[q].sortby("y", ascending=False), north_up[q])
+
+
+def test_open_keeps_crs_transform_and_nan_nodata():
+    rioxarray = pytest.importorskip("rioxarray")
+    del rioxarray
+    da = hfao.open(SRTM)
+    z, meta = io.read_height_field(SRTM)
+    assert da.dims == ("y", "x") and da.rio.crs == meta["crs"]
+    assert da.rio.transform() == meta["transform"]
+    np.testing.assert_array_equal(da.values, z)
+    assert da.attrs["source_nodata"] == -32768
+
+
+def test_geographic_dataarray_is_computed_like_the_geographic_file():
+    pytest.importorskip("rioxarray")
+    da = hfao.open(SRTM)
+    z, meta = io.read_height_field(SRTM)
+    got = hfao.sky_view_factor(da, directions=8)
+    want = _geo.compute_on_grid(
+        hfao.compute, z, ("svf",), crs=meta["crs"], transform=meta["transform"], directions=8
+    )["svf"]
+    np.testing.assert_array_equal(got.values, want)
+    assert got.rio.crs == meta["crs"]
+
+
+def test_lat_lon_named_coords_without_crs_are_geographic():
+    z = _terrain(30, 30).astype(np.float32) * 50
+    lat = 47.0 - (np.arange(30) + 0.5) / 1200
+    lon = -122.0 + (np.arange(30) + 0.5) / 1200
+    da = xr.DataArray(z, dims=("lat", "lon"), coords={"lat": lat, "lon": lon})
+    dx, dy = _geo.row_cell_sizes(lat, 1 / 1200, 1 / 1200)
+    got = hfao.sky_view_factor(da, directions=8)
+    want = _geo.compute_in_strips(hfao.compute, z, ("svf",), dx, dy, directions=8)["svf"]
+    np.testing.assert_array_equal(got.values, want)
+
+
+def test_degree_like_coords_without_crs_need_a_cell_size():
+    da = xr.DataArray(
+        _terrain(20, 20),
+        dims=("y", "x"),
+        coords={"y": 47.0 - np.arange(20) / 1200, "x": -122.0 + np.arange(20) / 1200},
+    )
+    with pytest.raises(ValueError, match="look like degrees"):
+        hfao.sky_view_factor(da, directions=4)
+    assert hfao.sky_view_factor(da, directions=4, cell_size=60.0).shape == (20, 20)
+
+
+def test_save_then_open_round_trips_values_and_georeference(tmp_path):
+    pytest.importorskip("rioxarray")
+    da = hfao.open(SLOVENIA)
+    svf = hfao.sky_view_factor(da, directions=8)
+    hfao.save(svf, tmp_path / "svf.tif")
+    back = hfao.open(tmp_path / "svf.tif")
+    np.testing.assert_array_equal(back.values, svf.values)
+    assert back.rio.crs == da.rio.crs and back.rio.transform() == da.rio.transform()
+    # numpy with like=: the same file.
+    hfao.save(svf.values, tmp_path / "svf2.tif", like=SLOVENIA, quantity="svf")
+    assert (tmp_path / "svf2.tif").read_bytes() == (tmp_path / "svf.tif").read_bytes()
+
+
+def test_a_multiband_dataarray_asks_for_one_band():
+    da = xr.DataArray(np.zeros((1, 8, 8)), dims=("band", "y", "x"))
+    with pytest.raises(ValueError, match="select one band"):
+        hfao.sky_view_factor(da)
