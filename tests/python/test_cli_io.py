@@ -12,10 +12,10 @@ from click.testing import CliRunner
 
 rasterio = pytest.importorskip("rasterio")
 
+from io_files import HEIGHTMAP, MINNESOTA, SRTM  # noqa: E402
+
 import hfao  # noqa: E402
 from hfao import _geo, cli, io  # noqa: E402
-
-from .io_files import HEIGHTMAP, MINNESOTA, SRTM  # noqa: E402
 
 
 @pytest.fixture

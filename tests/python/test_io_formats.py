@@ -12,9 +12,9 @@ import pytest
 
 rasterio = pytest.importorskip("rasterio")
 
-from hfao import io  # noqa: E402
+from io_files import HEIGHTMAP, MINNESOTA, SLOVENIA, SRTM  # noqa: E402
 
-from .io_files import HEIGHTMAP, MINNESOTA, SLOVENIA, SRTM  # noqa: E402
+from hfao import io  # noqa: E402
 
 
 def test_geotiff_reads_crs_transform_and_nodata_as_nan():

@@ -8,10 +8,10 @@ import pytest
 
 rasterio = pytest.importorskip("rasterio")
 
+from io_files import SHARED, SRTM  # noqa: E402
+
 import hfao  # noqa: E402
 from hfao import _geo, io  # noqa: E402
-
-from .io_files import SHARED, SRTM  # noqa: E402
 
 
 def test_row_cell_sizes_match_geodesic_distances():

@@ -8,10 +8,10 @@ import pytest
 
 pytest.importorskip("rasterio")
 
+from io_files import SRTM  # noqa: E402
+
 import hfao  # noqa: E402
 from hfao import _geo, io  # noqa: E402
-
-from .io_files import SRTM  # noqa: E402
 
 QUANTITIES = ("svf", "ao", "openness")
 

@@ -9,10 +9,10 @@ import pytest
 xr = pytest.importorskip("xarray")
 pytest.importorskip("rasterio")
 
+from io_files import SLOVENIA, SRTM  # noqa: E402
+
 import hfao  # noqa: E402
 from hfao import _geo, io  # noqa: E402
-
-from .io_files import SLOVENIA, SRTM  # noqa: E402
 
 
 def _terrain(rows=40, cols=50, seed=4):
