@@ -420,6 +420,22 @@ _quiet_option = click.option(
     "-q", "--quiet", is_flag=True, help="No progress bar (it shows on a terminal after 1 s)."
 )
 _overwrite_option = click.option("--overwrite", is_flag=True, help="Replace existing outputs.")
+_max_distance_option = click.option(
+    "--max-distance",
+    type=click.FloatRange(min=0.0, min_open=True),
+    default=None,
+    help="Search radius along each ray, in map units (metres for geographic inputs), as "
+    "RVT's radius or SAGA's maximum distance [default: unlimited]. The time does not "
+    "grow with it.",
+)
+_boundary_option = click.option(
+    "--boundary",
+    type=click.Choice(("open", "wrap", "reflect")),
+    default="open",
+    show_default=True,
+    help="Beyond the edges: nothing (open), the field repeated (wrap: seamless "
+    "tileable textures), or mirrored (reflect).",
+)
 
 
 def _check_z_scale(z_scale: float) -> None:
@@ -509,6 +525,8 @@ def _compute_on_file(source, z, grid, names, progress_label, quiet, **kwargs):
     help="Creation option for the output, repeatable: GDAL's for GeoTIFF (e.g. "
     "COMPRESS=DEFLATE), NBITS=8|16 for PNG.",
 )
+@_max_distance_option
+@_boundary_option
 @_overwrite_option
 @_quiet_option
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary on stdout.")
@@ -527,6 +545,8 @@ def compute(
     sun_elevation_deg,
     sun_radius_deg,
     creation_options,
+    max_distance,
+    boundary,
     overwrite,
     quiet,
     as_json,
@@ -538,6 +558,8 @@ def compute(
       hfao compute -i dem.tif -o svf.tif --quantity svf
       hfao compute -i dem.tif -o out.tif --quantity svf,ao,openness   # out_svf.tif, ...
       hfao compute heightmap.png -o ao.png --quantity ao --cell-size 10 --z-scale 0.0458
+      hfao compute -i dem.tif -o svf10.tif --quantity svf --max-distance 10  # local relief
+      hfao compute tile.png -o ao.png --quantity ao --boundary wrap  # seamless texture
     """
     started = time.perf_counter()
     source = _input_path(input_path, input_option)
@@ -597,6 +619,8 @@ def compute(
         backend=backend,
         threads=threads,
         near_field=near_field,
+        max_distance=max_distance,
+        boundary=boundary,
         **sun,
     )
     write_start = time.perf_counter()
@@ -625,6 +649,8 @@ def compute(
             "z_scale": z_scale,
             "backend": resolved,
             "directions": directions,
+            "max_distance": max_distance,
+            "boundary": boundary,
             "quantities": list(names),
             "outputs": [
                 {
@@ -775,6 +801,8 @@ def info(input_path, input_option, cell_size, quantities, directions, as_json):
 @_z_scale_option
 @_backend_option
 @_threads_option
+@_max_distance_option
+@_boundary_option
 @_overwrite_option
 @_quiet_option
 def preview_command(
@@ -790,6 +818,8 @@ def preview_command(
     z_scale,
     backend,
     threads,
+    max_distance,
+    boundary,
     overwrite,
     quiet,
 ):
@@ -823,7 +853,8 @@ def preview_command(
     if names:
         out, _ = _compute_on_file(
             source, z, grid, names, "preview", quiet, directions=directions, z_scale=z_scale,
-            backend=backend, threads=threads, **sun,
+            backend=backend, threads=threads, max_distance=max_distance, boundary=boundary,
+            **sun,
         )  # fmt: skip
     middle = z.shape[0] // 2
     units = "m" if geographic or (crs is not None and crs.linear_units == "metre") else ""

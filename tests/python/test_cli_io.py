@@ -170,3 +170,27 @@ def test_existing_output_is_refused_without_overwrite(run, tmp_path):
 def test_every_command_has_help(run, command):
     result = run(command, "--help")
     assert result.exit_code == 0 and "Usage:" in result.output
+
+
+def test_max_distance_and_boundary_reach_the_computation(run, tmp_path):
+    z, meta = io.read_height_field(MINNESOTA)
+    result = run("compute", "-i", MINNESOTA, "-o", "svf10.tif", "--quantity", "svf",
+                 "--directions", 8, "--max-distance", 10, "--boundary", "reflect",
+                 "--json", "-q")  # fmt: skip
+    assert result.exit_code == 0, result.output
+    summary = json.loads(result.output)
+    assert summary["max_distance"] == 10 and summary["boundary"] == "reflect"
+    dx = abs(meta["transform"].a)
+    want = hfao.sky_view_factor(
+        z, directions=8, max_distance=10, boundary="reflect", cell_size=(dx, dx)
+    )
+    with rasterio.open(tmp_path / "svf10.tif") as ds:
+        np.testing.assert_array_equal(ds.read(1), want)
+        assert not np.array_equal(ds.read(1), hfao.sky_view_factor(z, directions=8))
+
+
+@pytest.mark.parametrize("bad", [["--max-distance", "0"], ["--max-distance", "-5"],
+                                 ["--boundary", "periodic"]])  # fmt: skip
+def test_bad_radius_or_boundary_is_a_usage_error(run, bad):
+    result = run("compute", "-i", MINNESOTA, "-o", "x.tif", *bad)
+    assert result.exit_code == 2 and "Traceback" not in result.output
