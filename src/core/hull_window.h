@@ -31,11 +31,13 @@ struct WindowedHull {
 
     HullStack<L> near;       // the current block's samples
     HullStack<L, Pool> far;  // the previous block's samples in the window (positions negated)
-    Pool samples;            // slot c % length: height of column c (NaN: none); its pos
-                             //   field counts the vertices c's insertion into `far` popped
+    Pool samples;            // slot c % length: height of column c (NaN: none); once
+                             //   `far` is built from it, the number of vertices c's
+                             //   insertion popped (-1: not inserted) and the highest
+                             //   height of `far` up to c
     Pool popped;             // the log: vertices removed while building `far`, in order
     I logged;                // entries in the log
-    F far_peak, far_front;   // the highest height in `far` (a bound) and its slot 0's pos
+    F far_peak, far_front;   // the highest height in `far` and its slot 0's pos
     Index length = 0;        // window length in columns; 0: an empty window
     Index block_top = -1;    // top column of the current block; -1 before the first push
 
@@ -53,11 +55,10 @@ struct WindowedHull {
         if (length <= 0) return;
         const Index c = static_cast<Index>(p);
         const M all = L::lane_range(0, L::kWidth - 1);
-        const I slot = L::splat_int(static_cast<int32_t>(c % length));
+        const Index slot = c % length;
         if (block_top < 0) {  // the first block: nothing beyond it yet
             for (Index j = 0; j < length; ++j)
-                L::write_vertex(samples, L::splat_int(static_cast<int32_t>(j)), all, L::splat(0.0f),
-                                L::splat(NAN));
+                L::write_slot(samples, j, all, L::splat(-1.0f), L::splat(NAN));
             block_top = (c / length) * length + length - 1;
         } else if (c % length == length - 1) {
             rebuild_far(c);
@@ -66,7 +67,7 @@ struct WindowedHull {
         } else {
             undo_farthest(slot);
         }
-        L::write_vertex(samples, slot, all, L::splat(0.0f), L::select(valid, z, L::splat(NAN)));
+        L::write_slot(samples, slot, all, L::splat(0.0f), L::select(valid, z, L::splat(NAN)));
         near.push(p, z, valid);
     }
 
@@ -96,9 +97,8 @@ struct WindowedHull {
         logged = L::splat_int(0);
         F peak = L::splat(-INFINITY);
         for (Index j = 0; j + 1 < length; ++j) {
-            const I slot = L::splat_int(static_cast<int32_t>(j));
             F unused = L::splat(0.0f), h = unused;
-            L::read_vertex(samples, slot, all, &unused, &h);
+            L::read_slot(samples, j, all, &unused, &h);
             const M ok = L::is_valid(h);
             F count = L::splat(0.0f);
             far.push(-static_cast<float>(c + 1 + j), h, ok, [&](M lanes, F pos, F height) {
@@ -106,8 +106,8 @@ struct WindowedHull {
                 logged = L::select_int(lanes, logged + L::splat_int(1), logged);
                 count = L::select(lanes, count + L::splat(1.0f), count);
             });
-            L::write_vertex(samples, slot, ok, count, h);
             peak = L::select(ok, L::max(peak, h), peak);
+            L::write_slot(samples, j, all, L::select(ok, count, L::splat(-1.0f)), peak);
         }
         far_peak = peak;
         F front_height = L::splat(0.0f);
@@ -116,11 +116,11 @@ struct WindowedHull {
     }
 
     // Undoes the insertion into `far` of the column in `slot` (the farthest left).
-    HFAO_HD void undo_farthest(I slot) {
+    HFAO_HD void undo_farthest(Index slot) {
         const M all = L::lane_range(0, L::kWidth - 1);
-        F count = L::splat(0.0f), h = count;
-        L::read_vertex(samples, slot, all, &count, &h);
-        const M inserted = L::is_valid(h);
+        F count = L::splat(0.0f), unused = count;
+        L::read_slot(samples, slot, all, &count, &unused);
+        const M inserted = count >= L::splat(0.0f);
         const I one = L::splat_int(1);
         far.size = L::select_int(inserted, far.size - one, far.size);
         M restore = L::mask_and(inserted, count > L::splat(0.0f));
@@ -134,6 +134,9 @@ struct WindowedHull {
             restore = L::mask_and(restore, count > L::splat(0.0f));
         }
         far.reload(inserted);
+        // The highest height of what is left, as the build recorded it.
+        far_peak = L::splat(-INFINITY);
+        if (slot > 0) L::read_slot(samples, slot - 1, all, &unused, &far_peak);
     }
 
     // Tangent to `far` from (p, z): its slots run nearest first, and along an upper

@@ -51,6 +51,13 @@ struct ScalarLanes {
     };
     // Storage for the windowed hull's other parts (hull_window.h): the same here.
     using PoolStore = HullStore;
+    // The same slot in every lane.
+    static HFAO_HD void read_slot(const HullStore& s, Index slot, M m, F* p, F* h) {
+        read_vertex(s, static_cast<I>(slot), m, p, h);
+    }
+    static HFAO_HD void write_slot(const HullStore& s, Index slot, M m, F p, F h) {
+        write_vertex(s, static_cast<I>(slot), m, p, h);
+    }
     // Vertex `slot` of the lanes in m into *p and *h (others keep theirs).
     static HFAO_HD void read_vertex(const HullStore& s, I slot, M m, F* p, F* h) {
         if (m) {

@@ -106,6 +106,17 @@ struct Avx2Lanes {
     };
     // Storage for the windowed hull's other parts (hull_window.h): the same here.
     using PoolStore = HullStore;
+    // The same slot in every lane: 8 consecutive floats, no gather or scatter.
+    static void read_slot(const HullStore& s, Index slot, M m, F* p, F* h) {
+        const __m256i mi = _mm256_castps_si256(m.v);
+        p->v = _mm256_blendv_ps(p->v, _mm256_maskload_ps(s.pos + slot * 8, mi), m.v);
+        h->v = _mm256_blendv_ps(h->v, _mm256_maskload_ps(s.height + slot * 8, mi), m.v);
+    }
+    static void write_slot(const HullStore& s, Index slot, M m, F p, F h) {
+        const __m256i mi = _mm256_castps_si256(m.v);
+        _mm256_maskstore_ps(s.pos + slot * 8, mi, p.v);
+        _mm256_maskstore_ps(s.height + slot * 8, mi, h.v);
+    }
     static __m256i slots(I slot) {
         return _mm256_add_epi32(_mm256_slli_epi32(slot.v, 3), lane_index().v);
     }

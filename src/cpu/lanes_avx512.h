@@ -91,6 +91,15 @@ struct Avx512Lanes {
     };
     // Storage for the windowed hull's other parts (hull_window.h): the same here.
     using PoolStore = HullStore;
+    // The same slot in every lane: 16 consecutive floats, no gather or scatter.
+    static void read_slot(const HullStore& s, int64_t slot, M m, F* p, F* h) {
+        p->v = _mm512_mask_loadu_ps(p->v, m, s.pos + slot * 16);
+        h->v = _mm512_mask_loadu_ps(h->v, m, s.height + slot * 16);
+    }
+    static void write_slot(const HullStore& s, int64_t slot, M m, F p, F h) {
+        _mm512_mask_storeu_ps(s.pos + slot * 16, m, p.v);
+        _mm512_mask_storeu_ps(s.height + slot * 16, m, h.v);
+    }
     static void read_vertex(const HullStore& s, I slot, M m, F* p, F* h) {
         const __m512i at = _mm512_add_epi32(_mm512_slli_epi32(slot.v, 4), lane_index().v);
         p->v = _mm512_mask_i32gather_ps(p->v, m, at, s.pos, 4);

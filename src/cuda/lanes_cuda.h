@@ -68,6 +68,14 @@ struct CudaLanes : ScalarLanes {
             v[s.height_offset] = h;
         }
     }
+    static __device__ __forceinline__ void read_slot(const PoolStore& s, Index slot, M m, F* p,
+                                                     F* h) {
+        read_vertex(s, static_cast<I>(slot), m, p, h);
+    }
+    static __device__ __forceinline__ void write_slot(const PoolStore& s, Index slot, M m, F p,
+                                                      F h) {
+        write_vertex(s, static_cast<I>(slot), m, p, h);
+    }
 };
 
 HFAO_CORE_END
