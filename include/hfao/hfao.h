@@ -51,6 +51,9 @@ struct SweepOptions {
                          // 0 scalar, 1 AVX2 (8 lines), 2 AVX-512 (16 lines)
     // Horizon search radius in map units along each ray (> 0); infinity = unlimited.
     double max_distance = __builtin_inf();
+    // Terrain nearer than this (map units, >= 0) is ignored: the far part of an
+    // annulus, for combining a coarse far field with an exact near one.
+    double min_distance = 0.0;
     ProgressFn progress = nullptr;
     void* progress_context = nullptr;
     // The field as part of a larger grid whose sweep it must reproduce exactly (a
@@ -75,8 +78,10 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
 // the bilinear surface in steps of 1/substeps texel (along the faster-moving axis)
 // and keeps the steepest rise. Writes n_directions planes of g (rad) in float64.
 // Cost O(rows * cols * n_directions * length * substeps): small fields only.
-// Samples beyond `max_distance` (map units) along the ray are ignored.
+// Samples beyond `max_distance` and nearer than `min_distance` (map units) along
+// the ray are ignored.
 void horizon_reference(const HeightField& field, const double* azimuths, int n_directions,
-                       int substeps, int threads, double max_distance, double* horizon);
+                       int substeps, int threads, double max_distance, double min_distance,
+                       double* horizon);
 
 }  // namespace hfao

@@ -109,6 +109,7 @@ def cpu(
     near_field,
     max_distance,
     placement,
+    min_distance=0.0,
     progress=None,
 ):
     return _sweep(
@@ -121,6 +122,7 @@ def cpu(
         near_field=near_field,
         threads=threads,
         max_distance=max_distance,
+        min_distance=min_distance,
         placement=placement,
         progress=progress,
     )
@@ -137,11 +139,14 @@ def reference(
     near_field: int,
     max_distance: float,
     placement: tuple,
+    min_distance: float = 0.0,
     progress=None,
     substeps: int = 4,
 ) -> dict:
     del near_field, placement  # the oracle marches every ray in full, from each texel
-    g = _core.horizon_reference(z, dx, dy, sweep.azimuths, substeps, threads, max_distance)
+    g = _core.horizon_reference(
+        z, dx, dy, sweep.azimuths, substeps, threads, max_distance, min_distance
+    )
     if progress is not None:
         progress(len(sweep.azimuths), len(sweep.azimuths))
     result = _reference.quantities(z, g, sweep.azimuths, dx, dy, outputs - {"sun"})
@@ -162,6 +167,7 @@ def cuda(
     near_field,
     max_distance,
     placement,
+    min_distance=0.0,
     progress=None,
 ):
     """numpy in: copied to the GPU and back. CuPy in: stays on the device, on CuPy's
@@ -180,6 +186,7 @@ def cuda(
         near_field=near_field,
         stream=stream,
         max_distance=max_distance,
+        min_distance=min_distance,
         placement=placement,
         progress=progress,
     )

@@ -110,6 +110,12 @@ double checked_radius(double max_distance) {
     return max_distance;
 }
 
+double checked_min_distance(double min_distance) {
+    if (!(min_distance >= 0) || std::isinf(min_distance))
+        throw nb::value_error("min_distance must be finite and >= 0");
+    return min_distance;
+}
+
 // (row, col, rows, cols) of the field in the grid whose sweep it reproduces.
 using Placement = std::array<int64_t, 4>;
 
@@ -137,7 +143,7 @@ void sweep_cpu(const Field& z, double dx, double dy, const F64& azimuths, const 
                std::optional<Plane> horizon, std::optional<Plane> sky_view_factor,
                std::optional<Plane> ambient_occlusion, std::optional<Plane> openness,
                std::optional<Plane> bent_normals, std::optional<Plane> sun_visibility,
-               int near_field, int threads, int simd, double max_distance,
+               int near_field, int threads, int simd, double max_distance, double min_distance,
                const Placement& placement, nb::object progress) {
     const hfao::HeightField field = make_field(z, dx, dy);
     const std::vector<hfao::Direction> dirs =
@@ -151,6 +157,7 @@ void sweep_cpu(const Field& z, double dx, double dy, const F64& azimuths, const 
     options.threads = threads;
     options.simd = simd;
     options.max_distance = checked_radius(max_distance);
+    options.min_distance = checked_min_distance(min_distance);
     options.placement = make_placement(placement);
     ProgressHook hook{std::move(progress)};
     hook.attach(&options);
@@ -166,7 +173,7 @@ nb::dict sweep_cuda(const AnyField& z, double dx, double dy, const F64& azimuths
                     std::optional<AnyPlane> sky_view_factor,
                     std::optional<AnyPlane> ambient_occlusion, std::optional<AnyPlane> openness,
                     std::optional<AnyPlane> bent_normals, std::optional<AnyPlane> sun_visibility,
-                    int near_field, uintptr_t stream, double max_distance,
+                    int near_field, uintptr_t stream, double max_distance, double min_distance,
                     const Placement& placement, nb::object progress) {
     const hfao::HeightField field = make_field(z, dx, dy);
     const bool on_device = z.device_type() == nb::device::cuda::value;
@@ -178,6 +185,7 @@ nb::dict sweep_cuda(const AnyField& z, double dx, double dy, const F64& azimuths
     hfao::SweepOptions options;
     options.near_field = near_field;
     options.max_distance = checked_radius(max_distance);
+    options.min_distance = checked_min_distance(min_distance);
     options.placement = make_placement(placement);
     hfao::CudaStats stats;
     ProgressHook hook{std::move(progress)};
@@ -197,10 +205,11 @@ nb::dict sweep_cuda(const AnyField& z, double dx, double dy, const F64& azimuths
 
 nb::ndarray<nb::numpy, double> horizon_reference(const Field& z, double dx, double dy,
                                                  const F64& azimuths, int substeps, int threads,
-                                                 double max_distance) {
+                                                 double max_distance, double min_distance) {
     const hfao::HeightField field = make_field(z, dx, dy);
     if (substeps < 1) throw nb::value_error("substeps must be >= 1");
     const double radius = checked_radius(max_distance);
+    const double from = checked_min_distance(min_distance);
     const size_t n = azimuths.shape(0);
     const size_t count = n * static_cast<size_t>(field.rows * field.cols);
     double* buffer = new double[count];
@@ -208,7 +217,7 @@ nb::ndarray<nb::numpy, double> horizon_reference(const Field& z, double dx, doub
     {
         nb::gil_scoped_release release;
         hfao::horizon_reference(field, azimuths.data(), static_cast<int>(n), substeps, threads,
-                                radius, buffer);
+                                radius, from, buffer);
     }
     return nb::ndarray<nb::numpy, double>(
         buffer, {n, static_cast<size_t>(field.rows), static_cast<size_t>(field.cols)}, owner);
@@ -265,16 +274,16 @@ NB_MODULE(_core, m) {
           "sun_high"_a, "sun_weight"_a, "horizon"_a.none(), "sky_view_factor"_a.none(),
           "ambient_occlusion"_a.none(), "openness"_a.none(), "bent_normals"_a.none(),
           "sun_visibility"_a.none(), "near_field"_a, "threads"_a, "simd"_a = 2,
-          "max_distance"_a = INFINITY, "placement"_a = Placement{0, 0, 0, 0},
-          "progress"_a = nb::none());
+          "max_distance"_a = INFINITY, "min_distance"_a = 0.0,
+          "placement"_a = Placement{0, 0, 0, 0}, "progress"_a = nb::none());
     m.def("horizon_reference", &horizon_reference, "z"_a, "dx"_a, "dy"_a, "azimuths"_a,
-          "substeps"_a, "threads"_a, "max_distance"_a = INFINITY);
+          "substeps"_a, "threads"_a, "max_distance"_a = INFINITY, "min_distance"_a = 0.0);
     m.def("hull_horizons", &hull_horizons, "profile"_a, "query"_a, "skip"_a, "window"_a = 0);
     m.def("sweep_cuda", &sweep_cuda, "z"_a, "dx"_a, "dy"_a, "azimuths"_a, "weights"_a, "sun_low"_a,
           "sun_high"_a, "sun_weight"_a, "horizon"_a.none(), "sky_view_factor"_a.none(),
           "ambient_occlusion"_a.none(), "openness"_a.none(), "bent_normals"_a.none(),
           "sun_visibility"_a.none(), "near_field"_a, "stream"_a = 0, "max_distance"_a = INFINITY,
-          "placement"_a = Placement{0, 0, 0, 0}, "progress"_a = nb::none());
+          "min_distance"_a = 0.0, "placement"_a = Placement{0, 0, 0, 0}, "progress"_a = nb::none());
     m.def("cpu_lanes", &hfao::cpu_lanes, "limit"_a = 2,
           "The widest CPU lanes this processor runs: 0 scalar, 1 AVX2, 2 AVX-512");
     m.def("cuda_device_available", &hfao::cuda_device_available,

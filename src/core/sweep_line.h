@@ -115,25 +115,42 @@ struct NearSample {
 };
 
 struct NearField {
-    int steps = 0;  // major steps covered (the far field starts at steps + 1)
+    int steps = 0;          // major steps covered (from the minimum distance on)
+    int far_start = 1;      // major steps ahead where the far field begins
+    bool at_centre = true;  // the limit just off the centre counts (no minimum distance)
     int count = 0;
     NearSample samples[2 * kMaxNearField];
 };
 
 // Plans the near field of frame f: in order of distance, each minor-line crossing
 // (on the row between two columns) and each column crossing (between two texels of
-// the column) up to `max_distance` (map units) from the centre; crossings within
-// kOnTexel of a texel centre are on it.
-HFAO_HD NearField make_near_field(const SweepFrame& f, int steps, double max_distance = INFINITY) {
+// the column) from `min_distance` to `max_distance` (map units) from the centre;
+// crossings within kOnTexel of a texel centre are on it. Under a minimum distance
+// the near field covers `steps` major steps from it: the annulus's inner edge is
+// as exact as the centre's surroundings are without one.
+HFAO_HD NearField make_near_field(const SweepFrame& f, int steps, double max_distance = INFINITY,
+                                  double min_distance = 0.0) {
     NearField nf;
     nf.steps = steps < 0 ? 0 : (steps > kMaxNearField ? kMaxNearField : steps);
     const double reach = max_distance / f.step_length + kOnTexel;  // in major steps
+    const double from = min_distance / f.step_length - kOnTexel;
+    nf.at_centre = !(min_distance > 0.0);
+    // The last column the near field covers; the far field starts after it.
+    const double skipped = from > 0.0 ? floor(from) : 0.0;
+    if (skipped > static_cast<double>(1 << 30)) {  // nothing in reach: no near field
+        nf.steps = 0;
+        nf.far_start = 1 << 30;
+        return nf;
+    }
+    const int last = static_cast<int>(skipped) + nf.steps;
+    nf.far_start = last + 1;
     const double s = f.slope;
     Index m = 1;  // the next minor line lies at b + m, after m / s major steps
     double t_cross = s > 0.0 ? 1.0 / s : INFINITY;
-    for (int j = 1; j <= nf.steps; ++j) {
+    for (int j = 1; j <= last; ++j) {
         for (; t_cross < j - kOnTexel; t_cross = static_cast<double>(++m) / s) {
             if (t_cross > reach) return nf;
+            if (t_cross < from) continue;
             NearSample& r = nf.samples[nf.count++];
             r.major = j - 1;
             r.minor = static_cast<int32_t>(m);
@@ -145,6 +162,7 @@ HFAO_HD NearField make_near_field(const SweepFrame& f, int steps, double max_dis
         }
         if (j > reach) return nf;
         if (t_cross <= j + kOnTexel) t_cross = static_cast<double>(++m) / s;
+        if (j < from) continue;
         double sj = s * j;
         const double on = floor(sj + 0.5);
         if (fabs(sj - on) < kOnTexel) sj = on;
@@ -160,15 +178,15 @@ HFAO_HD NearField make_near_field(const SweepFrame& f, int steps, double max_dis
     return nf;
 }
 
-// The far field's window under a radius: a line's samples N+1 .. floor(R / step)
-// major steps ahead of the texel, i.e. floor(R / step) - N columns (0: no far field
-// at all). kUnlimited where there is no radius or the window is longer than any line.
+// The far field's window under a radius: a line's samples far_start .. floor(R /
+// step) major steps ahead of the texel (0 columns: no far field at all). kUnlimited
+// where there is no radius or the window is longer than any line.
 constexpr Index kUnlimited = -1;
 
 HFAO_HD Index far_window(const SweepFrame& f, const NearField& near, double max_distance) {
     const double reach = floor(max_distance / f.step_length + kOnTexel);
-    if (!(reach < static_cast<double>(f.n_major + near.steps))) return kUnlimited;  // also inf
-    const Index columns = static_cast<Index>(reach) - near.steps;
+    if (!(reach < static_cast<double>(f.n_major + near.far_start - 1))) return kUnlimited;
+    const Index columns = static_cast<Index>(reach) - (near.far_start - 1);
     return columns > 0 ? columns : 0;
 }
 
@@ -188,7 +206,7 @@ HFAO_HD typename L::F near_field_slope(const float* z, const SweepFrame& f, Inde
     if (near.steps <= 0 || a + 1 >= f.n_major) return best;
     const double s = f.slope;
     const float* centre = z + f.offset(a, b0);
-    {
+    if (near.at_centre) {
         const M ok = s == 0.0 ? texels : L::mask_and(texels, minor_range<L>(b0, 0, f.n_minor - 2));
         const F along = L::load(centre + f.stride_major, f.stride_minor, ok, 0.0f) - zt;
         const F across = s == 0.0 ? L::splat(0.0f)
@@ -259,8 +277,8 @@ HFAO_HD typename L::F texel_slope(const float* z, const SweepFrame& f, const Nea
                                   typename L::F far) {
     // A ray that has left the grid before the far field starts sees no far field,
     // whatever the neighbouring line (which may run on inside) holds.
-    const Index reach = static_cast<Index>(ceil(f.slope * (near.steps + 1)));
-    const typename L::M inside = a + near.steps + 1 < f.n_major
+    const Index reach = static_cast<Index>(ceil(f.slope * near.far_start));
+    const typename L::M inside = a + near.far_start < f.n_major
                                      ? minor_range<L>(b0, 0, f.n_minor - 1 - reach)
                                      : L::lane_range(1, 0);
     far = L::select(inside, far, L::splat(kNoHorizon));

@@ -87,7 +87,7 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
             any_transposed = true;
             p.frame = p.frame.over_transposed(rows, cols);
         }
-        p.near = make_near_field(p.frame, near, options.max_distance);
+        p.near = make_near_field(p.frame, near, options.max_distance, options.min_distance);
         p.window = far_window(p.frame, p.near, options.max_distance);
         hull_capacity = std::max(hull_capacity, hull_slots(p.frame.n_major, p.window));
     }

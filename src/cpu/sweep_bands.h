@@ -82,16 +82,16 @@ void sweep_band(const float* z, const SweepFrame& f, const DirectionTerms& terms
     }
     if (first > last) return;
     const float per_step_to_slope = static_cast<float>(1.0 / f.step_length);
-    const int64_t near = near_field.steps;
+    const int64_t start = near_field.far_start;  // columns from a texel to its far field
     // A line has samples only in columns where it also has gap texels (<= last), so
     // the sweep starts where the last visited column's far field begins.
-    for (int64_t a = last + near + 1; a >= first + near + 1; --a) {
+    for (int64_t a = last + start; a >= first + start; --a) {
         if (a <= f.n_major - 1) {
             const ColumnStep cs = column_step(f, a);
             for (int64_t g = 0; g < kGroups; ++g)
                 push_samples<L>(z, f, line_begin + g * W, a, cs, hulls[g]);
         }
-        const int64_t ap = a - near - 1;  // the column whose far field is now complete
+        const int64_t ap = a - start;  // the column whose far field is now complete
         if (ap > last) continue;
         const ColumnStep ct = column_step(f, ap);
         float carried = kNoHorizon;  // the previous group's last line: its tangent

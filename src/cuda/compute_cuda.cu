@@ -87,7 +87,7 @@ __global__ void __launch_bounds__(kWarp* kWarpsPerBlock, 8)
     const int64_t warp = static_cast<int64_t>(blockIdx.x) * kWarpsPerBlock + threadIdx.x / kWarp;
     if (warp >= dl.n_warps) return;  // whole warps leave together
     const SweepFrame& f = dl.frame;
-    const Index near = dl.near.steps;
+    const Index start = dl.near.far_start;  // columns from a texel to its far field
     const DeviceLayout& lay = dl.planes;
     QuantityBuffers q = sum_buffers(lay.sums, lay.grad_east, lay.grad_north, lay.normal_up);
     q.horizon = dl.horizon;
@@ -115,9 +115,9 @@ __global__ void __launch_bounds__(kWarp* kWarpsPerBlock, 8)
     auto from_lane_below = [](float v) { return __shfl_up_sync(0xffffffffu, v, 1); };
     // A line has samples only in columns where it also has gap texels (<= last), so
     // the sweep starts where the last visited column's far field begins.
-    for (Index a = last + near + 1; a >= first + near + 1; --a) {
+    for (Index a = last + start; a >= first + start; --a) {
         if (a <= f.n_major - 1) push_samples<L>(z, f, k, a, column_step(f, a), hull);
-        const Index ap = a - near - 1;
+        const Index ap = a - start;
         if (ap > last) continue;
         finish_column<L>(z, f, dl.terms, q, dl.near, ap, column_step(f, ap), k, owner, hull,
                          per_step_to_slope, from_lane_below);
@@ -249,7 +249,7 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
         }
         dl.frame = f;
         dl.terms = direction_terms(f, directions[d]);
-        dl.near = make_near_field(f, near, options.max_distance);
+        dl.near = make_near_field(f, near, options.max_distance, options.min_distance);
         dl.window = far_window(f, dl.near, options.max_distance);
         dl.first_gap = first_gap(f);
         dl.n_warps = (f.n_minor - dl.first_gap + kGapsPerWarp - 1) / kGapsPerWarp;

@@ -39,7 +39,8 @@ bool bilinear(const float* z, int64_t rows, int64_t cols, double r, double c, do
 }  // namespace
 
 void horizon_reference(const HeightField& field, const double* azimuths, int n_directions,
-                       int substeps, int threads, double max_distance, double* horizon) {
+                       int substeps, int threads, double max_distance, double min_distance,
+                       double* horizon) {
     const int64_t rows = field.rows, cols = field.cols, plane = rows * cols;
     const double nan = std::numeric_limits<double>::quiet_NaN();
     for (int d = 0; d < n_directions; ++d) {
@@ -66,6 +67,7 @@ void horizon_reference(const HeightField& field, const double* azimuths, int n_d
             for (int64_t i = 0;; ++i) {
                 const double dist = i == 0 ? 1e-6 * step : i * step;
                 if (dist > reach) break;
+                if (dist < min_distance - 1e-9 * step * substeps) continue;
                 double v;
                 const double r = row + drow * dist, c = col + dcol * dist;
                 if (r < -1e-9 || c < -1e-9 || r > rows - 1 + 1e-9 || c > cols - 1 + 1e-9) break;

@@ -141,3 +141,29 @@ def test_a_tile_with_its_halo_reproduces_the_whole_field(crop, cell):
     # Without the placement the tile's lines fall elsewhere: the test can tell.
     alone = _backends.cpu(part, *cell, sweep, outputs, placement=(0, 0, 0, 0), **options)
     assert np.abs(alone["svf"][inner] - whole["svf"][r0:r1, c0:c1]).max() > 1e-4
+
+
+@pytest.mark.parametrize(
+    "window", [(0.0, None), (3.0, None), (7.5, None), (20.0, 60.0), (2.0, 9.0)]
+)
+def test_an_annulus_of_distances_agrees_with_the_reference(crop, window):
+    # min_distance (private to the backends): the far part of an out-of-core run.
+    from hfao import _backends
+
+    z, cell = crop("minnesota_lidar")
+    lo, hi = window
+    sweep = _backends.Sweep.uniform(16)
+    options = dict(
+        threads=0,
+        near_field=4,
+        max_distance=np.inf if hi is None else hi,
+        min_distance=lo,
+        placement=(0, 0, 0, 0),
+    )
+    got = _backends.cpu(z, *cell, sweep, {"openness", "horizon"}, **options)
+    want = _backends.reference(z, *cell, sweep, {"openness"}, **options)
+    diff = np.abs(got["openness"] - want["openness"])
+    assert diff.mean() <= MEAN_LIMIT and np.percentile(diff, 99) <= P99_LIMIT, window
+    if lo > 0:  # the nearer terrain is ignored: horizons drop where it rose highest
+        full = _backends.cpu(z, *cell, sweep, {"horizon"}, **{**options, "min_distance": 0.0})
+        assert np.mean(got["horizon"] < full["horizon"] - 0.01) > 0.05
