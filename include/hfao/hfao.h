@@ -8,6 +8,7 @@
 // nothing and their outputs are NaN.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <exception>
 
@@ -54,6 +55,9 @@ struct SweepOptions {
     // Terrain nearer than this (map units, >= 0) is ignored: the far part of an
     // annulus, for combining a coarse far field with an exact near one.
     double min_distance = 0.0;
+    // Device memory the CUDA backend may use for scratch, bytes; 0: half the free
+    // memory. Less runs fewer directions at a time, then bands of lines.
+    size_t device_memory = 0;
     ProgressFn progress = nullptr;
     void* progress_context = nullptr;
     // The field as part of a larger grid whose sweep it must reproduce exactly (a

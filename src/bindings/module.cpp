@@ -174,7 +174,7 @@ nb::dict sweep_cuda(const AnyField& z, double dx, double dy, const F64& azimuths
                     std::optional<AnyPlane> ambient_occlusion, std::optional<AnyPlane> openness,
                     std::optional<AnyPlane> bent_normals, std::optional<AnyPlane> sun_visibility,
                     int near_field, uintptr_t stream, double max_distance, double min_distance,
-                    const Placement& placement, nb::object progress) {
+                    const Placement& placement, size_t device_memory, nb::object progress) {
     const hfao::HeightField field = make_field(z, dx, dy);
     const bool on_device = z.device_type() == nb::device::cuda::value;
     const std::vector<hfao::Direction> dirs =
@@ -187,6 +187,7 @@ nb::dict sweep_cuda(const AnyField& z, double dx, double dy, const F64& azimuths
     options.max_distance = checked_radius(max_distance);
     options.min_distance = checked_min_distance(min_distance);
     options.placement = make_placement(placement);
+    options.device_memory = device_memory;
     hfao::CudaStats stats;
     ProgressHook hook{std::move(progress)};
     hook.attach(&options);
@@ -199,6 +200,7 @@ nb::dict sweep_cuda(const AnyField& z, double dx, double dy, const F64& azimuths
     });
     nb::dict info;
     info["direction_batch"] = stats.direction_batch;
+    info["line_bands"] = stats.line_bands;
     info["scratch_bytes"] = stats.scratch_bytes;
     return info;
 }
@@ -283,7 +285,8 @@ NB_MODULE(_core, m) {
           "sun_high"_a, "sun_weight"_a, "horizon"_a.none(), "sky_view_factor"_a.none(),
           "ambient_occlusion"_a.none(), "openness"_a.none(), "bent_normals"_a.none(),
           "sun_visibility"_a.none(), "near_field"_a, "stream"_a = 0, "max_distance"_a = INFINITY,
-          "min_distance"_a = 0.0, "placement"_a = Placement{0, 0, 0, 0}, "progress"_a = nb::none());
+          "min_distance"_a = 0.0, "placement"_a = Placement{0, 0, 0, 0}, "device_memory"_a = 0,
+          "progress"_a = nb::none());
     m.def("cpu_lanes", &hfao::cpu_lanes, "limit"_a = 2,
           "The widest CPU lanes this processor runs: 0 scalar, 1 AVX2, 2 AVX-512");
     m.def("cuda_device_available", &hfao::cuda_device_available,

@@ -81,11 +81,13 @@ __device__ void place_hull(WindowedHull<L>* h, float* shared, float* slab, int64
 template <class Hull>
 __global__ void __launch_bounds__(kWarp* kWarpsPerBlock, 8)
     sweep_kernel(const DirectionLaunch* __restrict__ launches, float* __restrict__ hull_pool,
-                 int64_t capacity, int64_t warps_per_direction) {
+                 int64_t capacity, int64_t warp_begin, int64_t warps_per_launch) {
     const DirectionLaunch& dl = launches[blockIdx.y];
     const int lane = threadIdx.x % kWarp;
-    const int64_t warp = static_cast<int64_t>(blockIdx.x) * kWarpsPerBlock + threadIdx.x / kWarp;
-    if (warp >= dl.n_warps) return;  // whole warps leave together
+    // This launch sweeps warps warp_begin .. + warps_per_launch - 1 of each direction.
+    const int64_t local = static_cast<int64_t>(blockIdx.x) * kWarpsPerBlock + threadIdx.x / kWarp;
+    const int64_t warp = warp_begin + local;
+    if (local >= warps_per_launch || warp >= dl.n_warps) return;  // whole warps leave together
     const SweepFrame& f = dl.frame;
     const Index start = dl.near.far_start;  // columns from a texel to its far field
     const DeviceLayout& lay = dl.planes;
@@ -99,7 +101,7 @@ __global__ void __launch_bounds__(kWarp* kWarpsPerBlock, 8)
     __shared__ float shared_hulls[2 * CudaLanes::kSharedSlots * kWarp * kWarpsPerBlock];
     Hull hull;
     const int64_t slab =
-        (static_cast<int64_t>(blockIdx.y) * warps_per_direction + warp) * capacity * kWarp;
+        (static_cast<int64_t>(blockIdx.y) * warps_per_launch + local) * capacity * kWarp;
     place_hull(&hull, shared_hulls + threadIdx.x, hull_pool + 2 * slab + lane, capacity, dl.window);
 
     // The columns any line of the warp visits.
@@ -268,25 +270,30 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
         }
     }
 
-    // Directions run in batches whose hulls fit the memory left.
-    const size_t hull_floats_per_direction = static_cast<size_t>(max_warps) * capacity * kWarp * 2;
+    // Directions run in batches whose hulls fit the memory left; where not even one
+    // direction's do, its lines run in bands of warps, one after the other.
+    const size_t hull_floats_per_warp = static_cast<size_t>(capacity) * kWarp * 2;
     int n_sums = 0;
     for (bool w : want) n_sums += w;
     const size_t plane_floats = static_cast<size_t>(plane);
     const size_t fixed_floats = (any_transposed ? plane_floats : 0) +
                                 (normals ? 3 * n_layouts * plane_floats : 0) +
                                 static_cast<size_t>(n_sums) * n_layouts * plane_floats;
-    const size_t per_direction_floats =
-        hull_floats_per_direction + (out.horizon && any_transposed ? plane_floats : 0);
+    const size_t horizon_floats = out.horizon && any_transposed ? plane_floats : 0;
     std::lock_guard<std::mutex> hold(workspace().mutex());
     size_t free_bytes = 0, total_bytes = 0;
     check(cudaMemGetInfo(&free_bytes, &total_bytes), "cudaMemGetInfo");
-    const size_t budget_floats = (free_bytes / 2) / sizeof(float);
-    int batch = static_cast<int>(std::min<size_t>(
-        n_directions,
-        std::max<size_t>(1, budget_floats > fixed_floats
-                                ? (budget_floats - fixed_floats) / per_direction_floats
-                                : 1)));
+    const size_t budget_floats =
+        (options.device_memory ? options.device_memory : free_bytes / 2) / sizeof(float);
+    const size_t room = budget_floats > fixed_floats ? budget_floats - fixed_floats : 0;
+    int64_t warps_per_launch = max_warps;
+    if (room < static_cast<size_t>(max_warps) * hull_floats_per_warp + horizon_floats)
+        warps_per_launch = std::max<int64_t>(
+            1, room > horizon_floats ? (room - horizon_floats) / hull_floats_per_warp : 1);
+    const size_t hull_floats_per_direction = warps_per_launch * hull_floats_per_warp;
+    const size_t per_direction_floats = hull_floats_per_direction + horizon_floats;
+    int batch = static_cast<int>(
+        std::min<size_t>(n_directions, std::max<size_t>(1, room / per_direction_floats)));
     // The launch descriptors go last, 256-byte aligned.
     const size_t launch_at = (fixed_floats + batch * per_direction_floats + 63) / 64 * 64;
     const size_t launch_floats = (sizeof(DirectionLaunch) * batch + 255) / 256 * 64;
@@ -341,14 +348,16 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
         check(cudaMemcpyAsync(launches_dev, chunk.data(), sizeof(DirectionLaunch) * n,
                               cudaMemcpyHostToDevice, stream),
               "copy directions");
-        const dim3 grid(blocks_for(max_warps, kWarpsPerBlock), static_cast<unsigned>(n));
-        if (windowed)
-            sweep_kernel<WindowedHull<L>><<<grid, kWarp * kWarpsPerBlock, 0, stream>>>(
-                launches_dev, hull_pool, capacity, max_warps);
-        else
-            sweep_kernel<HullStack<L>><<<grid, kWarp * kWarpsPerBlock, 0, stream>>>(
-                launches_dev, hull_pool, capacity, max_warps);
-        check(cudaGetLastError(), "sweep_kernel launch");
+        const dim3 grid(blocks_for(warps_per_launch, kWarpsPerBlock), static_cast<unsigned>(n));
+        for (int64_t w0 = 0; w0 < max_warps; w0 += warps_per_launch) {
+            if (windowed)
+                sweep_kernel<WindowedHull<L>><<<grid, kWarp * kWarpsPerBlock, 0, stream>>>(
+                    launches_dev, hull_pool, capacity, w0, warps_per_launch);
+            else
+                sweep_kernel<HullStack<L>><<<grid, kWarp * kWarpsPerBlock, 0, stream>>>(
+                    launches_dev, hull_pool, capacity, w0, warps_per_launch);
+            check(cudaGetLastError(), "sweep_kernel launch");
+        }
         if (out.horizon)
             for (int i = 0; i < n; ++i)
                 if (chunk[i].layout == 1)
@@ -371,6 +380,7 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
     check(cudaStreamSynchronize(stream), "assemble");
     if (stats) {
         stats->direction_batch = batch;
+        stats->line_bands = static_cast<int>((max_warps + warps_per_launch - 1) / warps_per_launch);
         stats->scratch_bytes = (fixed_floats + batch * per_direction_floats) * sizeof(float);
     }
 }

@@ -113,3 +113,27 @@ def test_cupy_in_cupy_out_on_the_current_stream():
 def test_cupy_input_with_a_cpu_backend_is_refused():
     with pytest.raises(TypeError, match="CuPy"):
         hfao.compute(cupy.zeros((8, 8)), ("svf",), backend="cpu")
+
+
+@pytest.mark.parametrize("max_distance", [np.inf, 25.0])
+def test_short_device_memory_runs_in_bands_with_the_same_result(max_distance):
+    # What a field too large for the GPU goes through: fewer directions per launch,
+    # then bands of lines, here forced by a small scratch budget.
+    from hfao import _backends, _core
+
+    z, cell = load_crop("slovenia_lidar")
+    sweep = _backends.Sweep.uniform(12)
+    args = (sweep.azimuths, sweep.weights, sweep.sun_low, sweep.sun_high, sweep.sun_weight)
+    results, infos = [], []
+    for budget in (0, 3 * z.nbytes + 600_000, 3 * z.nbytes + 30_000):
+        svf, ao, horizon = (np.empty_like(z) for _ in range(2)) + (None,)
+        horizon = np.empty((12, *z.shape), np.float32)
+        info = _core.sweep_cuda(z, *cell, *args, horizon, svf, ao, None, None, None, 4,
+                                max_distance=max_distance, device_memory=budget)  # fmt: skip
+        results.append((svf, ao, horizon))
+        infos.append(info)
+    assert infos[0]["line_bands"] == 1 and infos[-1]["line_bands"] > 1, infos
+    assert infos[-1]["direction_batch"] == 1
+    for banded in results[1:]:
+        for got, want in zip(banded, results[0]):
+            np.testing.assert_allclose(got, want, atol=1e-6, rtol=0)
