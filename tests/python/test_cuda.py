@@ -125,8 +125,9 @@ def test_short_device_memory_runs_in_bands_with_the_same_result(max_distance):
     sweep = _backends.Sweep.uniform(12)
     args = (sweep.azimuths, sweep.weights, sweep.sun_low, sweep.sun_high, sweep.sun_weight)
     results, infos = [], []
-    for budget in (0, 3 * z.nbytes + 600_000, 3 * z.nbytes + 30_000):
-        svf, ao, horizon = (np.empty_like(z) for _ in range(2)) + (None,)
+    # Default; room for a few directions; room for a few warps of one direction.
+    for budget in (0, 16 * z.nbytes + 4 * 2**20, 16 * z.nbytes + 2**16):
+        svf, ao = np.empty_like(z), np.empty_like(z)
         horizon = np.empty((12, *z.shape), np.float32)
         info = _core.sweep_cuda(z, *cell, *args, horizon, svf, ao, None, None, None, 4,
                                 max_distance=max_distance, device_memory=budget)  # fmt: skip
