@@ -200,12 +200,17 @@ def cuda_available() -> bool:
 BACKENDS = {"cpu": cpu, "reference": reference, "cuda": cuda}
 
 
+def auto_backend() -> str:
+    """What ``backend="auto"`` runs: CUDA where a GPU is usable, else the CPU."""
+    return "cuda" if cuda_available() else "cpu"
+
+
 def resolve(name: str) -> str:
     """The backend that `name` means here, or a ValueError naming the choices."""
     if not isinstance(name, str):
         raise TypeError(f"backend must be a string, got {name!r}")
     if name == "auto":
-        return "cuda" if cuda_available() else "cpu"
+        return auto_backend()
     if name == "cuda" and not cuda_available():
         why = "no GPU is usable" if _core.has_cuda else "this build of hfao has no CUDA backend"
         raise ValueError(

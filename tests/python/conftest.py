@@ -27,6 +27,15 @@ REFERENCE_DIRECTIONS = 32
 REFERENCE_QUANTITIES = ("svf", "ao", "openness", "bent_normals")
 
 
+@pytest.fixture(autouse=True)
+def _auto_means_cpu(request, monkeypatch):
+    """backend="auto" runs the CPU outside test_cuda.py. Many tests compare results
+    bit for bit; on a machine with a GPU "auto" would pick CUDA, whose atomic sums
+    vary in the last bit from run to run. The GPU is tested, explicitly, there."""
+    if request.module.__name__ != "test_cuda":
+        monkeypatch.setattr(hfao._backends, "auto_backend", lambda: "cpu")
+
+
 def load_crop(name: str) -> tuple[np.ndarray, tuple[float, float]]:
     """Heights (float32, NaN = nodata) and (dx, dy) in metres of one crop."""
     with np.load(DATA / f"{name}.npz", allow_pickle=False) as f:

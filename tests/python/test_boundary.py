@@ -73,7 +73,7 @@ def test_wrap_agrees_with_the_reference_on_the_tiled_field():
 def test_reflect_is_the_mirrored_padding(max_distance):
     rng = np.random.default_rng(5)
     z = rng.random((25, 31)).astype(np.float32) * 4
-    kw = dict(directions=8, max_distance=max_distance)
+    kw = dict(directions=8, max_distance=max_distance, backend="cpu")  # bit for bit
     got = hfao.compute(z, ("svf", "bent_normals"), boundary="reflect", **kw)
     pr, pc = (25, 31) if max_distance is None else (7, 7)
     padded = np.pad(z, ((pr, pr), (pc, pc)), mode="reflect")

@@ -125,8 +125,9 @@ def test_short_device_memory_runs_in_bands_with_the_same_result(max_distance):
     sweep = _backends.Sweep.uniform(12)
     args = (sweep.azimuths, sweep.weights, sweep.sun_low, sweep.sun_high, sweep.sun_weight)
     results, infos = [], []
-    # Default; room for a few directions; room for a few warps of one direction.
-    for budget in (0, 16 * z.nbytes + 4 * 2**20, 16 * z.nbytes + 2**16):
+    # The default (half the free memory); room for a few directions; no room at all
+    # (one direction, one warp at a time).
+    for budget in (0, 16 * z.nbytes + 4 * 2**20, 1):
         svf, ao = np.empty_like(z), np.empty_like(z)
         horizon = np.empty((12, *z.shape), np.float32)
         info = _core.sweep_cuda(z, *cell, *args, horizon, svf, ao, None, None, None, 4,
