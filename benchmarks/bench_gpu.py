@@ -147,6 +147,10 @@ def main() -> None:
         reps = max(3, args.repeat * 1024 * 1024 // (n * n))
         t_sweep = time_ms(run_sweep, reps)
         info = run_sweep()
+        # The same answer as the CPU backend (the radius runs below reuse the buffers).
+        if n <= 1024:
+            cpu = hfao.compute(z, ("svf",), directions=D, backend="cpu", near_field=args.near_field)
+            row_check = float(np.abs(svf.get() - cpu["svf"]).max())
         t_api = time_ms(
             lambda: hfao.compute(
                 zd,
@@ -170,6 +174,8 @@ def main() -> None:
             floor_gbs=n * n * 12 / t_sweep / 1e6,  # z in + two outputs, each once
             scratch_mib=info["scratch_bytes"] / 2**20,
         )
+        if n <= 1024:
+            row["max_abs_vs_cpu"] = row_check
         if n <= args.march_max:
             ms, ma = cp.empty_like(zd), cp.empty_like(zd)
             threads = 256
@@ -215,15 +221,6 @@ def main() -> None:
             )
             row.setdefault("radii", []).append(dict(radius=radius, sweep_ms=t_r, march_ms=t_m))
         rows.append(row)
-        # The sweep is exact where the march samples the same surface: check agreement.
-        cpu_check = (
-            n <= 1024
-            and hfao.compute(z, ("svf",), directions=D, backend="cpu", near_field=args.near_field)[
-                "svf"
-            ]
-        )
-        if cpu_check is not False:
-            row["max_abs_vs_cpu"] = float(np.abs(svf.get() - cpu_check).max())
     print(
         "| size | sweep ms | via compute() ms | Gsteps/s | floor GB/s | H2D ms | D2H ms "
         "| march R=64 ms | march full ms | ratio R=64 | ratio full | scratch MiB |"
