@@ -65,13 +65,6 @@ struct HullStack {
         size = L::select_int(valid, size + one, size);
     }
 
-    // Reloads the register cache from the store after its size was changed directly.
-    HFAO_HD void reload(M lanes) {
-        const I one = L::splat_int(1), two = L::splat_int(2);
-        L::read_vertex(store, size - one, L::mask_and(lanes, size >= one), &top_pos, &top_height);
-        L::read_vertex(store, size - two, L::mask_and(lanes, size >= two), &next_pos, &next_height);
-    }
-
     // Seen from (p, z): is vertex i-1 above the ray through vertex i (i >= 1)?
     HFAO_HD M farther_is_higher(I i, float p, F z, M m) const {
         const F P = L::splat(p);

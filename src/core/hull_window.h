@@ -133,7 +133,8 @@ struct WindowedHull {
             count = L::select(restore, count - L::splat(1.0f), count);
             restore = L::mask_and(restore, count > L::splat(0.0f));
         }
-        far.reload(inserted);
+        // far's register cache serves only its pushes, and the next ones come after
+        // a clear: no reload.
         // The highest height of what is left, as the build recorded it.
         far_peak = L::splat(-INFINITY);
         if (slot > 0) L::read_slot(samples, slot - 1, all, &unused, &far_peak);
