@@ -78,6 +78,14 @@ def fbm(n: int, seed: int = 0) -> np.ndarray:
     return (z / z.std() * 50.0).astype(np.float32)
 
 
+def march_once(march, zd, directions: int, radius: int):
+    """One launch of the brute-force kernel over the square field zd (1 m cells)."""
+    n = zd.shape[0]
+    out = cp.empty_like(zd), cp.empty_like(zd)
+    args = (zd, np.int32(n), np.int32(n), np.float32(1), np.float32(1), np.int32(directions))
+    march(((n * n + 255) // 256,), (256,), (*args, np.int32(radius), *out))
+
+
 def time_ms(fn, repeat: int) -> float:
     fn()  # warm-up
     start, stop = cp.cuda.Event(), cp.cuda.Event()
@@ -177,48 +185,16 @@ def main() -> None:
         if n <= 1024:
             row["max_abs_vs_cpu"] = row_check
         if n <= args.march_max:
-            ms, ma = cp.empty_like(zd), cp.empty_like(zd)
-            threads = 256
-            blocks = (n * n + threads - 1) // threads
             radii = [(64, "march64_ms")] + [(2 * n, "march_full_ms")] * (n <= args.march_full_max)
             for radius, key in radii:
-                launch = lambda r=radius: march(
-                    (blocks,),
-                    (threads,),
-                    (  # noqa: E731
-                        zd,
-                        np.int32(n),
-                        np.int32(n),
-                        np.float32(1),
-                        np.float32(1),
-                        np.int32(D),
-                        np.int32(r),
-                        ms,
-                        ma,
-                    ),
+                row[key] = time_ms(
+                    lambda r=radius: march_once(march, zd, D, r),
+                    max(3, reps // 4) if radius > 64 else reps,
                 )
-                row[key] = time_ms(launch, max(3, reps // 4) if radius > 64 else reps)
         for radius in args.radii:
-            ms, ma = cp.empty_like(zd), cp.empty_like(zd)
             t_r = time_ms(lambda r=radius: run_sweep(float(r)), reps)
-            blocks = (n * n + 255) // 256
-            work = n * n * radius
-            args_r = lambda r: (  # noqa: E731
-                zd,
-                np.int32(n),
-                np.int32(n),
-                np.float32(1),
-                np.float32(1),
-                np.int32(D),
-                np.int32(r),
-                ms,
-                ma,
-            )
-            t_m = (
-                time_ms(lambda r=radius: march((blocks,), (256,), args_r(r)), 3)
-                if work <= 4096 * 4096 * 100
-                else None
-            )
+            affordable = n * n * radius <= 4096 * 4096 * 100
+            t_m = time_ms(lambda r=radius: march_once(march, zd, D, r), 3) if affordable else None
             row.setdefault("radii", []).append(dict(radius=radius, sweep_ms=t_r, march_ms=t_m))
         rows.append(row)
     print(

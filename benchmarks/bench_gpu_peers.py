@@ -15,7 +15,6 @@ excluded). Needs CuPy and xarray-spatial; prints a Markdown table.
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
 
 import numpy as np
@@ -31,19 +30,7 @@ import hfao
 
 sys.path.insert(0, str(__import__("pathlib").Path(__file__).parent))
 from bench_cpu import lidar  # noqa: E402
-
-
-def time_ms(fn, repeat: int) -> float:
-    fn()  # warm-up (and compilation)
-    start, stop = cp.cuda.Event(), cp.cuda.Event()
-    times = []
-    for _ in range(repeat):
-        start.record()
-        fn()
-        stop.record()
-        stop.synchronize()
-        times.append(cp.cuda.get_elapsed_time(start, stop))
-    return statistics.median(times)
+from bench_gpu import time_ms  # noqa: E402
 
 
 def main() -> None:

@@ -98,34 +98,10 @@ def _sweep(kernel, z, dx, dy, sweep: Sweep, outputs: set, xp=np, **options) -> d
     return buffers
 
 
-def cpu(
-    z,
-    dx,
-    dy,
-    sweep: Sweep,
-    outputs: set,
-    *,
-    threads,
-    near_field,
-    max_distance,
-    placement,
-    min_distance=0.0,
-    progress=None,
-):
-    return _sweep(
-        _core.sweep_cpu,
-        z,
-        dx,
-        dy,
-        sweep,
-        outputs,
-        near_field=near_field,
-        threads=threads,
-        max_distance=max_distance,
-        min_distance=min_distance,
-        placement=placement,
-        progress=progress,
-    )
+def cpu(z, dx, dy, sweep: Sweep, outputs: set, **options) -> dict:
+    """The OpenMP sweep. `options` are _core.sweep_cpu's keywords: threads,
+    near_field, max_distance, min_distance, placement, progress."""
+    return _sweep(_core.sweep_cpu, z, dx, dy, sweep, outputs, **options)
 
 
 def reference(
@@ -137,8 +113,8 @@ def reference(
     *,
     threads: int,
     near_field: int,
-    max_distance: float,
-    placement: tuple,
+    max_distance: float = np.inf,
+    placement: tuple = (0, 0, 0, 0),
     min_distance: float = 0.0,
     progress=None,
     substeps: int = 4,
@@ -156,40 +132,14 @@ def reference(
     return {k: np.asarray(v, np.float32) for k, v in result.items()}
 
 
-def cuda(
-    z,
-    dx,
-    dy,
-    sweep: Sweep,
-    outputs: set,
-    *,
-    threads,
-    near_field,
-    max_distance,
-    placement,
-    min_distance=0.0,
-    progress=None,
-):
-    """numpy in: copied to the GPU and back. CuPy in: stays on the device, on CuPy's
-    current stream, and CuPy arrays come out."""
+def cuda(z, dx, dy, sweep: Sweep, outputs: set, *, threads=0, **options) -> dict:
+    """The CUDA sweep, with cpu's options (but threads). numpy in: copied to the GPU
+    and back. CuPy in: stays on the device, on CuPy's current stream, and CuPy
+    arrays come out."""
     del threads
     xp = array_module(z)
     stream = xp.cuda.get_current_stream().ptr if xp is not np else 0
-    return _sweep(
-        _core.sweep_cuda,
-        z,
-        dx,
-        dy,
-        sweep,
-        outputs,
-        xp,
-        near_field=near_field,
-        stream=stream,
-        max_distance=max_distance,
-        min_distance=min_distance,
-        placement=placement,
-        progress=progress,
-    )
+    return _sweep(_core.sweep_cuda, z, dx, dy, sweep, outputs, xp, stream=stream, **options)
 
 
 def cuda_available() -> bool:
