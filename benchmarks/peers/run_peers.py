@@ -550,10 +550,11 @@ def run_case(dem, z, cell, directions, radius, tools, args, rates, keep):
                         vs_hfao=None if tool.startswith("hfao") else difference(value, ours, mask),
                         vs_reference=None if ref is None else difference(value, ref, mask),
                         reference_seconds=ref_secs,
-                        note=peer.notes.get(q, "")
-                        if g_ref is not None
-                        else (
-                            peer.notes.get(q, "") + f"; reference skipped (est. {ref_est:.0f} s)"
+                        note=_join(
+                            peer.notes.get(q, ""),
+                            ""
+                            if g_ref is not None
+                            else f"reference skipped (est. {ref_est:.0f} s)",
                         ),
                     )
                 )
@@ -570,6 +571,10 @@ def run_case(dem, z, cell, directions, radius, tools, args, rates, keep):
 
 
 # --- output -----------------------------------------------------------------
+
+
+def _join(*parts) -> str:
+    return "; ".join(p for p in parts if p)
 
 
 def _f(x, digits=4):
@@ -589,7 +594,7 @@ def markdown(rows) -> str:
     lines = []
     for r in rows:
         secs = _f(r.get("seconds"), 3)
-        ratio = "-" if r.get("speedup") is None else f"{r['speedup']:.0f}×"
+        ratio = "-" if r.get("speedup") is None else f"{r['speedup']:.3g}×"
         lines.append(
             f"| {r['dem']} | {r['directions']} | {r['radius']} | {r['tool']} | {r['quantity']} | "
             f"{secs} | {ratio} | {_diff(r.get('vs_hfao'))} | {_diff(r.get('vs_reference'))} | "
@@ -663,25 +668,32 @@ def plot_times(rows, out: Path, dem: str, directions: int) -> None:
     plt.close(fig)
 
 
-def plot_svf(images: dict, out: Path, title: str) -> None:
+def plot_svf(images: dict, out: Path, title: str, crop: int = 256) -> None:
+    """Each tool's SVF (top, one grey scale) and its difference from the
+    reference (bottom, one colour scale) on the central crop x crop cells."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    names = [
-        n for n in ("reference", "hfao", "rvt", "grass", "whitebox", "xrspatial") if n in images
-    ]
-    fig, axes = plt.subplots(1, len(names), figsize=(3.0 * len(names), 3.4))
-    axes = np.atleast_1d(axes)
-    lo, hi = np.nanpercentile(images.get("reference", images["hfao"]), [1, 99])
-    for ax, name in zip(axes, names):
-        im = ax.imshow(images[name], cmap="gray", vmin=lo, vmax=hi)
-        ax.set_title(name)
-        ax.set_axis_off()
-    fig.colorbar(im, ax=axes.tolist(), shrink=0.7, label="SVF")
-    fig.suptitle(title)
-    fig.savefig(out, dpi=90)
+    order = ("reference", "hfao", "rvt", "grass", "whitebox", "xrspatial")
+    names = [n for n in order if n in images]
+    rows, cols = images[names[0]].shape
+    r0, c0 = max((rows - crop) // 2, 0), max((cols - crop) // 2, 0)
+    view = {n: np.asarray(images[n], np.float64)[r0 : r0 + crop, c0 : c0 + crop] for n in names}
+    truth = view.get("reference", view["hfao"])
+    lo, hi = np.nanpercentile(truth, [1, 99])
+    fig, axes = plt.subplots(2, len(names), figsize=(2.2 * len(names) + 1.2, 4.8), squeeze=False)
+    for k, name in enumerate(names):
+        top = axes[0, k].imshow(view[name], cmap="gray", vmin=lo, vmax=hi)
+        axes[0, k].set_title(name)
+        bottom = axes[1, k].imshow(view[name] - truth, cmap="RdBu", vmin=-0.05, vmax=0.05)
+        for ax in axes[:, k]:
+            ax.set_axis_off()
+    fig.colorbar(top, ax=axes[0].tolist(), shrink=0.8, label="SVF")
+    fig.colorbar(bottom, ax=axes[1].tolist(), shrink=0.8, label="minus reference")
+    fig.suptitle(f"{title}; central {crop}² cells")
+    fig.savefig(out, dpi=80)
     plt.close(fig)
 
 
