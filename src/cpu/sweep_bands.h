@@ -7,7 +7,6 @@
 #include <stdint.h>
 
 #include <algorithm>
-#include <type_traits>
 #include <vector>
 
 #include "../core/hull_stack.h"
@@ -21,12 +20,9 @@ namespace hfao {
 // hardware prefetcher follows) and wastes less (neighbouring bands share one line);
 // narrower ones balance better. 256 AVX-512 lines measured 1.6x faster than 32 and
 // no slower than 512 (benchmarks/NOTES.md).
-#ifndef HFAO_WBAND
-#define HFAO_WBAND 16
-#endif
-template <class L, bool Windowed = false>
+template <class L>
 constexpr int64_t lines_per_band() {
-    return L::kWidth == 1 ? 65 : (Windowed ? HFAO_WBAND : 16) * L::kWidth;
+    return L::kWidth == 1 ? 65 : 16 * L::kWidth;
 }
 
 // Per-thread hull storage for one band: room for every sample of every line.
@@ -73,13 +69,12 @@ void sweep_band(const float* z, const SweepFrame& f, const DirectionTerms& terms
     using F = typename L::F;
     using M = typename L::M;
     constexpr int W = L::kWidth;
-    constexpr bool kWindowed = !std::is_same<Hull, HullStack<L>>::value;
-    constexpr int64_t kGroups = lines_per_band<L, kWindowed>() / W;
+    constexpr int64_t kGroups = lines_per_band<L>() / W;
     static_assert(lines_per_band<L>() <= BandStorage::kMaxLines, "band storage too small");
     Hull hulls[kGroups];
     int64_t first = f.n_major, last = -1;  // the columns any line of the band visits
     for (int64_t g = 0; g < kGroups; ++g) place_hull<L>(&hulls[g], storage, g, window);
-    for (int64_t i = 0; i < kGroups * W; ++i) {
+    for (int64_t i = 0; i < lines_per_band<L>(); ++i) {
         int64_t lo, hi;
         line_columns(f, line_begin + i, &lo, &hi);
         if (lo < first) first = lo;
@@ -120,8 +115,7 @@ template <class L>
 void sweep_direction(const float* z, const SweepFrame& f, const DirectionTerms& terms,
                      const QuantityBuffers& q, const NearField& near, Index window,
                      int64_t first_gap, int64_t n_gaps, const BandStorage& storage) {
-    // Bands share their edge lines.
-    const int64_t step = (window == kUnlimited ? lines_per_band<L>() : lines_per_band<L, true>()) - 1;
+    const int64_t step = lines_per_band<L>() - 1;  // bands share their edge lines
     const int64_t n_bands = (n_gaps + step - 1) / step;
 #pragma omp for schedule(dynamic, 1)
     for (int64_t band = 0; band < n_bands; ++band) {
