@@ -38,6 +38,7 @@ struct WindowedHull {
     Pool popped;             // the log: vertices removed while building `far`, in order
     I logged;                // entries in the log
     F far_peak, far_front;   // the highest height in `far` and its slot 0's pos
+    mutable I hint;          // far's tangent slot at the last query (a search cache)
     Index length = 0;        // window length in columns; 0: an empty window
     Index block_top = -1;    // top column of the current block; -1 before the first push
 
@@ -46,6 +47,7 @@ struct WindowedHull {
         far.clear();
         logged = L::splat_int(0);
         far_peak = far_front = L::splat(0.0f);
+        hint = L::splat_int(0);
         block_top = -1;
     }
 
@@ -95,6 +97,7 @@ struct WindowedHull {
         const M all = L::lane_range(0, L::kWidth - 1);
         far.clear();
         logged = L::splat_int(0);
+        hint = L::splat_int(0);
         F peak = L::splat(-INFINITY);
         for (Index j = 0; j + 1 < length; ++j) {
             F unused = L::splat(0.0f), h = unused;
@@ -140,27 +143,58 @@ struct WindowedHull {
         if (slot > 0) L::read_slot(samples, slot - 1, all, &unused, &far_peak);
     }
 
-    // Tangent to `far` from (p, z): its slots run nearest first, and along an upper
-    // hull seen from outside the slopes rise, then fall: bisect for the turn.
+    // Is far's slot i+1 above the ray from (P, z) through slot i (0 <= i < size-1)?
+    HFAO_HD M rises(I i, F P, F z, M m) const {
+        F q0 = L::splat(0.0f), h0 = q0, q1 = q0, h1 = q0;
+        L::read_vertex(far.store, i, m, &q0, &h0);
+        L::read_vertex(far.store, i + L::splat_int(1), m, &q1, &h1);
+        // Positions are negated: -q - P is the distance.
+        return L::mask_and(m, (h1 - z) * (-q0 - P) > (h0 - z) * (-q1 - P));
+    }
+
+    // Tangent to `far` from (p, z). Its slots run nearest first, and along an upper
+    // hull seen from outside the slopes rise, then fall. The turn moves little from
+    // one column to the next, so each lane starts from its last one (`hint`),
+    // gallops towards the turn and bisects the bracket: O(log of the move).
     HFAO_HD F far_slope(float p, F z, M valid) const {
         const F P = L::splat(p);
-        const I zero = L::splat_int(0), one = L::splat_int(1);
+        const I one = L::splat_int(1);
         const M any_vertex = L::mask_and(valid, far.size >= one);
-        I lo = zero, hi = far.size - one;
-        M active = L::mask_and(any_vertex, lo < hi);
-        while (L::any(active)) {
-            const I mid = L::half(lo + hi);
-            F q0 = L::splat(0.0f), h0 = q0, q1 = q0, h1 = q0;
-            L::read_vertex(far.store, mid, active, &q0, &h0);
-            L::read_vertex(far.store, mid + one, active, &q1, &h1);
-            // Positions are negated: -q - p is the distance.
-            const M rises = (h1 - z) * (-q0 - P) > (h0 - z) * (-q1 - P);
-            lo = L::select_int(L::mask_and(active, rises), mid + one, lo);
-            hi = L::select_int(L::mask_and(active, L::mask_not(rises)), mid, hi);
-            active = L::mask_and(active, lo < hi);
+        const I last = far.size - one;
+        // The bracket: rises() holds at lo (or lo = -1) and fails at hi (or hi = last).
+        const I start = L::select_int(hint > last, last, hint);
+        const M up = rises(start, P, z, L::mask_and(any_vertex, start < last));
+        I lo = L::select_int(up, start, L::splat_int(-1));
+        I hi = L::select_int(up, last, start);
+        I step = one;
+        for (M gallop = up; L::any(gallop); step = step + step) {  // towards the far end
+            const I probe = lo + step;
+            const M inside = L::mask_and(gallop, probe < last);
+            const M r = rises(probe, P, z, inside);
+            lo = L::select_int(r, probe, lo);
+            hi = L::select_int(L::mask_and(inside, L::mask_not(r)), probe, hi);
+            gallop = r;
         }
+        step = one;
+        M gallop = L::mask_and(any_vertex, L::mask_not(up));
+        for (; L::any(gallop); step = step + step) {  // towards the nearest vertex
+            const I probe = hi - step;
+            const M inside = L::mask_and(gallop, probe >= L::splat_int(0));
+            const M r = rises(probe, P, z, inside);
+            lo = L::select_int(r, probe, lo);
+            hi = L::select_int(L::mask_and(inside, L::mask_not(r)), probe, hi);
+            gallop = L::mask_and(inside, L::mask_not(r));
+        }
+        for (M active = L::mask_and(any_vertex, lo + one < hi); L::any(active);
+             active = L::mask_and(active, lo + one < hi)) {
+            const I mid = L::half(lo + hi);  // lo + hi >= 0 here
+            const M r = rises(mid, P, z, active);
+            lo = L::select_int(r, mid, lo);
+            hi = L::select_int(L::mask_and(active, L::mask_not(r)), mid, hi);
+        }
+        hint = L::select_int(any_vertex, hi, hint);
         F q = L::splat(0.0f), h = q;
-        L::read_vertex(far.store, lo, any_vertex, &q, &h);
+        L::read_vertex(far.store, hi, any_vertex, &q, &h);
         return L::select(any_vertex, (h - z) / (-q - P), L::splat(kNoHorizon));
     }
 };
