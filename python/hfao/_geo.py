@@ -80,7 +80,7 @@ def compute_in_strips(compute, z, quantities, dx, dy, *, progress=None, **kwargs
     """`compute` with per-row cell sizes (dx, dy): one call per strip, each keeping
     its own rows. `progress(done, total)` counts the directions of all strips."""
     plan = strips(dx)
-    result = {}
+    result, pieces = {}, {}
     for k, (start, stop) in enumerate(plan):
         cell = (
             0.5 * float(dx[start:stop].min() + dx[start:stop].max()),
@@ -91,11 +91,19 @@ def compute_in_strips(compute, z, quantities, dx, dy, *, progress=None, **kwargs
             report = lambda d, t, k=k: progress(k * t + d, len(plan) * t)  # noqa: E731
         out = compute(z, quantities, cell_size=cell, progress=report, **kwargs)
         for name, value in out.items():
+            if hasattr(value, "dask"):  # lazy: the strips' rows, joined at the end
+                rows = (slice(None),) * _row_axis(name) + (slice(start, stop),)
+                pieces.setdefault(name, []).append(value[rows])
+                continue
             if name not in result:
                 result[name] = np.empty_like(value)
             rows = [slice(None)] * value.ndim
             rows[_row_axis(name)] = slice(start, stop)
             result[name][tuple(rows)] = value[tuple(rows)]
+    if pieces:
+        import dask.array as da
+
+        return {name: da.concatenate(p, axis=_row_axis(name)) for name, p in pieces.items()}
     return result
 
 

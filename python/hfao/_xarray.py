@@ -102,21 +102,32 @@ def grid(da, *, cell_size_given: bool = False) -> _Grid:
     return _Grid(crs, transform, geographic, south_up)
 
 
-def _heights(da) -> np.ndarray:
-    z = np.asarray(da.values)
+def _heights(da):
+    """The heights, NaN for nodata: numpy, or the lazy Dask array of a chunked DataArray."""
+    lazy = da.chunks is not None
+    z = da.data if lazy else np.asarray(da.values)
     rio = _rio(da)
     nodata = rio.nodata if rio is not None else da.attrs.get("_FillValue", da.attrs.get("nodata"))
     if nodata is not None and not (isinstance(nodata, float) and math.isnan(nodata)):
-        z = np.where(z == nodata, np.nan, z.astype(np.float32))
+        if lazy:
+            z = z.map_blocks(_nodata_to_nan, nodata, dtype=np.float32)
+        else:
+            z = _nodata_to_nan(z, nodata)
     return z
+
+
+def _nodata_to_nan(z, nodata):
+    """float32 heights with NaN where `z` equals `nodata` (compared before the cast)."""
+    return np.where(z == nodata, np.float32(np.nan), z.astype(np.float32))
 
 
 def _rows_reversed(out: dict) -> dict:
     """Results of the north-up field in the row order of a south-up DataArray."""
-    return {
-        name: np.ascontiguousarray(value[:, ::-1] if name == "horizon" else value[::-1])
-        for name, value in out.items()
+    flipped = {
+        name: value[:, ::-1] if name == "horizon" else value[::-1] for name, value in out.items()
     }
+    # Dask results stay lazy; numpy ones are copied into row order.
+    return {k: v if hasattr(v, "dask") else np.ascontiguousarray(v) for k, v in flipped.items()}
 
 
 def _wrap(value, da, name: str):

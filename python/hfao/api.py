@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
+from dataclasses import dataclass
 
 import numpy as np
 
 from . import _backends, _boundary, _validate
+from . import _dask as _dask_tiling
 from ._backends import Sweep
 from ._xarray import accept_dataarray
 
@@ -62,6 +64,8 @@ def compute(
     max_distance: float | None = None,
     boundary: str = "open",
     progress=None,
+    near_distance: float | None = None,
+    coarsening: int | None = None,
 ) -> dict:
     """Compute several horizon quantities of a height field in one sweep.
 
@@ -107,11 +111,22 @@ def compute(
     progress : callable(done, total), optional
         Called between directions (summed over this call's sweeps) on the calling
         thread. An exception it raises stops the computation and propagates; so
-        does Ctrl-C, with or without a callable.
+        does Ctrl-C, with or without a callable. Not called for Dask arrays (use
+        Dask's own progress bars or dashboard).
+    near_distance : float, optional
+        Dask arrays without a radius only: the distance (map units) within which the
+        horizons are exact (from each tile's halo); beyond it they come from a
+        coarsened copy of the whole field. Default: a quarter of the smallest chunk.
+    coarsening : int, optional
+        Dask arrays without a radius only: cells per side of a block of that coarsened
+        copy. Default: from `near_distance` and the field's size (DESIGN.md, "Tiling").
 
     Returns
     -------
-    dict of str to numpy.ndarray (float32), or to xarray.DataArray for a DataArray in
+    dict of str to numpy.ndarray (float32), or to xarray.DataArray for a DataArray in,
+    or to a lazy dask.array.Array (float32) for a Dask array in (numpy chunks run on
+    the CPU backend, CuPy chunks on CUDA). With a `max_distance` a Dask result equals
+    the in-memory one whatever the chunking; without one, see `near_distance`.
 
     Examples
     --------
@@ -120,56 +135,108 @@ def compute(
     >>> float(out["svf"].min()), float(out["ao"].min())
     (1.0, 1.0)
     """
+    plan = _plan(quantities, cell_size, directions, z_scale, backend, threads, near_field,
+                 max_distance, boundary, sun_azimuth, sun_elevation, sun_radius)  # fmt: skip
+    if progress is not None and not callable(progress):
+        raise TypeError(f"progress must be callable(done, total), got {progress!r}")
+    if _dask_tiling.is_dask_array(z):
+        return _dask_tiling.compute(z, plan, near_distance=near_distance, coarsening=coarsening)
+    if near_distance is not None or coarsening is not None:
+        raise ValueError("near_distance and coarsening apply only to Dask arrays")
+    field = _validate.height_field(z, plan.z_scale)
+    shape = field.shape
+    pad = _boundary.padding(shape, plan.boundary, plan.max_distance, plan.dx, plan.dy)
+    field = _boundary.extend(field, plan.boundary, pad, _backends.array_module(field))
+    result = run_sweeps(field, plan, placement=_boundary.placement(shape, pad), progress=progress)
+    return _boundary.centre(result, pad, shape)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What one `compute` call asks for, validated; small and picklable, so Dask tasks
+    carry it to workers."""
+
+    names: tuple  # quantities, in the caller's order
+    dx: float
+    dy: float
+    directions: int
+    z_scale: float
+    backend: str
+    threads: int  # 0: the OpenMP default
+    near_field: int
+    max_distance: float  # math.inf: unlimited
+    boundary: str
+    sun: tuple | None  # (azimuth, elevation, radius) in radians, for shadow
+
+    def sweeps(self) -> list:
+        """(sign of the heights, Sweep, outputs, the quantity it makes or None) each."""
+        main = {q for q in self.names if q in _backends.SWEEP_OUTPUTS}
+        out = []
+        if main:
+            out.append((1.0, Sweep.uniform(self.directions), main, None))
+        if "negative_openness" in self.names:
+            out.append((-1.0, Sweep.uniform(self.directions), {"openness"}, "negative_openness"))
+        if "shadow" in self.names:
+            out.append((1.0, Sweep.sun_disk(*self.sun), {"sun"}, "shadow"))
+        return out
+
+
+def _plan(quantities, cell_size, directions, z_scale, backend, threads, near_field,
+          max_distance, boundary, sun_azimuth, sun_elevation, sun_radius) -> Plan:  # fmt: skip
     names = _quantity_names(quantities)
     dx, dy = _validate.cell_size(cell_size)
-    n_dirs = _validate.count(directions, "directions")
-    scale = _validate.positive_number(z_scale, "z_scale")
-    near = _validate.count(near_field, "near_field", minimum=0, maximum=MAX_NEAR_FIELD)
-    n_threads = 0 if threads is None else _validate.count(threads, "threads")
     unlimited = max_distance is None or (
         isinstance(max_distance, float) and max_distance == math.inf
     )
-    reach = math.inf if unlimited else _validate.positive_number(max_distance, "max_distance")
-    edge = _boundary.name(boundary)
-    if progress is not None and not callable(progress):
-        raise TypeError(f"progress must be callable(done, total), got {progress!r}")
-    field = _validate.height_field(z, scale)
-    shape = field.shape
-    pad = _boundary.padding(shape, edge, reach, dx, dy)
-    field = _boundary.extend(field, edge, pad, _backends.array_module(field))
-
-    # The sweeps this call needs: (field, directions, outputs, the quantity they make).
-    main = {q for q in names if q in _backends.SWEEP_OUTPUTS}
-    sweeps = []
-    if main:
-        sweeps.append((field, Sweep.uniform(n_dirs), main, None))
-    if "negative_openness" in names:
-        sweeps.append((-field, Sweep.uniform(n_dirs), {"openness"}, "negative_openness"))
+    sun = None
     if "shadow" in names:
         if sun_azimuth is None or sun_elevation is None:
             raise ValueError("shadow needs sun_azimuth and sun_elevation (radians)")
         az = _validate.angle(sun_azimuth, "sun_azimuth", -4 * np.pi, 4 * np.pi) % (2 * np.pi)
         el = _validate.angle(sun_elevation, "sun_elevation", -np.pi / 2, np.pi / 2)
-        disk = _validate.angle(sun_radius, "sun_radius", 0.0, np.pi / 4)
-        sweeps.append((field, Sweep.sun_disk(az, el, disk), {"sun"}, "shadow"))
+        sun = (az, el, _validate.angle(sun_radius, "sun_radius", 0.0, np.pi / 4))
+    return Plan(
+        names=names,
+        dx=dx,
+        dy=dy,
+        directions=_validate.count(directions, "directions"),
+        z_scale=_validate.positive_number(z_scale, "z_scale"),
+        backend=backend,
+        threads=0 if threads is None else _validate.count(threads, "threads"),
+        near_field=_validate.count(near_field, "near_field", minimum=0, maximum=MAX_NEAR_FIELD),
+        max_distance=(
+            math.inf if unlimited else _validate.positive_number(max_distance, "max_distance")
+        ),
+        boundary=_boundary.name(boundary),
+        sun=sun,
+    )
 
+
+def run_sweeps(field, plan: Plan, *, placement: tuple, min_distance: float = 0.0,
+               max_distance: float | None = None, threads: int | None = None,
+               progress=None) -> dict:  # fmt: skip
+    """Every sweep `plan` needs over one validated float32 `field` placed at
+    `placement` in a larger raster: a dict of the plan's quantities. `max_distance`
+    and `threads` override the plan's (the tiles of a Dask run set them)."""
+    sweeps = plan.sweeps()
     total = sum(len(s.azimuths) for _, s, _, _ in sweeps)
     result, done = {}, 0
-    for heights, sweep, outputs, rename in sweeps:
+    for sign, sweep, outputs, rename in sweeps:
         report = None
         if progress is not None:
             report = lambda d, _t, before=done: progress(before + d, total)  # noqa: E731
         out = _backends.run(
-            backend,
-            heights,
-            dx,
-            dy,
+            plan.backend,
+            field if sign > 0 else -field,
+            plan.dx,
+            plan.dy,
             sweep,
             outputs,
-            threads=n_threads,
-            near_field=near,
-            max_distance=reach,
-            placement=_boundary.placement(shape, pad),
+            threads=plan.threads if threads is None else threads,
+            near_field=plan.near_field,
+            max_distance=plan.max_distance if max_distance is None else max_distance,
+            min_distance=min_distance,
+            placement=placement,
             progress=report,
         )
         done += len(sweep.azimuths)
@@ -178,8 +245,7 @@ def compute(
             result[rename] = value
         else:
             result.update(out)
-    result = _boundary.centre(result, pad, shape)
-    return {q: result[q] for q in names}
+    return {q: result[q] for q in plan.names}
 
 
 def _one(quantity: str, z, kwargs: dict) -> np.ndarray:

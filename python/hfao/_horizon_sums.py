@@ -1,0 +1,140 @@
+"""Quantities from horizon angles, summed a batch of directions at a time, float32.
+
+For the out-of-core scheme (``_dask``), which takes each texel's horizon as the
+larger of an exact near one and a coarse far one and then needs the quantities
+the core would have accumulated. The formulas are the core's (`quantities.h`,
+DESIGN.md "Quantities"); numpy or CuPy arrays alike.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def gradient(z, dx: float, dy: float, xp=np):
+    """(dz/d east, dz/d north) in float32: central differences, one-sided at the
+    borders and beside NaN, as the core's normals."""
+    pad = xp.pad(z, 1, constant_values=xp.nan)
+
+    def along(minus, plus, mid, h):
+        lo, hi = xp.isfinite(minus), xp.isfinite(plus)
+        central = (plus - minus) / (2 * h)
+        forward, backward = (plus - mid) / h, (mid - minus) / h
+        out = xp.where(lo & hi, central, xp.where(hi, forward, xp.where(lo, backward, 0)))
+        return out.astype(xp.float32)
+
+    with np.errstate(invalid="ignore"):
+        east = along(pad[1:-1, :-2], pad[1:-1, 2:], z, dx)
+        north = along(pad[2:, 1:-1], pad[:-2, 1:-1], z, dy)
+    return east, north
+
+
+class HorizonSums:
+    """The quantities of `outputs` over the texels `inner` of a window of heights,
+    fed horizon angles (directions, rows, cols) of `sweep`'s azimuths in batches."""
+
+    def __init__(self, window, inner: tuple, dx, dy, outputs: set, sweep, xp=np):
+        self.xp, self.sweep, self.outputs = xp, sweep, set(outputs)
+        self.nodata = xp.isnan(window[inner])
+        shape = self.nodata.shape
+        self.sums = {}
+        for name in self.outputs - {"horizon"}:
+            self.sums[name] = xp.zeros((*shape, 3) if name == "bent_normals" else shape, xp.float32)
+        if "horizon" in self.outputs:
+            self.sums["horizon"] = xp.empty((len(sweep.azimuths), *shape), xp.float32)
+        if self.outputs & {"ao", "bent_normals"}:
+            gx, gy = gradient(window, dx, dy, xp)
+            self.gx, self.gy = gx[inner], gy[inner]
+            self.nz = 1 / xp.sqrt(1 + self.gx**2 + self.gy**2)
+
+    def add(self, g, first: int) -> None:
+        """Horizons g of azimuths first, first + 1, ... of the sweep."""
+        xp, s = self.xp, self.sweep
+        for k in range(g.shape[0]):
+            d = first + k
+            self._add_direction(g[k], d, float(s.weights[d]), float(s.azimuths[d]))
+        if "horizon" in self.sums:
+            self.sums["horizon"][first : first + g.shape[0]] = g
+        if "sun" in self.sums:
+            stop = first + g.shape[0]
+            low, high, weight = (
+                xp.asarray(v[first:stop, None, None]) for v in (s.sun_low, s.sun_high, s.sun_weight)
+            )
+            span = high - low
+            with np.errstate(invalid="ignore", divide="ignore"):
+                chord = xp.clip((high - xp.maximum(g, low)) / xp.where(span > 0, span, 1), 0, 1)
+            visible = xp.where(span > 0, chord, (low > g).astype(xp.float32))
+            self.sums["sun"] += (weight * visible).sum(axis=0)
+
+    def _add_direction(self, g, d: int, weight: float, azimuth: float) -> None:
+        xp, sums = self.xp, self.sums
+        w = np.float32(weight)
+        if "svf" in sums:
+            sums["svf"] += w * xp.sin(xp.maximum(g, 0))
+        if "openness" in sums:
+            sums["openness"] += w * (np.float32(math.pi / 2) - g)
+        if not (self.outputs & {"ao", "bent_normals"}):
+            return
+        east, north = np.float32(math.sin(azimuth)), np.float32(math.cos(azimuth))
+        tangent = self.gx * east + self.gy * north
+        a = xp.maximum(g, xp.arctan(tangent))
+        nhu = -tangent * self.nz
+        if "ao" in sums:
+            term = (
+                nhu * (np.float32(math.pi / 2) - a - xp.sin(2 * a) / 2) + self.nz * xp.cos(a) ** 2
+            )
+            sums["ao"] += w * term
+        if "bent_normals" in sums:
+            sa, ca = xp.sin(a), xp.cos(a)
+            horizontal = nhu * (2 / 3 - sa + sa**3 / 3) + self.nz * ca**3 / 3
+            up = nhu * ca**3 / 3 + self.nz * (1 - sa**3) / 3
+            v = sums["bent_normals"]
+            v[..., 0] += w * east * horizontal
+            v[..., 1] += w * north * horizontal
+            v[..., 2] += w * up
+
+    def result(self) -> dict:
+        xp, out = self.xp, dict(self.sums)
+        if "svf" in out:
+            out["svf"] = 1 - out["svf"]
+        if "bent_normals" in out:
+            v = out["bent_normals"]
+            out["bent_normals"] = v / xp.linalg.norm(v, axis=-1, keepdims=True)
+        for name, value in out.items():
+            if name == "horizon":
+                value[:, self.nodata] = xp.nan
+            else:
+                value[self.nodata] = xp.nan
+        return out
+
+
+def upsample_far_horizons(far, first: tuple, shape: tuple, far_origin: tuple, f: int,
+                          coarse_shape: tuple, xp=np):  # fmt: skip
+    """Bilinear interpolation of coarse horizons (directions, crows, ccols) at fine
+    texels: `shape` texels from fine (row, col) `first`; `far` starts at coarse
+    (row, col) `far_origin` of a coarse field of `coarse_shape`, blocks of f x f.
+    NaN (all-nodata blocks) is left out of the weights; -pi/2 where all four are."""
+
+    def axis(start, count, origin, size):
+        u = (start + np.arange(count) + 0.5) / f - 0.5  # coarse coordinate of the centres
+        lo = np.clip(np.floor(u), 0, size - 1).astype(np.int64)
+        hi = np.minimum(lo + 1, size - 1)
+        t = np.clip(u - lo, 0, 1).astype(np.float32)
+        return xp.asarray(lo - origin), xp.asarray(hi - origin), xp.asarray(t)
+
+    r0, r1, tr = axis(first[0], shape[0], far_origin[0], coarse_shape[0])
+    c0, c1, tc = axis(first[1], shape[1], far_origin[1], coarse_shape[1])
+    tr, tc = tr[None, :, None], tc[None, None, :]
+    num = xp.zeros((far.shape[0], *shape), xp.float32)
+    den = xp.zeros_like(num)
+    for rows, wr in ((r0, 1 - tr), (r1, tr)):
+        band = far[:, rows, :]
+        for cols, wc in ((c0, 1 - tc), (c1, tc)):
+            g = band[:, :, cols]
+            w = xp.where(xp.isnan(g), 0, wr * wc)
+            num += w * xp.nan_to_num(g)
+            den += w
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return xp.where(den > 0, num / den, np.float32(-math.pi / 2)).astype(xp.float32)
