@@ -22,7 +22,7 @@ from . import _backends, _boundary
 from ._horizon_sums import HorizonSums, upsample_far_horizons
 
 #: Share of the smallest chunk side taken by the default `near_distance`.
-NEAR_SHARE = 0.25
+NEAR_SHARE = 0.125
 #: Default coarse block: at most this share of `near_distance` (error ~ its ratio).
 COARSE_SHARE = 1 / 16
 #: Bytes the far field (coarse horizons of all directions) may take in one task.
@@ -247,7 +247,7 @@ class FarField:
 
     @staticmethod
     def choose(plan, shape: tuple, chunks: tuple, near_distance=None, coarsening=None):
-        """Defaults from the chunk size: `near_distance` a quarter of the smallest
+        """Defaults from the chunk size: `near_distance` an eighth of the smallest
         chunk side, coarse blocks 1/16 of it (powers of two), made coarser where
         the far field would not fit `FAR_FIELD_BYTES`."""
         cell = max(plan.dx, plan.dy)

@@ -61,16 +61,65 @@ def read(path: Path) -> tuple[np.ndarray, dict]:
                 band = ds.read(1, masked=True)
             except RasterioError as err:
                 raise ValueError(f"{path}: truncated or corrupt ({_reason(err)})") from None
+    values, mask = _heights(band, meta["nodata"])
+    meta["nodata_count"] = int(mask.sum())
+    return values, meta
+
+
+def _heights(band, nodata) -> tuple[np.ndarray, np.ndarray]:
+    """float32 (float64 if stored so) heights with NaN for nodata, and the mask."""
     dtype = np.float64 if band.dtype == np.float64 else np.float32
     values = band.data.astype(dtype)
     mask = np.ma.getmaskarray(band) | np.isnan(values)
-    nodata = meta["nodata"]
     if nodata is not None and not math.isnan(nodata):
         # Odd values such as -3.4028230607e38 round on the way to float32: catch both.
         mask |= values == dtype(nodata)
     values[mask] = np.nan
-    meta["nodata_count"] = int(mask.sum())
-    return values, meta
+    return values, mask
+
+
+def describe(path: Path) -> dict:
+    """The meta of `read` plus ``shape`` and ``dtype``, without reading the cells."""
+    import rasterio
+    from rasterio.errors import NotGeoreferencedWarning, RasterioError
+
+    with _env(), warnings.catch_warnings():
+        warnings.simplefilter("ignore", NotGeoreferencedWarning)
+        try:
+            ds = rasterio.open(path)
+        except RasterioError as err:
+            raise ValueError(f"{path}: not a readable GeoTIFF ({_reason(err)})") from None
+        with ds:
+            meta = _describe(path, ds)
+            meta["shape"] = (ds.height, ds.width)
+    meta["dtype"] = np.dtype("float64" if meta["source_dtype"] == "float64" else "float32")
+    meta["nodata_count"] = None  # unknown until every window is read
+    return meta
+
+
+class WindowReader:
+    """Array-like view of a GeoTIFF's band 1 that reads only the windows asked for
+    (``dask.array.from_array`` takes it); pickles as its path, so workers open the
+    file themselves."""
+
+    def __init__(self, path, meta: dict):
+        self.path, self.nodata = str(path), meta["nodata"]
+        self.shape, self.dtype, self.ndim = tuple(meta["shape"]), meta["dtype"], 2
+
+    def __getitem__(self, key):
+        import rasterio
+        from rasterio.errors import NotGeoreferencedWarning
+        from rasterio.windows import Window
+
+        rows, cols = (range(n)[k] for k, n in zip(key, self.shape))
+        if rows.step != 1 or cols.step != 1:
+            raise IndexError("WindowReader reads contiguous windows only")
+        window = Window(cols.start, rows.start, len(cols), len(rows))
+        with _env(), warnings.catch_warnings():
+            warnings.simplefilter("ignore", NotGeoreferencedWarning)
+            with rasterio.open(self.path) as ds:
+                band = ds.read(1, window=window, masked=True)
+        return _heights(band, self.nodata)[0].astype(self.dtype, copy=False)
 
 
 def _describe(path: Path, ds) -> dict:
@@ -214,3 +263,67 @@ def write(path: Path, array: np.ndarray, meta: dict) -> None:
                 src.build_overviews(factors, Resampling.average)
         with mem.open() as src:
             rasterio.shutil.copy(src, str(path), driver=driver, **options)
+
+
+class ChunkWriter:
+    """A float32 tiled GeoTIFF written a window at a time (``dataset[key] = block``,
+    as ``dask.array.store`` does), with overviews added when it is closed. Not a
+    COG (that needs the whole raster at once); compressed as the COGs are."""
+
+    def __init__(self, path: Path, shape: tuple, meta: dict):
+        import threading
+
+        import rasterio
+
+        self.quantity = meta.get("quantity")
+        self.shape = tuple(shape)
+        count = band_count(self.shape, self.quantity)
+        band_first = len(self.shape) == 3 and self.quantity != "bent_normals"
+        height, width = self.shape[1:] if band_first else self.shape[:2]
+        options = {"TILED": "YES", "BLOCKXSIZE": _BLOCK, "BLOCKYSIZE": _BLOCK, "PREDICTOR": 3,
+                   "COMPRESS": _default_compression(), "BIGTIFF": "IF_SAFER"}  # fmt: skip
+        options.update(meta.get("creation_options", {}))
+        profile = dict(driver="GTiff", width=width, height=height, count=count, dtype="float32",
+                       nodata=float("nan"), **options)  # fmt: skip
+        for key in ("crs", "transform"):
+            if meta.get(key) is not None:
+                profile[key] = meta[key]
+        self.lock = threading.Lock()  # one GDAL dataset: one writer at a time
+        self.env = _env()
+        self.env.__enter__()
+        self.ds = rasterio.open(path, "w", **profile)
+        for k, name in enumerate(band_names(self.quantity, count, meta), start=1):
+            self.ds.set_band_description(k, name)
+            if self.quantity in _UNITS:
+                self.ds.set_band_unit(k, _UNITS[self.quantity])
+        if self.quantity:
+            self.ds.update_tags(HFAO_QUANTITY=self.quantity)
+
+    def __setitem__(self, key, block) -> None:
+        from rasterio.windows import Window
+
+        block = np.asarray(block, np.float32)
+        if block.ndim == 2:
+            rows, cols = key
+            bands = block[None]
+        elif self.quantity == "bent_normals":
+            rows, cols = key[:2]
+            bands = np.moveaxis(block, -1, 0)
+        else:
+            rows, cols = key[1:]
+            bands = block
+        r0, c0 = rows.start or 0, cols.start or 0
+        window = Window(c0, r0, bands.shape[2], bands.shape[1])
+        with self.lock:
+            self.ds.write(bands, window=window)
+
+    def close(self, *, overviews: bool = True) -> None:
+        from rasterio.enums import Resampling
+
+        try:
+            factors = _overview_factors(self.ds.width, self.ds.height)
+            if overviews and factors:
+                self.ds.build_overviews(factors, Resampling.average)
+        finally:
+            self.ds.close()
+            self.env.__exit__(None, None, None)

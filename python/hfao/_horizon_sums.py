@@ -126,15 +126,13 @@ def upsample_far_horizons(far, first: tuple, shape: tuple, far_origin: tuple, f:
 
     r0, r1, tr = axis(first[0], shape[0], far_origin[0], coarse_shape[0])
     c0, c1, tc = axis(first[1], shape[1], far_origin[1], coarse_shape[1])
-    tr, tc = tr[None, :, None], tc[None, None, :]
-    num = xp.zeros((far.shape[0], *shape), xp.float32)
-    den = xp.zeros_like(num)
-    for rows, wr in ((r0, 1 - tr), (r1, tr)):
-        band = far[:, rows, :]
-        for cols, wc in ((c0, 1 - tc), (c1, tc)):
-            g = band[:, :, cols]
-            w = xp.where(xp.isnan(g), 0, wr * wc)
-            num += w * xp.nan_to_num(g)
-            den += w
+    valid = xp.isfinite(far)
+    # Bilinear is separable and linear: interpolate the valid values and their
+    # weights, columns on the few coarse rows first, then rows.
+    out = []
+    for plane in (xp.where(valid, far, 0).astype(xp.float32), valid.astype(xp.float32)):
+        across = plane[:, :, c0] * (1 - tc) + plane[:, :, c1] * tc
+        out.append(across[:, r0, :] * (1 - tr)[:, None] + across[:, r1, :] * tr[:, None])
+    num, den = out
     with np.errstate(invalid="ignore", divide="ignore"):
         return xp.where(den > 0, num / den, np.float32(-math.pi / 2)).astype(xp.float32)

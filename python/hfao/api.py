@@ -116,7 +116,7 @@ def compute(
     near_distance : float, optional
         Dask arrays without a radius only: the distance (map units) within which the
         horizons are exact (from each tile's halo); beyond it they come from a
-        coarsened copy of the whole field. Default: a quarter of the smallest chunk.
+        coarsened copy of the whole field. Default: an eighth of the largest chunk side.
     coarsening : int, optional
         Dask arrays without a radius only: cells per side of a block of that coarsened
         copy. Default: from `near_distance` and the field's size (DESIGN.md, "Tiling").

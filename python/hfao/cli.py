@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -15,12 +16,17 @@ from pathlib import Path
 import click
 import numpy as _np
 
-from . import __version__, _backends, _geo, api, io, preview
+from . import __version__, _backends, _geo, _stream, api, io, preview
 
 #: CLI spellings of `hfao.QUANTITIES`, with hyphens as options usually have.
 CLI_QUANTITIES = {name.replace("_", "-"): name for name in api.QUANTITIES}
 
 BACKEND_CHOICES = ("auto", "cpu", "reference", "cuda")
+
+#: Tile side of a streamed run when the input would not fit in memory.
+DEFAULT_CHUNKS = 4096
+#: Share of the available memory an in-memory run may take before it streams.
+MEMORY_SHARE = 0.5
 
 _EXIT_USAGE = 2  # bad options or input: the user can fix it
 _EXIT_FAILURE = 1  # the run itself failed (out of memory, cannot write, interrupted)
@@ -462,6 +468,109 @@ def _compute_on_file(source, z, grid, names, progress_label, quiet, **kwargs):
     return out, time.perf_counter() - start
 
 
+def _available_memory() -> int:
+    try:
+        import psutil
+
+        return int(psutil.virtual_memory().available)
+    except ImportError:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+
+
+def _stream_chunks(source, names, directions, chunks, workers, scheduler):
+    """The tile side if this run streams (asked for, or too big for memory), else None."""
+    if chunks is not None:
+        return chunks
+    shape = io.raster_shape(source)
+    too_big = shape is not None and (
+        _memory_bytes(shape, names, directions) > MEMORY_SHARE * _available_memory()
+    )
+    if workers is not None or scheduler is not None or too_big:
+        return DEFAULT_CHUNKS
+    return None
+
+
+def _read_chunked(source: Path, chunks: int):
+    try:
+        return io.open_chunked(source, chunks)
+    except ImportError:
+        _fail("streaming needs Dask: pip install 'hfao[dask]'")
+    except (OSError, ValueError) as err:
+        _fail(_os_message(err) if isinstance(err, OSError) else str(err))
+
+
+def _client(workers, threads, scheduler):
+    """A distributed Client (on a new LocalCluster for `workers`), or None."""
+    if workers is None and scheduler is None:
+        return None
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        _fail("--workers and --scheduler need dask.distributed: pip install 'hfao[dask]'")
+    if scheduler is not None:
+        try:
+            return Client(scheduler, timeout="30s")
+        except (OSError, TimeoutError) as err:
+            _fail(f"cannot reach the Dask scheduler at {scheduler}: {err}", _EXIT_FAILURE)
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=threads or 1,
+                           dashboard_address=None, silence_logs=40)  # fmt: skip
+    return Client(cluster)
+
+
+def _tile_count(out: dict) -> int:
+    name, value = next(iter(out.items()))
+    return math.prod(value.numblocks[:2] if name == "bent_normals" else value.numblocks[-2:])
+
+
+def _write_streamed(source, out, outputs, write_metas, overwrite, quiet, threads, workers,
+                    scheduler):  # fmt: skip
+    """Compute the lazy `out` block by block into the output files; returns a summary
+    of the run and the peak resident memory of the client and of each worker."""
+    from contextlib import ExitStack
+
+    client = _client(workers, threads, scheduler)
+    total = sum(math.prod(out[n].numblocks) for n in outputs)
+    bar = None
+    if _show_progress(quiet):
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, desc="chunks", unit="chunk", leave=False, file=sys.stderr,
+                   dynamic_ncols=True)  # fmt: skip
+    try:
+        with ExitStack() as files:
+            targets = {
+                name: files.enter_context(
+                    io.chunk_writer(path, out[name].shape, write_metas[name], overwrite=overwrite)
+                )
+                for name, path in outputs.items()
+            }
+            _stream.write_blocks({n: out[n] for n in outputs}, targets, client=client,
+                                 threads=threads, progress=bar.update if bar else None)  # fmt: skip
+        peaks = {"client": _stream.peak_rss_bytes()}
+        if client is not None:
+            peaks["workers"] = sorted(client.run(_stream.peak_rss_bytes).values())
+    except FileExistsError as err:
+        _fail(f"{err.filename or err}: already exists (use --overwrite to replace it)")
+    except (ValueError, TypeError) as err:
+        _fail(f"{source}: {err}")
+    except OSError as err:
+        _fail(f"cannot write the outputs: {_os_message(err)}", _EXIT_FAILURE)
+    finally:
+        if bar is not None:
+            bar.close()
+        if client is not None:
+            cluster = client.cluster if workers is not None else None
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    summary = {
+        "tiles": _tile_count(out),
+        "scheduler": scheduler or ("local cluster" if workers else "threads"),
+        "workers": workers,
+    }
+    return summary, peaks
+
+
 @cli.command(short_help="Compute quantities of a height-field file.")
 @_input_argument
 @_input_option
@@ -527,6 +636,42 @@ def _compute_on_file(source, z, grid, names, progress_label, quiet, **kwargs):
 )
 @_max_distance_option
 @_boundary_option
+@click.option(
+    "--chunks",
+    type=click.IntRange(min=64),
+    default=None,
+    help="Stream: compute in tiles of CHUNKS x CHUNKS cells with Dask, reading and "
+    "writing one tile at a time (.tif or .npy in and out), exact at the seams with "
+    f"--max-distance [default: {DEFAULT_CHUNKS} when the input would not fit in memory].",
+)
+@click.option(
+    "--workers",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Stream on a local Dask cluster of this many worker processes (--threads "
+    "threads each, default 1).",
+)
+@click.option(
+    "--scheduler",
+    metavar="ADDRESS",
+    default=None,
+    help="Stream on the running Dask cluster at ADDRESS (e.g. tcp://host:8786); its "
+    "workers must be able to read INPUT.",
+)
+@click.option(
+    "--near-distance",
+    type=click.FloatRange(min=0.0, min_open=True),
+    default=None,
+    help="Streaming without --max-distance: horizons exact within this distance (map "
+    "units), from a coarsened copy of the field beyond [default: chunk / 8 cells].",
+)
+@click.option(
+    "--coarsening",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Streaming without --max-distance: cells per side of the coarsened copy's "
+    "blocks [default: from --near-distance and the field's size].",
+)
 @_overwrite_option
 @_quiet_option
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary on stdout.")
@@ -547,11 +692,19 @@ def compute(
     creation_options,
     max_distance,
     boundary,
+    chunks,
+    workers,
+    scheduler,
+    near_distance,
+    coarsening,
     overwrite,
     quiet,
     as_json,
 ):
     """Compute quantities of the height field INPUT and write them to OUTPUT.
+
+    Inputs larger than memory (or with --chunks, --workers, --scheduler) are
+    streamed: computed tile by tile with Dask and written tile by tile.
 
     \b
     Examples:
@@ -560,6 +713,7 @@ def compute(
       hfao compute heightmap.png -o ao.png --quantity ao --cell-size 10 --z-scale 0.0458
       hfao compute -i dem.tif -o svf10.tif --quantity svf --max-distance 10  # local relief
       hfao compute tile.png -o ao.png --quantity ao --boundary wrap  # seamless texture
+      hfao compute big.tif -o svf.tif --chunks 4096 --workers 4   # streamed, 4 processes
     """
     started = time.perf_counter()
     source = _input_path(input_path, input_option)
@@ -585,8 +739,20 @@ def compute(
         if not path.parent.is_dir():
             _fail(f"{path.parent}: not an existing directory")
     resolved = _backend_name(backend)
+    if (near_distance is not None or coarsening is not None) and max_distance is not None:
+        raise click.UsageError("--near-distance and --coarsening apply only without --max-distance")
+    chunk = _stream_chunks(source, names, directions, chunks, workers, scheduler)
+    if chunk is None and (near_distance is not None or coarsening is not None):
+        raise click.UsageError("--near-distance and --coarsening apply only when streaming")
+    if chunk is not None:
+        for path in outputs.values():
+            if path.suffix.lower() not in io.CHUNK_WRITERS:
+                raise click.BadParameter(
+                    f"{path}: a streamed run writes {' or '.join(io.CHUNK_WRITERS[::2])}",
+                    param_hint="'-o' / '--output'",
+                )
 
-    z, meta = _read(source)
+    z, meta = _read(source) if chunk is None else _read_chunked(source, chunk)
     read_done = time.perf_counter()
     grid = _grid_of(source, z, meta, cell_size)
     like = {"crs": meta.get("crs"), "transform": meta.get("transform")}
@@ -607,6 +773,11 @@ def compute(
             sun_elevation=math.radians(sun_elevation_deg),
             sun_radius=math.radians(sun_radius_deg or 0.0),
         )
+    tiling = {}
+    if near_distance is not None:
+        tiling["near_distance"] = near_distance
+    if coarsening is not None:
+        tiling["coarsening"] = coarsening
     out, seconds = _compute_on_file(
         source,
         z,
@@ -617,22 +788,33 @@ def compute(
         directions=directions,
         z_scale=z_scale,
         backend=backend,
-        threads=threads,
+        threads=threads if chunk is None else None,
         near_field=near_field,
         max_distance=max_distance,
         boundary=boundary,
         **sun,
+        **tiling,
     )
     write_start = time.perf_counter()
-    for name, path in outputs.items():
-        try:
-            io.write_array(path, out[name], overwrite=overwrite, meta=write_metas[name])
-        except FileExistsError:
-            _fail(f"{path}: already exists (use --overwrite to replace it)")
-        except ValueError as err:
-            _fail(f"cannot write {path}: {err}", _EXIT_FAILURE)
-        except OSError as err:
-            _fail(f"cannot write {path}: {_os_message(err)}", _EXIT_FAILURE)
+    streamed = None
+    if chunk is None:
+        for name, path in outputs.items():
+            try:
+                io.write_array(path, out[name], overwrite=overwrite, meta=write_metas[name])
+            except FileExistsError:
+                _fail(f"{path}: already exists (use --overwrite to replace it)")
+            except ValueError as err:
+                _fail(f"cannot write {path}: {err}", _EXIT_FAILURE)
+            except OSError as err:
+                _fail(f"cannot write {path}: {_os_message(err)}", _EXIT_FAILURE)
+        peaks = {"client": _stream.peak_rss_bytes()}
+    else:
+        streamed, peaks = _write_streamed(source, out, outputs, write_metas, overwrite, quiet,
+                                          threads, workers, scheduler)  # fmt: skip
+        streamed["chunks"] = chunk
+        # The lazy graph was built in `seconds`; reading and computing ran while writing.
+        seconds = time.perf_counter() - write_start
+        write_start = time.perf_counter()  # the writes were part of `seconds`
     finished = time.perf_counter()
 
     crs, transform, geographic, dx, dy = grid
@@ -645,7 +827,9 @@ def compute(
             "crs": None if crs is None else _crs_label(crs),
             "geographic": geographic,
             "cell_size": _cell_summary(geographic, dx, dy),
-            "nodata_cells": int(meta.get("nodata_count", 0)),
+            "nodata_cells": (
+                None if meta.get("nodata_count") is None else int(meta["nodata_count"])
+            ),
             "z_scale": z_scale,
             "backend": resolved,
             "directions": directions,
@@ -667,6 +851,8 @@ def compute(
                 "write": round(finished - write_start, 4),
                 "total": round(finished - started, 4),
             },
+            "streamed": streamed,
+            "peak_rss_bytes": peaks,
             "hfao_version": __version__,
         }
         click.echo(json.dumps(summary, indent=2))

@@ -322,3 +322,100 @@ def load_demo() -> tuple[np.ndarray, dict]:
             "attribution": str(data["attribution"]),
         }
         return data["elevation"], meta
+
+
+#: Formats read a window at a time by `open_chunked`; the rest are read whole.
+WINDOWED_READERS = (".tif", ".tiff", ".npy")
+#: Formats `chunk_writer` writes a chunk at a time.
+CHUNK_WRITERS = (".tif", ".tiff", ".npy")
+
+
+def raster_shape(path) -> tuple | None:
+    """(rows, cols) of a GeoTIFF or .npy without reading its cells; None for other
+    formats or unreadable files (the full read then reports the problem)."""
+    path = Path(path)
+    try:
+        if path.suffix.lower() in (".tif", ".tiff"):
+            return tuple(_geotiff.describe(path)["shape"])
+        if path.suffix.lower() == ".npy":
+            return tuple(np.load(path, mmap_mode="r", allow_pickle=False).shape[:2])
+    except (OSError, ValueError):
+        return None
+    return None
+
+
+def open_chunked(path, chunks: int):
+    """Heights of `path` as a lazy `dask.array.Array` of (chunks, chunks) blocks.
+
+    GeoTIFFs are read a window per block as Dask computes them (each worker opens
+    the file itself), ``.npy`` files are memory-mapped; other formats are read
+    whole, then chunked. Returns ``(array, meta)`` as `read_height_field`, with
+    ``meta["nodata_count"]`` None where the cells were not read.
+    """
+    import dask.array as da
+
+    path = Path(path)
+    ext = path.suffix.lower()
+    if ext in (".tif", ".tiff"):
+        _lookup(READERS, path, "read")
+        if not path.exists():
+            raise FileNotFoundError(f"{path}: no such file")
+        meta = _geotiff.describe(path)
+        reader = _geotiff.WindowReader(path, meta)
+        meta.setdefault("path", str(path))
+        array = da.from_array(reader, chunks=chunks, lock=False, asarray=True,
+                              meta=np.empty((0, 0), meta["dtype"]))  # fmt: skip
+        return array, meta
+    if ext == ".npy":
+        read_height_field(path)  # the checks, on a memory map: no cells are read
+        z = np.load(path, mmap_mode="r", allow_pickle=False)
+        meta = empty_meta("npy")
+        meta.update(path=str(path), nodata_count=None)
+        return da.from_array(z, chunks=chunks), meta
+    z, meta = read_height_field(path)
+    return da.from_array(z, chunks=chunks), meta
+
+
+class _NpyChunks:
+    """An .npy file written block by block through a memory map."""
+
+    def __init__(self, path, shape, meta):
+        no_creation_options(Path(path), meta)
+        self.map = np.lib.format.open_memmap(path, mode="w+", dtype=np.float32, shape=shape)
+
+    def __setitem__(self, key, block):
+        self.map[key] = block
+
+    def close(self, *, overviews: bool = False):
+        del overviews  # an .npy file has none
+        self.map.flush()
+        del self.map
+
+
+@contextmanager
+def chunk_writer(path, shape: tuple, meta: dict, *, overwrite: bool = False):
+    """Yield ``target`` for ``target[key] = block`` writes (``dask.array.store``'s
+    protocol) of a float32 array of `shape` to `path`, atomically: the blocks go to
+    a temporary file that is renamed onto `path` when the block exits cleanly.
+
+    ``.tif`` becomes a tiled, compressed GeoTIFF with averaged overviews (not a
+    COG: that needs the whole raster at once); ``.npy`` a float32 array file.
+    """
+    path = Path(path)
+    if path.suffix.lower() not in CHUNK_WRITERS:
+        raise ValueError(
+            f"{path}: cannot write {path.suffix or 'no extension'} chunk by chunk; "
+            f"use {', '.join(CHUNK_WRITERS)}"
+        )
+    check_output(path, shape, meta)
+    with _replaced_atomically(path, overwrite) as tmp:
+        if path.suffix.lower() == ".npy":
+            target = _NpyChunks(tmp, shape, meta)
+        else:
+            target = _geotiff.ChunkWriter(tmp, shape, meta)
+        try:
+            yield target
+        except BaseException:
+            target.close(overviews=False)
+            raise
+        target.close()

@@ -1,0 +1,75 @@
+"""Compute lazy (Dask) results and write them block by block, in bounded memory.
+
+On the threaded scheduler `dask.array.store` writes each block from the thread
+that computed it (the targets lock themselves). On a distributed cluster the
+blocks are gathered one at a time on the client, which writes them: the workers
+need not share a file system with the output, only with the input.
+"""
+
+from __future__ import annotations
+
+import resource
+import sys
+
+import numpy as np
+
+
+def peak_rss_bytes() -> int:
+    """This process's peak resident memory (run on each worker by `Client.run`)."""
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return int(peak if sys.platform == "darwin" else peak * 1024)
+
+
+def blocks(array):
+    """(index of the block in `array`, the block) for each block, as slices."""
+    starts = [np.concatenate([[0], np.cumsum(c)]) for c in array.chunks]
+    for index in np.ndindex(*array.numblocks):
+        key = tuple(slice(int(s[i]), int(s[i + 1])) for s, i in zip(starts, index))
+        yield key, array.blocks[index]
+
+
+class _Counted:
+    """A store target that reports each block written."""
+
+    def __init__(self, target, report):
+        self.target, self.report = target, report
+
+    def __setitem__(self, key, block):
+        self.target[key] = block
+        self.report()
+
+
+def write_blocks(arrays: dict, targets: dict, *, client=None, threads=None, progress=None):
+    """Compute each of `arrays` (name -> dask array) into ``targets[name]`` block by
+    block. `progress()` is called once per block written (on the threaded
+    scheduler from worker threads). `client`: a distributed Client, else the
+    threaded scheduler with `threads` threads."""
+    import dask.array as da
+
+    report = progress or (lambda: None)
+    names = list(arrays)
+    if client is None:
+        da.store(
+            [arrays[n] for n in names],
+            [_Counted(targets[n], report) for n in names],
+            lock=False,
+            scheduler="threads",
+            num_workers=threads,
+        )
+        return
+    from distributed import as_completed
+
+    where, pieces = [], []
+    for name in names:
+        for key, block in blocks(arrays[name]):
+            where.append((name, key))
+            pieces.append(block)
+    # One submission: tasks the blocks share (halo reads, the far field) run once.
+    futures = client.compute(pieces)
+    position = {f.key: k for k, f in enumerate(futures)}
+    del pieces
+    for future, value in as_completed(futures, with_results=True):
+        name, key = where[position[future.key]]
+        targets[name][key] = value
+        future.release()
+        report()
