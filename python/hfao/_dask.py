@@ -181,10 +181,13 @@ def compute(z, plan, *, near_distance=None, coarsening=None) -> dict:
     return _split(stack, plan)
 
 
-def _halo(plan, distance: float) -> tuple:
+def _halo(plan, distance: float, shape: tuple) -> tuple:
+    """Cells a window reaches beyond its block: the radius and the two cells its last
+    sample and the normals read; no more than the field has."""
     if math.isinf(distance):
         return (0, 0)
-    return math.ceil(distance / plan.dy) + 2, math.ceil(distance / plan.dx) + 2
+    want = math.ceil(distance / plan.dy) + 2, math.ceil(distance / plan.dx) + 2
+    return min(want[0], shape[0]), min(want[1], shape[1])
 
 
 def _overlapped(field, halo: tuple):
@@ -197,7 +200,7 @@ def _overlapped(field, halo: tuple):
 
 def _exact_tiles(field, plan, origin, raster, reach: float):
     """Every block from its window with a halo of `reach`: exact (single block: whole)."""
-    halo = _halo(plan, reach)
+    halo = _halo(plan, reach, field.shape)
     field = field.rechunk((_merged(field.chunks[0], halo[0]), _merged(field.chunks[1], halo[1])))
     layout = Layout(_starts(field.chunks[0]), _starts(field.chunks[1]), halo, tuple(origin),
                     tuple(raster))  # fmt: skip
@@ -264,8 +267,12 @@ class FarField:
             bands = sum(len(s.azimuths) for _, s, _, _ in plan.sweeps()) + 4
             while shape[0] * shape[1] / coarsening**2 * bands * 4 > FAR_FIELD_BYTES:
                 coarsening *= 2
+            while coarsening > 1 and min(shape) / coarsening < 2:
+                coarsening //= 2  # the core sweeps fields of 2 x 2 cells and more
         elif isinstance(coarsening, bool) or not isinstance(coarsening, int) or coarsening < 1:
             raise ValueError(f"coarsening must be a positive integer, got {coarsening!r}")
+        elif min(shape) / coarsening < 2:
+            raise ValueError(f"coarsening {coarsening} leaves fewer than 2 x 2 coarse cells")
         # Every fine texel lies within one coarse diagonal of the coarse centres it
         # interpolates between: the far sweep starts that much nearer, so nothing
         # beyond `near_distance` is missed (what both see counts once: the max).
@@ -360,7 +367,7 @@ def _sweep_part(sweep, start: int, stop: int):
 def _near_and_far_tiles(field, plan, origin, raster, near_distance, coarsening):
     far = FarField.choose(plan, field.shape, field.chunks, near_distance, coarsening)
     f = far.coarsening
-    halo = _halo(plan, far.near_distance)
+    halo = _halo(plan, far.near_distance, field.shape)
     chunks = [_merged(_aligned(c, f), h) for c, h in zip(field.chunks, halo)]
     field = field.rechunk(tuple(chunks))
     layout = Layout(_starts(chunks[0]), _starts(chunks[1]), halo, tuple(origin), tuple(raster))
