@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _backends, _boundary
-from ._horizon_sums import HorizonSums, upsample_far_horizons
+from ._horizon_sums import FarHorizons, HorizonSums
 
 #: Share of the smallest chunk side taken by the default `near_distance`.
 NEAR_SHARE = 0.125
@@ -27,8 +27,9 @@ NEAR_SHARE = 0.125
 COARSE_SHARE = 1 / 16
 #: Bytes the far field (coarse horizons of all directions) may take in one task.
 FAR_FIELD_BYTES = 2**30
-#: Directions swept at a time in a tile of the near/far scheme (bounds its memory).
-DIRECTION_BATCH = 8
+#: Horizon cells (directions x rows x cols) a near/far tile sweeps at a time: its
+#: memory beside the window's own planes.
+BATCH_CELLS = 2**25
 
 
 def is_dask_array(z) -> bool:
@@ -338,22 +339,23 @@ def _near_far_tile(window, far_block, block_index, *, plan, layout: Layout,
     rows, cols = layout.inner(i, j)
     first = (layout.row_starts[i], layout.col_starts[j])
     far_origin = (max(coarse.row_starts[i] - 1, 0), max(coarse.col_starts[j] - 1, 0))
+    interpolate = FarHorizons(first, (rows.stop - rows.start, cols.stop - cols.start), far_origin,
+                              coarse.f, coarse.shape, xp)  # fmt: skip
+    batch = max(1, BATCH_CELLS // window.size)
     result, band = {}, 0
     for sign, sweep, outputs, rename in plan.sweeps():
         heights = window if sign > 0 else -window
         sums = HorizonSums(heights, (rows, cols), plan.dx, plan.dy, outputs, sweep, xp)
-        for k0 in range(0, len(sweep.azimuths), DIRECTION_BATCH):
-            part = _sweep_part(sweep, k0, k0 + DIRECTION_BATCH)
+        for k0 in range(0, len(sweep.azimuths), batch):
+            part = _sweep_part(sweep, k0, k0 + batch)
             near = _backends.run(
                 plan.backend, heights, plan.dx, plan.dy, part, {"horizon"}, threads=threads,
                 near_field=plan.near_field, max_distance=far.near_distance,
                 placement=layout.placement(i, j),
             )["horizon"][:, rows, cols]  # fmt: skip
-            beyond = upsample_far_horizons(
-                far_block[band + k0 : band + k0 + len(part.azimuths)],
-                first, near.shape[1:], far_origin, coarse.f, coarse.shape, xp,
-            )  # fmt: skip
-            sums.add(xp.fmax(near, beyond), k0)
+            for k in range(near.shape[0]):
+                xp.fmax(near[k], interpolate(far_block[band + k0 + k]), out=near[k])
+            sums.add(near, k0)
         band += len(sweep.azimuths)
         out = sums.result()
         result.update({rename: out[next(iter(out))]} if rename else out)

@@ -110,29 +110,36 @@ class HorizonSums:
         return out
 
 
-def upsample_far_horizons(far, first: tuple, shape: tuple, far_origin: tuple, f: int,
-                          coarse_shape: tuple, xp=np):  # fmt: skip
-    """Bilinear interpolation of coarse horizons (directions, crows, ccols) at fine
-    texels: `shape` texels from fine (row, col) `first`; `far` starts at coarse
-    (row, col) `far_origin` of a coarse field of `coarse_shape`, blocks of f x f.
+class FarHorizons:
+    """Bilinear interpolation of coarse horizons at fine texels: `shape` texels from
+    fine (row, col) `first`, from coarse planes that start at coarse (row, col)
+    `far_origin` of a coarse field of `coarse_shape` in blocks of f x f cells.
     NaN (all-nodata blocks) is left out of the weights; -pi/2 where all four are."""
 
-    def axis(start, count, origin, size):
-        u = (start + np.arange(count) + 0.5) / f - 0.5  # coarse coordinate of the centres
-        lo = np.clip(np.floor(u), 0, size - 1).astype(np.int64)
-        hi = np.minimum(lo + 1, size - 1)
-        t = np.clip(u - lo, 0, 1).astype(np.float32)
-        return xp.asarray(lo - origin), xp.asarray(hi - origin), xp.asarray(t)
+    def __init__(self, first: tuple, shape: tuple, far_origin: tuple, f: int,
+                 coarse_shape: tuple, xp=np):  # fmt: skip
+        def axis(start, count, origin, size):
+            u = (start + np.arange(count) + 0.5) / f - 0.5  # coarse coordinate of the centres
+            lo = np.clip(np.floor(u), 0, size - 1).astype(np.int64)
+            hi = np.minimum(lo + 1, size - 1)
+            t = np.clip(u - lo, 0, 1).astype(np.float32)
+            return xp.asarray(lo - origin), xp.asarray(hi - origin), xp.asarray(t)
 
-    r0, r1, tr = axis(first[0], shape[0], far_origin[0], coarse_shape[0])
-    c0, c1, tc = axis(first[1], shape[1], far_origin[1], coarse_shape[1])
-    valid = xp.isfinite(far)
-    # Bilinear is separable and linear: interpolate the valid values and their
-    # weights, columns on the few coarse rows first, then rows.
-    out = []
-    for plane in (xp.where(valid, far, 0).astype(xp.float32), valid.astype(xp.float32)):
-        across = plane[:, :, c0] * (1 - tc) + plane[:, :, c1] * tc
-        out.append(across[:, r0, :] * (1 - tr)[:, None] + across[:, r1, :] * tr[:, None])
-    num, den = out
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return xp.where(den > 0, num / den, np.float32(-math.pi / 2)).astype(xp.float32)
+        self.xp = xp
+        self.rows = axis(first[0], shape[0], far_origin[0], coarse_shape[0])
+        self.cols = axis(first[1], shape[1], far_origin[1], coarse_shape[1])
+
+    def __call__(self, plane):
+        """The coarse horizons `plane` (coarse rows, cols) at the fine texels."""
+        xp = self.xp
+        (r0, r1, tr), (c0, c1, tc) = self.rows, self.cols
+        valid = xp.isfinite(plane)
+        # Bilinear is separable and linear: interpolate the valid values and their
+        # weights, along the few coarse rows first, then between them.
+        out = []
+        for values in (xp.where(valid, plane, 0).astype(xp.float32), valid.astype(xp.float32)):
+            across = values[:, c0] * (1 - tc) + values[:, c1] * tc
+            out.append(across[r0] * (1 - tr)[:, None] + across[r1] * tr[:, None])
+        num, den = out
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return xp.where(den > 0, num / den, np.float32(-math.pi / 2)).astype(xp.float32)

@@ -24,7 +24,7 @@ CLI_QUANTITIES = {name.replace("_", "-"): name for name in api.QUANTITIES}
 BACKEND_CHOICES = ("auto", "cpu", "reference", "cuda")
 
 #: Tile side of a streamed run when the input would not fit in memory.
-DEFAULT_CHUNKS = 4096
+DEFAULT_CHUNKS = 2048
 #: Share of the available memory an in-memory run may take before it streams.
 MEMORY_SHARE = 0.5
 
