@@ -4,6 +4,7 @@
                                      [--workers 0 2] [--max-distance inf 100]
                                      [--in-memory] [--workdir DIR]
     python benchmarks/bench_scale.py --accuracy 4096 [--directions 32] [--chunks 1024]
+                                     [--near-distance M] [--coarsening F]
 
 The DEM is the Slovenia 1 m tile shipped with the package, mirror-tiled to --size
 and written as a tiled float32 GeoTIFF. Each case is one `hfao compute ... --json`
@@ -52,8 +53,7 @@ def write_dem(path: Path, n: int) -> None:
 def run_case(dem: Path, out: Path, directions: int, chunks, workers: int, radius: float):
     command = ["hfao", "compute", str(dem), "-o", str(out), "--quantity", "svf,ao",
                "--directions", str(directions), "--json", "-q", "--overwrite"]  # fmt: skip
-    if chunks:
-        command += ["--chunks", str(chunks)]
+    command += ["--chunks", str(chunks)] if chunks else ["--in-memory"]
     if workers:
         command += ["--workers", str(workers)]
     if math.isfinite(radius):
@@ -146,12 +146,14 @@ def accuracy(args) -> None:
         t_mem = time.perf_counter() - start
         lazy = da.from_array(z, chunks=args.chunks)
         start = time.perf_counter()
-        got = hfao.compute(lazy, ("svf", "ao"), **kw)
+        tiling = {k: v for k, v in (("near_distance", args.near_distance),
+                                    ("coarsening", args.coarsening)) if v is not None}  # fmt: skip
+        got = hfao.compute(lazy, ("svf", "ao"), **kw, **tiling)
         got = dict(zip(got, da.compute(*got.values(), scheduler="threads")))
         t_dask = time.perf_counter() - start
         plan = hfao.api._plan(("svf", "ao"), 1.0, args.directions, 1.0, "auto", None, 4, None,
                               "open", None, None, 0.0)  # fmt: skip
-        far = _dask.FarField.choose(plan, z.shape, lazy.chunks)
+        far = _dask.FarField.choose(plan, z.shape, lazy.chunks, **tiling)
         row = [name, f"{far.near_distance:g}", str(far.coarsening), f"{t_mem:.1f}", f"{t_dask:.1f}"]
         for q in ("svf", "ao"):
             d = np.abs(got[q] - want[q])
@@ -169,6 +171,8 @@ def main() -> None:
     ap.add_argument("--in-memory", action="store_true")
     ap.add_argument("--workdir", default="bench-scale")
     ap.add_argument("--accuracy", type=int, default=None, metavar="N")
+    ap.add_argument("--near-distance", type=float, default=None, help="with --accuracy")
+    ap.add_argument("--coarsening", type=int, default=None, help="with --accuracy")
     args = ap.parse_args()
     if args.accuracy:
         accuracy(args)

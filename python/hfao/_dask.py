@@ -211,7 +211,8 @@ def _exact_tiles(field, plan, origin, raster, reach: float):
         plan=plan,
         layout=layout,
         max_distance=reach,
-        threads=_tile_threads(plan),
+        # One block is the whole field: let the core use every thread.
+        threads=plan.threads if field.numblocks == (1, 1) else _tile_threads(plan),
         new_axis=0,
         chunks=((bands,), *field.chunks),
         dtype=np.float32,

@@ -513,7 +513,7 @@ def _client(workers, threads, scheduler):
         except (OSError, TimeoutError) as err:
             _fail(f"cannot reach the Dask scheduler at {scheduler}: {err}", _EXIT_FAILURE)
     cluster = LocalCluster(n_workers=workers, threads_per_worker=threads or 1,
-                           dashboard_address=None, silence_logs=40)  # fmt: skip
+                           dashboard_address=":0", silence_logs=40)  # fmt: skip
     return Client(cluster)
 
 
@@ -645,6 +645,11 @@ def _write_streamed(source, out, outputs, write_metas, overwrite, quiet, threads
     f"--max-distance [default: {DEFAULT_CHUNKS} when the input would not fit in memory].",
 )
 @click.option(
+    "--in-memory",
+    is_flag=True,
+    help="Never stream: compute the whole field at once even if it looks too big.",
+)
+@click.option(
     "--workers",
     type=click.IntRange(min=1),
     default=None,
@@ -693,6 +698,7 @@ def compute(
     max_distance,
     boundary,
     chunks,
+    in_memory,
     workers,
     scheduler,
     near_distance,
@@ -741,7 +747,10 @@ def compute(
     resolved = _backend_name(backend)
     if (near_distance is not None or coarsening is not None) and max_distance is not None:
         raise click.UsageError("--near-distance and --coarsening apply only without --max-distance")
-    chunk = _stream_chunks(source, names, directions, chunks, workers, scheduler)
+    if in_memory and (chunks or workers or scheduler):
+        raise click.UsageError("--in-memory excludes --chunks, --workers and --scheduler")
+    chunk = None if in_memory else _stream_chunks(source, names, directions, chunks, workers,
+                                                   scheduler)  # fmt: skip
     if chunk is None and (near_distance is not None or coarsening is not None):
         raise click.UsageError("--near-distance and --coarsening apply only when streaming")
     if chunk is not None:

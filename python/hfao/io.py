@@ -338,7 +338,8 @@ def raster_shape(path) -> tuple | None:
         if path.suffix.lower() in (".tif", ".tiff"):
             return tuple(_geotiff.describe(path)["shape"])
         if path.suffix.lower() == ".npy":
-            return tuple(np.load(path, mmap_mode="r", allow_pickle=False).shape[:2])
+            shape = np.load(path, mmap_mode="r", allow_pickle=False).shape
+            return tuple(shape) if len(shape) == 2 else None
     except (OSError, ValueError):
         return None
     return None

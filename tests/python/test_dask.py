@@ -63,7 +63,7 @@ def client():
     # The workers cannot import this test module: send its functions by value.
     cloudpickle.register_pickle_by_value(sys.modules[__name__])
     cluster = distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, dashboard_address=None, silence_logs=40
+        n_workers=2, threads_per_worker=1, dashboard_address=":0", silence_logs=40
     )
     with distributed.Client(cluster) as c:
         yield c
@@ -309,3 +309,5 @@ def test_streamed_runs_refuse_what_they_cannot_do(run_cli):
     both = run_cli("compute", io_files.MINNESOTA, "-o", "svf.tif", "--chunks", 128,
                    "--max-distance", 5, "--near-distance", 20)  # fmt: skip
     assert both.exit_code == 2 and "only without --max-distance" in both.output
+    never = run_cli("compute", io_files.MINNESOTA, "-o", "svf.tif", "--in-memory", "--chunks", 128)
+    assert never.exit_code == 2 and "--in-memory excludes" in never.output
