@@ -9,6 +9,7 @@ writes no temporary files of its own beside the output.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
 import warnings
@@ -45,7 +46,9 @@ def _reason(err: Exception) -> str:
     return text
 
 
-def read(path: Path) -> tuple[np.ndarray, dict]:
+@contextlib.contextmanager
+def _opened(path: Path):
+    """The dataset at `path`, or a ValueError that says why it cannot be read."""
     import rasterio
     from rasterio.errors import NotGeoreferencedWarning, RasterioError
 
@@ -56,11 +59,18 @@ def read(path: Path) -> tuple[np.ndarray, dict]:
         except RasterioError as err:
             raise ValueError(f"{path}: not a readable GeoTIFF ({_reason(err)})") from None
         with ds:
-            meta = _describe(path, ds)
-            try:
-                band = ds.read(1, masked=True)
-            except RasterioError as err:
-                raise ValueError(f"{path}: truncated or corrupt ({_reason(err)})") from None
+            yield ds
+
+
+def read(path: Path) -> tuple[np.ndarray, dict]:
+    from rasterio.errors import RasterioError
+
+    with _opened(path) as ds:
+        meta = _describe(path, ds)
+        try:
+            band = ds.read(1, masked=True)
+        except RasterioError as err:
+            raise ValueError(f"{path}: truncated or corrupt ({_reason(err)})") from None
     values, mask = _heights(band, meta["nodata"])
     meta["nodata_count"] = int(mask.sum())
     return values, meta
@@ -80,18 +90,9 @@ def _heights(band, nodata) -> tuple[np.ndarray, np.ndarray]:
 
 def describe(path: Path) -> dict:
     """The meta of `read` plus ``shape`` and ``dtype``, without reading the cells."""
-    import rasterio
-    from rasterio.errors import NotGeoreferencedWarning, RasterioError
-
-    with _env(), warnings.catch_warnings():
-        warnings.simplefilter("ignore", NotGeoreferencedWarning)
-        try:
-            ds = rasterio.open(path)
-        except RasterioError as err:
-            raise ValueError(f"{path}: not a readable GeoTIFF ({_reason(err)})") from None
-        with ds:
-            meta = _describe(path, ds)
-            meta["shape"] = (ds.height, ds.width)
+    with _opened(path) as ds:
+        meta = _describe(path, ds)
+        meta["shape"] = (ds.height, ds.width)
     meta["dtype"] = np.dtype("float64" if meta["source_dtype"] == "float64" else "float32")
     meta["nodata_count"] = None  # unknown until every window is read
     return meta
