@@ -277,11 +277,32 @@ def _input_path(input_path, input_option) -> Path:
     return input_path if input_path is not None else input_option
 
 
-def _read(source: Path):
+def _read(source: Path, nodata=None):
     try:
-        return io.read_height_field(source)
+        z, meta = io.read_height_field(source)
     except (OSError, ValueError) as err:
         _fail(_os_message(err) if isinstance(err, OSError) else str(err))
+    return _with_nodata(z, meta, nodata)
+
+
+def _with_nodata(z, meta: dict, nodata):
+    """Cells equal to `nodata` (--nodata) become NaN, as a declared value's do."""
+    if nodata is None:
+        return z, meta
+    if z.dtype.kind in "iu" and not float(nodata).is_integer():
+        _fail(f"--nodata {nodata!r} cannot occur in {z.dtype} cells")
+    hit = z == nodata
+    if z.dtype.kind == "f":  # an odd value may be stored rounded to the file's precision
+        hit = hit | (z == z.dtype.type(nodata))
+    if type(z).__module__.split(".")[0] == "dask":
+        import dask.array as da
+
+        z = da.where(hit, _np.nan, z.astype(_np.float32 if z.dtype.itemsize < 8 else z.dtype))
+        count = None
+    else:
+        z = _np.where(hit, _np.nan, z.astype(_np.float32 if z.dtype.itemsize < 8 else z.dtype))
+        count = int(_np.isnan(z).sum())
+    return z, {**meta, "nodata": float(nodata), "nodata_count": count}
 
 
 def _crs_label(crs) -> str:
@@ -426,6 +447,13 @@ _quiet_option = click.option(
     "-q", "--quiet", is_flag=True, help="No progress bar (it shows on a terminal after 1 s)."
 )
 _overwrite_option = click.option("--overwrite", is_flag=True, help="Replace existing outputs.")
+_nodata_option = click.option(
+    "--nodata",
+    type=float,
+    default=None,
+    help="A height value that marks missing cells, for files that declare none (or "
+    "declare another): those cells become NaN, block nothing and stay NaN.",
+)
 _max_distance_option = click.option(
     "--max-distance",
     type=click.FloatRange(min=0.0, min_open=True),
@@ -490,9 +518,9 @@ def _stream_chunks(source, names, directions, chunks, workers, scheduler):
     return None
 
 
-def _read_chunked(source: Path, chunks: int):
+def _read_chunked(source: Path, chunks: int, nodata=None):
     try:
-        return io.open_chunked(source, chunks)
+        return _with_nodata(*io.open_chunked(source, chunks), nodata)
     except ImportError:
         _fail("streaming needs Dask: pip install 'hfao[dask]'")
     except (OSError, ValueError) as err:
@@ -677,6 +705,7 @@ def _write_streamed(source, out, outputs, write_metas, overwrite, quiet, threads
     help="Streaming without --max-distance: cells per side of the coarsened copy's "
     "blocks [default: from --near-distance and the field's size].",
 )
+@_nodata_option
 @_overwrite_option
 @_quiet_option
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary on stdout.")
@@ -703,6 +732,7 @@ def compute(
     scheduler,
     near_distance,
     coarsening,
+    nodata,
     overwrite,
     quiet,
     as_json,
@@ -761,7 +791,7 @@ def compute(
                     param_hint="'-o' / '--output'",
                 )
 
-    z, meta = _read(source) if chunk is None else _read_chunked(source, chunk)
+    z, meta = _read(source, nodata) if chunk is None else _read_chunked(source, chunk, nodata)
     read_done = time.perf_counter()
     grid = _grid_of(source, z, meta, cell_size)
     like = {"crs": meta.get("crs"), "transform": meta.get("transform")}
@@ -888,14 +918,15 @@ def compute(
     help="Quantities to estimate the memory for [default: svf].",
 )
 @_directions_option
+@_nodata_option
 @click.option("--json", "as_json", is_flag=True, help="Print the same as JSON.")
-def info(input_path, input_option, cell_size, quantities, directions, as_json):
+def info(input_path, input_option, cell_size, quantities, directions, nodata, as_json):
     """Print the size, CRS, cell size in metres, nodata and memory hfao would use
     for INPUT, without computing anything.
     """
     source = _input_path(input_path, input_option)
     names = tuple(dict.fromkeys(n for group in quantities for n in group)) or ("svf",)
-    z, meta = _read(source)
+    z, meta = _read(source, nodata)
     crs, transform, geographic, dx, dy = _grid_of(source, z, meta, cell_size)
     finite = _np.isfinite(z)
     nan_cells = int(z.size - finite.sum()) if z.dtype.kind == "f" else 0
@@ -998,6 +1029,7 @@ def info(input_path, input_option, cell_size, quantities, directions, as_json):
 @_threads_option
 @_max_distance_option
 @_boundary_option
+@_nodata_option
 @_overwrite_option
 @_quiet_option
 def preview_command(
@@ -1015,6 +1047,7 @@ def preview_command(
     threads,
     max_distance,
     boundary,
+    nodata,
     overwrite,
     quiet,
 ):
@@ -1032,7 +1065,7 @@ def preview_command(
     if output.exists() and not overwrite:
         _fail(f"{output}: already exists (use --overwrite to replace it)")
     _backend_name(backend)
-    z, meta = _read(source)
+    z, meta = _read(source, nodata)
     grid = _grid_of(source, z, meta, cell_size)
     crs, transform, geographic, dx, dy = grid
     names = () if light == "none" else (light,)

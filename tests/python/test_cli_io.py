@@ -194,3 +194,32 @@ def test_max_distance_and_boundary_reach_the_computation(run, tmp_path):
 def test_bad_radius_or_boundary_is_a_usage_error(run, bad):
     result = run("compute", "-i", MINNESOTA, "-o", "x.tif", *bad)
     assert result.exit_code == 2 and "Traceback" not in result.output
+
+
+@pytest.mark.parametrize("stream", [False, True])
+def test_nodata_option_marks_cells_of_a_file_that_declares_none(run, tmp_path, stream):
+    pytest.importorskip("dask") if stream else None
+    z = (np.arange(150 * 140, dtype=np.float32).reshape(150, 140) % 37) / 4
+    z[70:74, 60:65] = -9999.0  # an undeclared void, across a tile seam when streamed
+    np.save(tmp_path / "dem.npy", z)
+    extra = ("--chunks", 64, "--max-distance", 5) if stream else ()
+    result = run("compute", "-i", "dem.npy", "-o", "svf.npy", "--quantity", "svf",
+                 "--directions", 8, "--nodata", -9999, "--json", "-q", *extra)  # fmt: skip
+    assert result.exit_code == 0, result.output
+    svf = np.load(tmp_path / "svf.npy", allow_pickle=False)
+    void = z == -9999.0
+    assert np.isnan(svf[void]).all() and np.isfinite(svf[~void]).all()
+    want = z.copy()
+    want[void] = np.nan
+    kw = dict(directions=8, max_distance=5.0 if stream else None, backend="cpu")
+    np.testing.assert_allclose(svf, hfao.sky_view_factor(want, **kw), atol=1e-6)
+    info = run("info", "dem.npy", "--nodata", -9999, "--cell-size", 1)
+    assert "20 cells" in info.output, info.output
+
+
+def test_nodata_that_cannot_occur_in_integer_cells_is_refused(run, tmp_path):
+    from PIL import Image
+
+    Image.fromarray(np.zeros((8, 8), np.uint16)).save(tmp_path / "h.png")
+    result = run("compute", "-i", "h.png", "-o", "ao.npy", "--nodata", 0.5)
+    assert result.exit_code == 2 and "--nodata" in result.output
