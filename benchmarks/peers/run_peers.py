@@ -446,7 +446,8 @@ def work(peer: Peer, shape, directions, radius):
     rows, cols = shape
     steps = math.hypot(rows, cols) if radius is None else min(radius, math.hypot(rows, cols))
     if peer.padded and radius is not None:
-        rows, cols = rows + 2 * radius, cols + 2 * radius
+        # The padded field is R wider on each side and its rays always take R steps.
+        rows, cols, steps = rows + 2 * radius, cols + 2 * radius, radius
     return rows * cols * directions * max(steps, 1.0)
 
 
@@ -732,6 +733,26 @@ def main() -> None:
     for name, why in {**absent, **NOT_RUN}.items():
         print(f"not run: {name}: {why}")
 
+    meta = machine()
+    meta.update(
+        command=" ".join([Path(sys.executable).name, *sys.argv]),
+        versions=versions,
+        not_run={**absent, **NOT_RUN},
+        definitions={q: text for q, (_, text) in DERIVED.items()},
+    )
+    header = (
+        f"{meta['date']}, commit {meta['commit']}, {meta['nproc']} CPUs ({meta['cpu']}), "
+        f"Python {meta['python']}\n\nCommand: `{meta['command']}`\n\nTools: "
+        + ", ".join(f"{t} {v}" for t, v in versions.items())
+        + "\n\nNot run: "
+        + "; ".join(f"{k}: {v}" for k, v in meta["not_run"].items())
+        + "\n\n"
+    )
+
+    def write(rows):  # after every case, so a run stopped part-way keeps its tables
+        (args.out / "results.md").write_text(header + markdown(rows))
+        (args.out / "results.json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=1))
+
     image_dem, image_d, image_r = args.image.split(":")
     rates, rows, images = {}, [], {}
     for dem in args.dems:
@@ -742,27 +763,10 @@ def main() -> None:
             for r in radii:
                 keep = images if (dem, str(d), str(r)) == (image_dem, image_d, image_r) else None
                 rows += run_case(dem, z, cell, d, r, tools, args, rates, keep)
+                write(rows)
 
-    meta = machine()
-    meta.update(
-        command=" ".join([Path(sys.executable).name, *sys.argv]),
-        versions=versions,
-        not_run={**absent, **NOT_RUN},
-        definitions={q: text for q, (_, text) in DERIVED.items()},
-    )
-    table = markdown(rows)
-    header = (
-        f"{meta['date']}, commit {meta['commit']}, {meta['nproc']} CPUs ({meta['cpu']}), "
-        f"Python {meta['python']}\n\nCommand: `{meta['command']}`\n\nTools: "
-        + ", ".join(f"{t} {v}" for t, v in versions.items())
-        + "\n\nNot run: "
-        + "; ".join(f"{k}: {v}" for k, v in meta["not_run"].items())
-        + "\n\n"
-    )
-    (args.out / "results.md").write_text(header + table)
-    (args.out / "results.json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=1))
     print()
-    print(header + table)
+    print(header + markdown(rows))
     dem_for_plot = next((d for d in args.dems if d in ("swiss", "slovenia1024")), args.dems[-1])
     plot_times(rows, args.out / "time_vs_radius.png", dem_for_plot, args.directions[0])
     if images:
