@@ -60,12 +60,10 @@ def centre(result: dict, pad: tuple, shape: tuple) -> dict:
         return result
     r, c = pad
     rows, cols = shape
+    window = (slice(r, r + rows), slice(c, c + cols))
     out = {}
     for key, value in result.items():
-        if value.ndim == 3 and value.shape[-1] == 3 and key == "bent_normals":
-            out[key] = value[r : r + rows, c : c + cols, :].copy()
-        elif value.ndim == 3:  # horizon: (directions, rows, cols)
-            out[key] = value[:, r : r + rows, c : c + cols].copy()
-        else:
-            out[key] = value[r : r + rows, c : c + cols].copy()
+        # Bent normals are (rows, cols, 3); the others (rows, cols) or (D, rows, cols).
+        index = (*window, slice(None)) if key == "bent_normals" else (..., *window)
+        out[key] = value[index].copy()
     return out

@@ -294,14 +294,15 @@ def _with_nodata(z, meta: dict, nodata):
     hit = z == nodata
     if z.dtype.kind == "f":  # an odd value may be stored rounded to the file's precision
         hit = hit | (z == z.dtype.type(nodata))
-    if type(z).__module__.split(".")[0] == "dask":
+    heights = z.astype(_np.float64 if z.dtype == _np.float64 else _np.float32)
+    lazy = type(z).__module__.split(".")[0] == "dask"
+    if lazy:
         import dask.array as da
 
-        z = da.where(hit, _np.nan, z.astype(_np.float32 if z.dtype.itemsize < 8 else z.dtype))
-        count = None
+        z = da.where(hit, _np.nan, heights)
     else:
-        z = _np.where(hit, _np.nan, z.astype(_np.float32 if z.dtype.itemsize < 8 else z.dtype))
-        count = int(_np.isnan(z).sum())
+        z = _np.where(hit, _np.nan, heights)
+    count = None if lazy else int(_np.isnan(z).sum())
     return z, {**meta, "nodata": float(nodata), "nodata_count": count}
 
 

@@ -57,16 +57,19 @@ struct WindowedHull {
         if (length <= 0) return;
         const Index c = static_cast<Index>(p);
         const M all = L::lane_range(0, L::kWidth - 1);
-        const Index slot = c % length;
+        Index slot;           // c % length, counted down from the block's top
         if (block_top < 0) {  // the first block: nothing beyond it yet
+            slot = c % length;
             for (Index j = 0; j < length; ++j)
                 L::write_slot(samples, j, all, L::splat(-1.0f), L::splat(NAN));
-            block_top = (c / length) * length + length - 1;
-        } else if (c % length == length - 1) {
+            block_top = c - slot + length - 1;
+        } else if (c == block_top - length) {  // a new block
+            slot = length - 1;
             rebuild_far(c);
             near.clear();
             block_top = c;
         } else {
+            slot = c - (block_top - length + 1);
             undo_farthest(slot);
         }
         L::write_slot(samples, slot, all, L::splat(0.0f), L::select(valid, z, L::splat(NAN)));
