@@ -54,7 +54,7 @@ if(HFAO_CUDA AND CMAKE_CUDA_COMPILER)
   endif()
   enable_language(CUDA)
   find_package(CUDAToolkit REQUIRED)
-  add_library(hfao_cuda STATIC src/cuda/compute_cuda.cu)
+  add_library(hfao_cuda STATIC src/cuda/compute_cuda.cu src/cuda/gl_interop.cu)
   set_target_properties(hfao_cuda PROPERTIES CUDA_STANDARD 17 POSITION_INDEPENDENT_CODE ON)
   # No FMA contraction (closer to the CPU's results); approximate division and square
   # root (2 ulp; the CUDA = CPU test holds at 1e-5).

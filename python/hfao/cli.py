@@ -1111,6 +1111,152 @@ def preview_command(
 preview_command.name = "preview"
 
 
+class _Size(click.ParamType):
+    """``WxH`` in pixels."""
+
+    name = "WxH"
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, tuple):
+            return value
+        parts = str(value).lower().split("x")
+        try:
+            w, h = (int(p) for p in parts)
+        except ValueError:
+            self.fail(f"{value!r} is not WIDTHxHEIGHT, e.g. 1280x720", param, ctx)
+        if not (16 <= w <= 16384 and 16 <= h <= 16384):
+            self.fail(f"{value!r}: width and height must be 16..16384 pixels", param, ctx)
+        return w, h
+
+
+def _view_field(input_path, cell_size, max_size: int):
+    """Heights, cell size and a label for `hfao view`: the demo tile without INPUT;
+    a field over `max_size` cells a side is averaged down (only for showing)."""
+    if input_path is None:
+        z, meta = io.load_demo()
+        return z, meta["cell_size"], "demo terrain"
+    z, meta = _read(input_path)
+    _, _, _, dx, dy = _grid_of(input_path, z, meta, cell_size)
+    cell = (float(dx.mean()), float(dy.mean()))
+    factor = -(-max(z.shape) // max_size)
+    if factor > 1:
+        rows, cols = (z.shape[0] // factor) * factor, (z.shape[1] // factor) * factor
+        blocks = z[:rows, :cols].astype(_np.float32).reshape(rows // factor, factor, cols // factor, factor)
+        z = blocks.mean(axis=(1, 3))  # a block with nodata stays nodata
+        cell = (cell[0] * factor, cell[1] * factor)
+        click.echo(f"hfao: {input_path}: shown averaged {factor} x {factor} (--max-size {max_size})", err=True)
+    return z, cell, str(input_path)
+
+
+def _write_view_outputs(viewer, screenshot, stats_path, overwrite) -> None:
+    if screenshot is not None:
+        try:
+            preview.save_png(screenshot, viewer.renderer.screenshot(), overwrite=overwrite)
+        except FileExistsError:
+            _fail(f"{screenshot}: already exists (use --overwrite to replace it)")
+        except OSError as err:
+            _fail(f"cannot write {screenshot}: {_os_message(err)}", _EXIT_FAILURE)
+    if stats_path is not None:
+        text = (json.dumps(viewer.stats(), indent=2) + "\n").encode()
+        try:
+            io.atomic_write(stats_path, lambda f: f.write(text), overwrite=overwrite)
+        except FileExistsError:
+            _fail(f"{stats_path}: already exists (use --overwrite to replace it)")
+        except OSError as err:
+            _fail(f"cannot write {stats_path}: {_os_message(err)}", _EXIT_FAILURE)
+
+
+@cli.command(short_help="Show a height field lit by hfao, live (or headless).")
+@click.argument("input_path", metavar="[INPUT]", required=False,
+                type=click.Path(dir_okay=False, path_type=Path))  # fmt: skip
+@click.option("--quantity", type=click.Choice(("ao", "svf", "openness", "shadow", "bent_normals")),
+              default="ao", show_default=True, help="The sky light shown (keys 1-5 switch).")  # fmt: skip
+@click.option("--directions", type=click.IntRange(4, 256), default=64, show_default=True,
+              help="Azimuths of the sky light ([ and ] halve and double).")  # fmt: skip
+@click.option("--sun-azimuth-deg", type=float, default=315.0, show_default=True,
+              help="Sun direction, degrees clockwise from north (arrow keys move it).")  # fmt: skip
+@click.option("--sun-elevation-deg", type=click.FloatRange(0.0, 90.0), default=30.0,
+              show_default=True, help="Sun elevation, degrees.")  # fmt: skip
+@click.option("--sun-radius-deg", type=click.FloatRange(0.0, 10.0), default=0.5,
+              show_default=True, help="Angular radius of the sun disk (0: hard shadows).")  # fmt: skip
+@click.option("--animate", is_flag=True, help="Deform the field every frame (travelling waves).")
+@click.option("--offscreen", is_flag=True, help="Headless (EGL): no window.")
+@click.option("--frames", type=click.IntRange(min=1), default=None,
+              help="Stop after N frames [default: 1 offscreen; a window runs until closed].")  # fmt: skip
+@click.option("--size", type=_Size(), default="1280x720", show_default=True,
+              help="Drawing size in pixels.")  # fmt: skip
+@click.option("--screenshot", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="PNG of the last frame.")  # fmt: skip
+@click.option("--stats", "stats_path", type=click.Path(dir_okay=False, path_type=Path),
+              default=None, help="JSON of frame rate and the time per phase.")  # fmt: skip
+@click.option("--exaggeration", type=click.FloatRange(min=0.0, min_open=True), default=None,
+              help="Vertical exaggeration of the drawn mesh; the lighting stays physical "
+              "[default: 1, up to 5 for flat fields].")  # fmt: skip
+@click.option("--mesh", "mesh_cells", type=click.IntRange(2, 8192), default=1024,
+              show_default=True, help="Most mesh quads along the longer side.")  # fmt: skip
+@click.option("--max-size", type=click.IntRange(16, 16384), default=4096, show_default=True,
+              help="Fields larger than this a side are shown averaged down.")  # fmt: skip
+@_cell_size_option
+@_z_scale_option
+@_backend_option
+@_overwrite_option
+def view(input_path, quantity, directions, sun_azimuth_deg, sun_elevation_deg, sun_radius_deg,
+         animate, offscreen, frames, size, screenshot, stats_path, exaggeration, mesh_cells,
+         max_size, cell_size, z_scale, backend, overwrite):  # fmt: skip
+    """Show INPUT (default: the shipped demo tile) as a terrain lit by hfao's sky
+    light and soft sun shadows, recomputed every frame. Drag to orbit, scroll to
+    zoom, right-drag to raise the terrain (shift: lower); keys: 1-5 quantity, [ ]
+    directions, arrows sun, w wireframe, a animation, h overlay, Esc quit.
+
+    \b
+    Examples:
+      hfao view dem.tif --animate
+      hfao view dem.tif --offscreen --frames 100 --screenshot shot.png --stats stats.json
+    """
+    _check_z_scale(z_scale)
+    for path in (screenshot, stats_path):
+        if path is not None and path.exists() and not overwrite:
+            _fail(f"{path}: already exists (use --overwrite to replace it)")
+    if screenshot is not None and screenshot.suffix.lower() != ".png":
+        raise click.BadParameter(f"{screenshot}: a screenshot is a .png", param_hint="'--screenshot'")
+    _backend_name(backend)
+    from . import viewer as _viewer
+
+    z, cell, label = _view_field(input_path, cell_size, max_size)
+    state = _viewer.ViewState(
+        quantity=quantity, directions=directions, sun_azimuth=sun_azimuth_deg % 360.0,
+        sun_elevation=sun_elevation_deg, sun_radius=sun_radius_deg, animate=animate,
+    )  # fmt: skip
+    options = dict(cell_size=cell, z_scale=z_scale, backend=backend, state=state, size=size,
+                   mesh_cells=mesh_cells, exaggeration=exaggeration)  # fmt: skip
+    result = {}
+
+    def finish(shown):  # while its GL context lives
+        _write_view_outputs(shown, screenshot, stats_path, overwrite)
+        result["stats"] = shown.stats()
+
+    try:
+        if offscreen:
+            shown = _viewer.render_offscreen(z, frames=frames or 1, **options)
+            try:
+                finish(shown)
+            finally:
+                shown.release()
+        else:
+            _viewer.run_window(z, frames=frames, title=f"hfao: {label}", on_close=finish, **options)
+    except RuntimeError as err:
+        _fail(str(err), _EXIT_FAILURE)
+    st = result["stats"]
+    ms = st["ms_median"]
+    click.echo(
+        f"{label}: {st['frames']} frames, {st['fps']:.1f} fps on {st['backend']}"
+        f"{' (CUDA-GL interop)' if st['interop'] else ''}; per frame (median) heights "
+        f"{ms['heights']:.2f} ms, lighting {ms['lighting']:.2f} ms, upload {ms['upload']:.2f} ms, "
+        f"draw {ms['draw']:.2f} ms",
+        err=True,
+    )
+
+
 def main(argv=None) -> None:
     """Console entry point (``hfao``)."""
     cli.main(args=argv, prog_name="hfao")

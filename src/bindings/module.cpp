@@ -287,6 +287,30 @@ NB_MODULE(_core, m) {
           "sun_visibility"_a.none(), "near_field"_a, "stream"_a = 0, "max_distance"_a = INFINITY,
           "min_distance"_a = 0.0, "placement"_a = Placement{0, 0, 0, 0}, "device_memory"_a = 0,
           "progress"_a = nb::none());
+    // CUDA–OpenGL interop for the viewer; handles and pointers as integers.
+    m.def(
+        "gl_register_buffer",
+        [](unsigned int buffer) { return reinterpret_cast<uintptr_t>(hfao::gl_register_buffer(buffer)); },
+        "gl_buffer"_a, "Register a GL buffer object with CUDA (its context current); a handle");
+    m.def(
+        "gl_map_buffer",
+        [](uintptr_t handle, uintptr_t stream) {
+            size_t bytes = 0;
+            void* ptr = hfao::gl_map_buffer(reinterpret_cast<void*>(handle),
+                                            reinterpret_cast<void*>(stream), &bytes);
+            return nb::make_tuple(reinterpret_cast<uintptr_t>(ptr), bytes);
+        },
+        "handle"_a, "stream"_a = 0, "Map a registered GL buffer: (device pointer, bytes)");
+    m.def(
+        "gl_unmap_buffer",
+        [](uintptr_t handle, uintptr_t stream) {
+            hfao::gl_unmap_buffer(reinterpret_cast<void*>(handle), reinterpret_cast<void*>(stream));
+        },
+        "handle"_a, "stream"_a = 0);
+    m.def(
+        "gl_unregister_buffer",
+        [](uintptr_t handle) { hfao::gl_unregister_buffer(reinterpret_cast<void*>(handle)); },
+        "handle"_a);
     m.def("cpu_lanes", &hfao::cpu_lanes, "limit"_a = 2,
           "The widest CPU lanes this processor runs: 0 scalar, 1 AVX2, 2 AVX-512");
     m.def("cuda_device_available", &hfao::cuda_device_available,

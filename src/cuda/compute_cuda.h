@@ -28,4 +28,12 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
 void compute_cuda_host(const HeightField& field, const Direction* directions, int n_directions,
                        const SweepOptions& options, const Outputs& outputs, CudaStats* stats);
 
+// CUDA–OpenGL interop (gl_interop.cu): a GL buffer object registered with CUDA and
+// mapped to a device pointer while CUDA writes into it. The GL context that owns the
+// buffer must be current on the calling thread; handles are cudaGraphicsResource*.
+void* gl_register_buffer(unsigned int gl_buffer);
+void* gl_map_buffer(void* resource, void* stream, size_t* bytes);  // the device pointer
+void gl_unmap_buffer(void* resource, void* stream);
+void gl_unregister_buffer(void* resource);
+
 }  // namespace hfao

@@ -22,4 +22,15 @@ void compute_cuda_host(const HeightField&, const Direction*, int, const SweepOpt
     absent();
 }
 
+void* gl_register_buffer(unsigned int) {
+    absent();
+    return nullptr;
+}
+void* gl_map_buffer(void*, void*, size_t*) {
+    absent();
+    return nullptr;
+}
+void gl_unmap_buffer(void*, void*) { absent(); }
+void gl_unregister_buffer(void*) { absent(); }
+
 }  // namespace hfao

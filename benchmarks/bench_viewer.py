@@ -1,0 +1,72 @@
+"""Viewer benchmark (issue 8): headless frames of a height field that changes every
+frame, lit by hfao every frame, drawn at 1280x720.
+
+    python benchmarks/bench_viewer.py [--sizes 1024 4096] [--directions 64]
+                                      [--frames 200] [--backend cuda] [--out DIR]
+
+Each frame: travelling waves added to the shipped LiDAR tile (mirrored to the size),
+AO (D directions) and the sun's soft shadow from hfao, upload (CUDA-GL interop on
+the GPU) and drawing through EGL. The GPU is synchronised between phases, so the
+split is real; frames/s is end to end, those waits included, after one warm-up
+frame. Prints Markdown; --out also writes JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+import hfao.io
+from hfao.viewer import ViewState, render_offscreen
+
+
+def field(size: int) -> np.ndarray:
+    z, _ = hfao.io.load_demo()
+    reps = -(-size // z.shape[0])
+    tile = np.block([[z, z[:, ::-1]], [z[::-1], z[::-1, ::-1]]])  # mirrored: no seams
+    return np.tile(tile, (reps, reps))[:size, :size].astype(np.float32)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--sizes", type=int, nargs="+", default=[1024, 4096])
+    p.add_argument("--directions", type=int, default=64)
+    p.add_argument("--frames", type=int, default=200)
+    p.add_argument("--backend", default="cuda")
+    p.add_argument("--quantity", default="ao")
+    p.add_argument("--size", default="1280x720")
+    p.add_argument("--out", type=Path)
+    args = p.parse_args(argv)
+    width, height = (int(v) for v in args.size.split("x"))
+    rows = []
+    for n in args.sizes:
+        state = ViewState(quantity=args.quantity, directions=args.directions, animate=True,
+                          overlay=False)  # fmt: skip
+        frames = args.frames if n <= 2048 else max(args.frames // 4, 10)
+        viewer = render_offscreen(field(n), frames=frames, size=(width, height),
+                                  backend=args.backend, state=state)  # fmt: skip
+        stats = viewer.stats()
+        viewer.release()
+        rows.append(stats)
+    print(f"GL renderer: {rows[0]['gl_renderer']}; {args.quantity} + soft sun shadow, "
+          f"{args.directions} directions, {width}x{height}, field changing every frame\n")  # fmt: skip
+    print("| field | backend | interop | frames | frames/s | heights ms | lighting ms "
+          "| upload ms | draw ms | frame ms |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for s in rows:
+        m = s["ms_median"]
+        print(f"| {s['field'][0]}² | {s['backend']} | {'yes' if s['interop'] else 'no'} "
+              f"| {s['frames']} | {s['fps']:.1f} | {m['heights']:.3f} | {m['lighting']:.2f} "
+              f"| {m['upload']:.3f} | {m['draw']:.3f} | {m['frame']:.2f} |")  # fmt: skip
+    if args.out:
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "bench_viewer.json").write_text(json.dumps(rows, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,311 @@
+"""The frame loop shared by the window and headless modes: heights, lighting,
+upload, draw, each timed (the GPU is synchronised between phases so the split is
+real; the frame rate includes those waits)."""
+
+from __future__ import annotations
+
+import statistics
+import time
+import warnings
+
+import numpy as np
+
+from .. import _backends
+from ._controls import Camera, ViewState, apply_key
+from ._lighting import Lighter
+from ._render import Renderer, _pack_light
+from ._terrain import Terrain
+
+PHASES = ("heights", "lighting", "upload", "draw", "frame")
+#: Animation time per frame in headless runs (fixed, so runs are reproducible).
+FRAME_SECONDS = 1.0 / 60.0
+#: Seconds between overlay refreshes (rasterising text each frame would cost more
+#: than drawing).
+OVERLAY_PERIOD = 0.5
+
+
+def _gl_module():
+    try:
+        import moderngl
+    except ImportError:
+        raise RuntimeError("the viewer needs moderngl: pip install 'hfao[viewer]'") from None
+    return moderngl
+
+
+def egl_context():
+    """A headless OpenGL 3.3 context through EGL (a GPU's driver, or Mesa's llvmpipe)."""
+    moderngl = _gl_module()
+    try:
+        return moderngl.create_context(standalone=True, backend="egl", require=330)
+    except Exception as err:  # moderngl/glcontext raise bare Exceptions
+        raise RuntimeError(
+            f"no OpenGL 3.3 context through EGL ({err}); install an EGL driver (a GPU's, or "
+            "Mesa's: Debian packages libegl1 libegl-mesa0 libgl1-mesa-dri)"
+        ) from None
+
+
+def auto_exaggeration(terrain: Terrain, cell_size: tuple, z_scale: float) -> float:
+    """A vertical exaggeration (1..5) that lifts a flat field's relief to a tenth of
+    its longer side, so that gentle terrain still reads as terrain."""
+    rows, cols = terrain.shape
+    extent = max(cols * cell_size[0], rows * cell_size[1])
+    return float(min(max(0.1 * extent / (terrain.relief * z_scale), 1.0), 5.0))
+
+
+class Viewer:
+    """One field on show: its terrain, lighting, renderer, camera and timings."""
+
+    def __init__(self, ctx, z, *, cell_size=(1.0, 1.0), z_scale: float = 1.0,
+                 backend: str = "auto", state: ViewState | None = None,
+                 size: tuple = (1280, 720), mesh_cells: int = 1024,
+                 exaggeration: float | None = None, camera: Camera | None = None):  # fmt: skip
+        self.ctx = ctx
+        self.gl_renderer = ctx.info.get("GL_RENDERER", "")
+        self.backend = _backends.resolve(backend)
+        self.xp = _backends.array_module(z)
+        if self.backend == "cuda" and self.xp is np:
+            import cupy
+
+            self.xp = cupy
+        self.terrain = Terrain(z, self.xp)
+        self.lighter = Lighter(self.backend, cell_size, z_scale)
+        if exaggeration is None:
+            exaggeration = auto_exaggeration(self.terrain, cell_size, z_scale)
+        self.renderer = Renderer(
+            ctx, self.terrain.shape, cell_size, z_scale, (self.terrain.low, self.terrain.high),
+            size, mesh_cells, exaggeration,
+        )  # fmt: skip
+        self.camera = camera or Camera()
+        self.state = state or ViewState()
+        self.times = {phase: [] for phase in PHASES}
+        self.interop, self.interop_error = None, None
+        if self.backend == "cuda":
+            self._link_buffers()
+        self._text, self._text_time = None, -1e9
+
+    def _link_buffers(self) -> None:
+        from ._interop import DeviceBuffer
+
+        buffers = self.renderer.device_buffers()
+        try:
+            self.interop = tuple(DeviceBuffer(b) for b in buffers)
+        except RuntimeError as err:  # e.g. the GL context is Mesa's, not the GPU's
+            self.interop_error = str(err)
+            warnings.warn(
+                f"CUDA-GL interop unavailable ({err}); results go through host memory",
+                RuntimeWarning,
+                stacklevel=3,
+            )
+
+    # -- one frame ----------------------------------------------------------------
+
+    def _sync(self) -> None:
+        if self.xp is not np:
+            self.xp.cuda.get_current_stream().synchronize()
+
+    def frame(self, seconds: float) -> None:
+        """Update, light, upload and draw one frame at animation time `seconds`."""
+        with self.ctx:  # current on this thread, whichever viewer drew last
+            self._frame(seconds)
+
+    def _frame(self, seconds: float) -> None:
+        t0 = time.perf_counter()
+        self.terrain.update(seconds if self.state.animate else None)
+        self._sync()
+        t1 = time.perf_counter()
+        light = self.lighter(self.terrain.heights, self.state)
+        self._sync()
+        t2 = time.perf_counter()
+        self._upload(light)
+        self.ctx.finish()
+        t3 = time.perf_counter()
+        self.renderer.draw(self.camera, self.state, self._overlay_text() if self.state.overlay else None)
+        self.ctx.finish()
+        t4 = time.perf_counter()
+        for phase, dt in zip(PHASES, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t4 - t0)):
+            self.times[phase].append(dt)
+
+    def _upload(self, light: dict) -> None:
+        heights = self.terrain.heights
+        if self.interop is not None:
+            height_buffer, light_buffer = self.interop
+            with height_buffer.mapped(heights.shape) as h:
+                h[...] = heights
+            with light_buffer.mapped((*heights.shape, 4)) as packed:
+                _pack_light(light, self.xp, packed)
+            self.renderer.upload_from_buffers(height_buffer.buffer, light_buffer.buffer)
+            return
+        if self.xp is not np:  # CUDA without interop: through the host, said in the stats
+            heights = heights.get()
+            light = {k: (v.get() if v is not None else None) for k, v in light.items()}
+        self.renderer.upload(heights, light)
+
+    def _overlay_text(self) -> str:
+        now = time.perf_counter()
+        if self._text is None or now - self._text_time > OVERLAY_PERIOD:
+            ms = {p: 1e3 * statistics.fmean(t[-30:]) if t else 0.0 for p, t in self.times.items()}
+            s = self.state
+            rows, cols = self.terrain.shape
+            path = "CUDA, GL interop" if self.interop else self.backend.upper()
+            self._text = (
+                f"hfao {path}   {cols} x {rows}   {s.quantity}, {s.directions} directions\n"
+                f"frame {ms['frame']:.2f} ms ({1e3 / ms['frame'] if ms['frame'] else 0:.0f} fps)"
+                f"   lighting {ms['lighting']:.2f} ms   draw {ms['draw']:.2f} ms\n"
+                f"sun {s.sun_azimuth:.0f} deg az, {s.sun_elevation:.0f} deg el   h: help"
+            )
+            self._text_time = now
+        return self._text
+
+    def press(self, key: str) -> None:
+        if key == "r":
+            self.camera = Camera()
+        else:
+            self.state = apply_key(self.state, key)
+
+    def brush(self, x: float, y: float, lower: bool = False) -> bool:
+        """Raise (or lower) the terrain under pixel (x, y); False when off the field."""
+        hit = self.renderer.pick(x, y)
+        if hit is None:
+            return False
+        radius = max(self.terrain.shape) / 40.0
+        amount = (-1.0 if lower else 1.0) * 0.01 * self.terrain.relief
+        self.terrain.brush(*hit, radius, amount)
+        return True
+
+    def stats(self, warmup: int = 1) -> dict:
+        """Frame rate and per-phase medians (ms), the first `warmup` frames left out."""
+        frames = len(self.times["frame"])
+        used = {p: t[warmup:] if frames > warmup else t for p, t in self.times.items()}
+        total = sum(used["frame"])
+        rows, cols = self.terrain.shape
+        return {
+            "backend": self.backend,
+            "interop": self.interop is not None,
+            "interop_error": self.interop_error,
+            "gl_renderer": self.gl_renderer,
+            "field": [rows, cols],
+            "size": list(self.renderer.size),
+            "triangles": self.renderer.triangles,
+            "quantity": self.state.quantity,
+            "directions": self.state.directions,
+            "animate": self.state.animate,
+            "frames": frames,
+            "warmup_frames": min(warmup, frames - 1) if frames > 1 else 0,
+            "seconds": total,
+            "fps": len(used["frame"]) / total if total > 0 else None,
+            "ms_median": {p: 1e3 * statistics.median(t) for p, t in used.items() if t},
+            "ms_mean": {p: 1e3 * statistics.fmean(t) for p, t in used.items() if t},
+        }
+
+    def release(self) -> None:
+        """Unregister the interop buffers (needs the GL context; done before it goes)."""
+        with self.ctx:
+            for link in self.interop or ():
+                link.release()
+        self.interop = None
+
+
+def render_offscreen(z, *, frames: int = 1, **viewer_options) -> Viewer:
+    """Draw `frames` frames headless (EGL) and return the viewer, whose
+    `renderer.screenshot()` and `stats()` tell the result. Keywords as `Viewer`'s."""
+    if frames < 1:
+        raise ValueError(f"frames must be >= 1, got {frames}")
+    viewer = Viewer(egl_context(), z, **viewer_options)
+    try:
+        for i in range(frames):
+            viewer.frame(i * FRAME_SECONDS)
+    except BaseException:
+        viewer.release()
+        raise
+    return viewer
+
+
+#: GLFW key codes -> the names `apply_key` knows (filled when glfw is imported).
+def _key_names(glfw) -> dict:
+    names = {
+        glfw.KEY_LEFT: "left", glfw.KEY_RIGHT: "right", glfw.KEY_UP: "up", glfw.KEY_DOWN: "down",
+        glfw.KEY_SPACE: "space", glfw.KEY_ESCAPE: "escape", glfw.KEY_LEFT_BRACKET: "[",
+        glfw.KEY_RIGHT_BRACKET: "]",
+    }  # fmt: skip
+    for ch in "qwahr12345":
+        names[getattr(glfw, f"KEY_{ch.upper()}")] = ch
+    return names
+
+
+def run_window(z, *, frames: int | None = None, title: str = "hfao", on_close=None,
+               **viewer_options) -> Viewer:  # fmt: skip
+    """Open a window and run until it is closed (or Esc, or `frames` frames).
+    `on_close(viewer)` runs before the window goes (e.g. to take a screenshot)."""
+    try:
+        import glfw
+    except ImportError:
+        raise RuntimeError("the viewer window needs glfw: pip install 'hfao[viewer]'") from None
+    moderngl = _gl_module()
+    with warnings.catch_warnings():  # glfw warns, then returns False: the error below says it
+        warnings.simplefilter("ignore")
+        opened = glfw.init()
+    if not opened:
+        raise RuntimeError("cannot open a window (no display?); use --offscreen for headless runs")
+    try:
+        size = viewer_options.pop("size", (1280, 720))
+        glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, 3)
+        glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
+        glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
+        glfw.window_hint(glfw.OPENGL_FORWARD_COMPAT, True)
+        window = glfw.create_window(size[0], size[1], title, None, None)
+        if not window:
+            raise RuntimeError("cannot create an OpenGL 3.3 window; use --offscreen")
+        glfw.make_context_current(window)
+        glfw.swap_interval(0)  # the frame rate shown is hfao's, not the display's
+        ctx = moderngl.create_context(require=330)
+        viewer = Viewer(ctx, z, size=glfw.get_framebuffer_size(window), **viewer_options)
+        _drive(glfw, window, viewer, frames)
+        if on_close is not None:
+            on_close(viewer)
+        viewer.release()
+        return viewer
+    finally:
+        glfw.terminate()
+
+
+def _drive(glfw, window, viewer: Viewer, frames: int | None) -> None:
+    keys = _key_names(glfw)
+    last = {"cursor": None}
+
+    def on_key(_w, key, _scancode, action, _mods):
+        if action in (glfw.PRESS, glfw.REPEAT) and key in keys:
+            viewer.press(keys[key])
+
+    def on_scroll(_w, _dx, dy):
+        viewer.camera.zoom(dy)
+
+    glfw.set_key_callback(window, on_key)
+    glfw.set_scroll_callback(window, on_scroll)
+    start, paused_at, shown = time.perf_counter(), 0.0, 0
+    while not glfw.window_should_close(window) and not viewer.state.quit:
+        glfw.poll_events()
+        x, y = glfw.get_cursor_pos(window)
+        ww, _ = glfw.get_window_size(window)
+        fw, _ = glfw.get_framebuffer_size(window)
+        ratio = fw / ww if ww else 1.0
+        if glfw.get_mouse_button(window, glfw.MOUSE_BUTTON_LEFT) == glfw.PRESS and last["cursor"]:
+            viewer.camera.orbit(x - last["cursor"][0], y - last["cursor"][1])
+        if glfw.get_mouse_button(window, glfw.MOUSE_BUTTON_RIGHT) == glfw.PRESS:
+            shift = glfw.get_key(window, glfw.KEY_LEFT_SHIFT) == glfw.PRESS
+            viewer.brush(x * ratio, y * ratio, lower=shift)
+        last["cursor"] = (x, y)
+        now = time.perf_counter() - start
+        if viewer.state.paused:
+            start += now - paused_at
+            now = paused_at
+        paused_at = now
+        size = glfw.get_framebuffer_size(window)
+        if tuple(size) != viewer.renderer.size and min(size) > 0:
+            viewer.renderer.resize(size)
+        viewer.frame(now)
+        fb = viewer.renderer.framebuffer
+        viewer.ctx.copy_framebuffer(viewer.ctx.screen, fb)
+        glfw.swap_buffers(window)
+        shown += 1
+        if frames is not None and shown >= frames:
+            break

@@ -1,0 +1,393 @@
+"""The live viewer (issue 8): headless renders through EGL (Mesa's llvmpipe on a
+machine without a GPU) and the interactive parts without a window.
+
+CI sets HFAO_REQUIRE_GL=1, so a missing EGL driver fails there instead of skipping.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+
+import numpy as np
+import pytest
+
+from hfao.cli import main
+from hfao.viewer import MODES, Camera, ViewState, apply_key, render_offscreen
+from hfao.viewer._lighting import quantities
+from hfao.viewer._render import BACKGROUND, grid_mesh
+from hfao.viewer._terrain import Terrain
+
+moderngl = pytest.importorskip("moderngl")
+
+TOP_DOWN = dict(yaw=180.0, pitch=89.9, distance=2.9)
+SIZE = (320, 240)
+
+
+@pytest.fixture(scope="module")
+def gl():
+    """Skip (or fail, under HFAO_REQUIRE_GL) where no EGL context can be made."""
+    from hfao.viewer._session import egl_context
+
+    try:
+        ctx = egl_context()
+    except RuntimeError as err:
+        if os.environ.get("HFAO_REQUIRE_GL"):
+            raise
+        pytest.skip(str(err))
+    ctx.release()
+
+
+def waves_field(rows=96, cols=160, amplitude=20.0):
+    """Ridges along the rows at columns 20 and 100, valleys at 60 and 140."""
+    col = np.arange(cols)
+    return np.repeat((amplitude * np.sin(2 * np.pi * col / 80))[None, :], rows, 0).astype(np.float32)
+
+
+def render(z, state=None, camera=None, frames=1, **kw):
+    kw.setdefault("backend", "cpu")
+    viewer = render_offscreen(
+        z, frames=frames, size=SIZE, state=state or ViewState(directions=16, overlay=False),
+        camera=camera or Camera(**TOP_DOWN), exaggeration=1.0, **kw,
+    )  # fmt: skip
+    return viewer
+
+
+def patch(image, xy, half=4):
+    x, y = (int(round(v)) for v in xy)
+    return image[y - half : y + half + 1, x - half : x + half + 1].astype(float).mean()
+
+
+def pixel_of(viewer, z, row, col):
+    return viewer.renderer.project(viewer.renderer.world_point(row, col, float(z[row, col])))
+
+
+# -- headless renders ---------------------------------------------------------------
+
+
+def test_render_shows_the_terrain_darker_in_a_valley_than_on_a_ridge(gl):
+    z = waves_field()
+    # The sun high in the north, along the valleys: floor and crest, both flat, get
+    # the same direct light, so only the sky light (AO) can tell them apart.
+    state = ViewState(directions=16, sun_azimuth=0.0, sun_elevation=60.0, overlay=False)
+    viewer = render(z, state)
+    image = viewer.renderer.screenshot()
+    viewer.release()
+    assert image.shape == (SIZE[1], SIZE[0], 3)
+    background = np.round(np.array(BACKGROUND) * 255)
+    terrain = np.abs(image.astype(float) - background).max(axis=2) > 8
+    assert terrain.mean() > 0.3, "the terrain covers too little of the picture"
+    assert image.std() > 5, "the picture is blank"
+    ridge = patch(image, pixel_of(viewer, z, 48, 20))
+    valley = patch(image, pixel_of(viewer, z, 48, 60))
+    assert valley < ridge - 15, (valley, ridge)
+
+
+def test_ao_shading_follows_hfao(gl):
+    """Where hfao's AO is lower the picture is darker, in proportion (same normal)."""
+    z = waves_field()
+    state = ViewState(directions=16, sun_azimuth=0.0, sun_elevation=60.0, overlay=False)
+    viewer = render(z, state)
+    image = viewer.renderer.screenshot()
+    light = viewer.lighter(viewer.terrain.heights, state)
+    viewer.release()
+    ao = light["sky"]
+    for col in (60, 140):  # valley floors: flat, lit alike by the sun
+        ratio = patch(image, pixel_of(viewer, z, 48, col)) / patch(image, pixel_of(viewer, z, 48, 20))
+        expected = (0.62 * ao[48, col] + 0.5 * math.sin(math.radians(60))) / (
+            0.62 * ao[48, 20] + 0.5 * math.sin(math.radians(60))
+        )
+        assert ratio == pytest.approx(expected, abs=0.03)
+
+
+def test_shadow_mode_darkens_the_ground_behind_a_block(gl):
+    z = np.zeros((96, 96), np.float32)
+    z[40:56, 40:56] = 15.0  # a block; the sun low in the east casts its shadow west
+    state = ViewState(quantity="shadow", sun_azimuth=90.0, sun_elevation=20.0, sun_radius=0.0,
+                      overlay=False)  # fmt: skip
+    viewer = render(z, state)
+    image = viewer.renderer.screenshot()
+    viewer.release()
+    west = patch(image, pixel_of(viewer, z, 48, 30), 2)  # 10 cells behind: in shadow (41 long)
+    east = patch(image, pixel_of(viewer, z, 48, 66), 2)
+    assert west < 0.5 * east, (west, east)
+
+
+def test_nodata_cells_are_holes(gl):
+    z = waves_field()
+    z[30:60, 70:110] = np.nan
+    viewer = render(z)
+    image = viewer.renderer.screenshot()
+    hole = patch(image, pixel_of(viewer, np.nan_to_num(z), 45, 90), 2)
+    ground = patch(image, pixel_of(viewer, z, 45, 20), 2)
+    viewer.release()
+    assert hole == pytest.approx(np.mean(BACKGROUND) * 255, abs=3)
+    assert abs(ground - hole) > 20
+
+
+def test_animation_changes_the_picture_and_still_frames_do_not(gl):
+    z = waves_field()
+    animated = ViewState(directions=16, animate=True, overlay=False)
+    viewers = [render(z, frames=1), render(z, frames=3), render(z, animated, frames=1),
+               render(z, animated, frames=3)]  # fmt: skip
+    still_1, still_3, moving_1, moving_3 = (v.renderer.screenshot() for v in viewers)
+    for v in viewers:
+        v.release()
+    assert np.array_equal(still_1, still_3), "a still field changed between frames"
+    assert np.abs(moving_1.astype(int) - moving_3).max() > 10, "the animation changed nothing"
+    assert not np.array_equal(viewers[3].terrain.heights, viewers[3].terrain.base)
+    assert np.array_equal(viewers[3].terrain.base, z)
+
+
+def test_pick_finds_the_cell_under_a_pixel(gl):
+    z = waves_field()
+    # From the south, along the ridges: no point below is hidden behind one.
+    viewer = render(z, camera=Camera(yaw=180.0, pitch=35.0, distance=2.6))
+    for row, col in ((20, 30), (70, 120), (48, 80)):
+        hit = viewer.renderer.pick(*pixel_of(viewer, z, row, col))
+        assert hit is not None
+        assert hit == pytest.approx((row, col), abs=1.5)
+    assert viewer.renderer.pick(2, 2) is None  # the sky corner
+    viewer.release()
+
+
+def test_brush_under_the_cursor_raises_the_terrain(gl):
+    z = waves_field()
+    viewer = render(z)
+    x, y = pixel_of(viewer, z, 48, 60)
+    assert viewer.brush(x, y)
+    raised = viewer.terrain.base - z
+    viewer.release()
+    peak = np.unravel_index(np.argmax(raised), raised.shape)
+    assert abs(peak[0] - 48) <= 2 and abs(peak[1] - 60) <= 2
+    assert raised.max() > 0 and raised.min() == 0.0
+
+
+def test_stats_report_the_phases(gl):
+    viewer = render(waves_field(), frames=3)
+    stats = viewer.stats()
+    viewer.release()
+    assert stats["frames"] == 3 and stats["warmup_frames"] == 1
+    assert stats["backend"] == "cpu" and stats["interop"] is False
+    assert set(stats["ms_median"]) == {"heights", "lighting", "upload", "draw", "frame"}
+    phases = sum(stats["ms_median"][p] for p in ("heights", "lighting", "upload", "draw"))
+    assert stats["ms_median"]["frame"] == pytest.approx(phases, rel=0.2)
+    assert stats["fps"] > 0
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_every_mode_draws(gl, mode):
+    viewer = render(waves_field(48, 64), ViewState(quantity=mode, directions=8, overlay=True))
+    image = viewer.renderer.screenshot()
+    viewer.release()
+    assert image.std() > 5
+
+
+def test_wireframe_draws_lines(gl):
+    z = waves_field()
+    solid = render(z)
+    wire = render(z, ViewState(directions=16, wireframe=True, overlay=False))
+    a, b = solid.renderer.screenshot(), wire.renderer.screenshot()
+    solid.release(), wire.release()
+    assert np.abs(a.astype(int) - b).mean() > 5
+
+
+# -- the command line -------------------------------------------------------------------
+
+
+def test_cli_offscreen_writes_screenshot_and_stats(gl, tmp_path, capsys):
+    src = tmp_path / "z.npy"
+    np.save(src, waves_field())
+    shot, stats = tmp_path / "shot.png", tmp_path / "stats.json"
+    args = [
+        "view", str(src), "--offscreen", "--frames", "2", "--size", "200x120", "--directions", "8",
+        "--backend", "cpu", "--screenshot", str(shot), "--stats", str(stats), "--animate",
+    ]  # fmt: skip
+    with pytest.raises(SystemExit) as done:
+        main(args)
+    assert done.value.code == 0
+    from PIL import Image
+
+    assert Image.open(shot).size == (200, 120)
+    report = json.loads(stats.read_text())
+    assert report["frames"] == 2 and report["animate"] and report["size"] == [200, 120]
+    assert "fps" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as again:  # the outputs exist now
+        main(args)
+    assert again.value.code != 0
+    assert "already exists" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--size", "12x9000"], "16..16384"),
+        (["--size", "wide"], "WIDTHxHEIGHT"),
+        (["--directions", "2"], "directions"),
+        (["--screenshot", "shot.jpg"], ".png"),
+        (["--frames", "0"], "frames"),
+    ],
+)
+def test_cli_rejects_bad_options(tmp_path, capsys, extra, message):
+    src = tmp_path / "z.npy"
+    np.save(src, waves_field(16, 16))
+    with pytest.raises(SystemExit) as done:
+        main(["view", str(src), "--offscreen", *extra])
+    assert done.value.code != 0
+    assert message in capsys.readouterr().err
+
+
+def test_cli_window_without_display_says_so(tmp_path, capsys, monkeypatch):
+    pytest.importorskip("glfw")
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    src = tmp_path / "z.npy"
+    np.save(src, waves_field(16, 16))
+    with pytest.raises(SystemExit) as done:
+        main(["view", str(src), "--frames", "1"])
+    assert done.value.code != 0
+    assert "--offscreen" in capsys.readouterr().err
+
+
+# -- interactive parts, no window -------------------------------------------------------
+
+
+def test_keys_change_the_state():
+    s = ViewState()
+    assert apply_key(s, "q").quantity == MODES[1]
+    assert apply_key(s, "5").quantity == "bent_normals"
+    s2 = s
+    for _ in range(len(MODES)):
+        s2 = apply_key(s2, "q")
+    assert s2.quantity == s.quantity
+    assert apply_key(s, "]").directions == 128
+    assert apply_key(apply_key(s, "]"), "]").directions == 256
+    assert apply_key(apply_key(apply_key(s, "]"), "]"), "]").directions == 256  # capped
+    assert apply_key(ViewState(directions=4), "[").directions == 4
+    assert apply_key(s, "right").sun_azimuth == 330.0
+    assert apply_key(ViewState(sun_azimuth=350.0), "right").sun_azimuth == 5.0
+    assert apply_key(ViewState(sun_elevation=88.0), "up").sun_elevation == 90.0
+    assert apply_key(ViewState(sun_elevation=2.0), "down").sun_elevation == 0.0
+    assert apply_key(s, "w").wireframe and not apply_key(apply_key(s, "w"), "w").wireframe
+    assert apply_key(s, "a").animate and apply_key(s, "space").paused
+    assert apply_key(s, "escape").quit
+    assert apply_key(s, "z") == s  # not bound
+
+
+def test_glfw_key_codes_map_to_bound_keys():
+    glfw = pytest.importorskip("glfw")
+    from hfao.viewer._controls import KEYS
+    from hfao.viewer._session import _key_names
+
+    names = set(_key_names(glfw).values())
+    assert names - {"r"} <= set(KEYS)
+    assert {"left", "q", "]", "escape", "1", "5"} <= names
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [dict(quantity="hillshade"), dict(directions=2), dict(sun_elevation=91.0), dict(sun_radius=-1.0)],
+)
+def test_bad_states_are_refused(kwargs):
+    with pytest.raises(ValueError):
+        ViewState(**kwargs)
+
+
+def test_camera_orbit_and_zoom_stay_in_range():
+    cam = Camera()
+    cam.orbit(0, 10_000)
+    assert cam.pitch == Camera.MAX_PITCH
+    cam.orbit(0, -10_000)
+    assert cam.pitch == Camera.MIN_PITCH
+    cam.orbit(1200, 0)
+    assert 0 <= cam.yaw < 360
+    for _ in range(200):
+        cam.zoom(1)
+    assert cam.distance == Camera.MIN_DISTANCE
+    eye = Camera(yaw=90.0, pitch=0.0 + 30.0, distance=2.0).eye()
+    assert eye[0] > 0 and abs(eye[2]) < 1e-9  # yaw 90: the eye is east of the field
+    m = Camera().matrix(16 / 9)
+    centre = m @ np.array([0.0, 0.0, 0.0, 1.0])
+    assert np.allclose(centre[:2] / centre[3], 0.0, atol=1e-9)  # the target is at the centre
+
+
+def test_sun_vector_points_at_the_sun():
+    east = ViewState(sun_azimuth=90.0, sun_elevation=0.0).sun_vector()
+    assert np.allclose(east, [1, 0, 0], atol=1e-6)
+    north_high = ViewState(sun_azimuth=0.0, sun_elevation=30.0).sun_vector()
+    assert np.allclose(north_high, [0, 0.5, -math.sqrt(3) / 2], atol=1e-6)  # north is -z
+
+
+def test_terrain_brush_waves_and_input_untouched():
+    z = np.zeros((64, 64), np.float32)
+    z[0, 0] = 10.0  # relief 10
+    terrain = Terrain(z)
+    terrain.brush(32, 32, radius=8, amount=2.0)
+    assert z.max() == 10.0 and z[32, 32] == 0.0  # the caller's array is not changed
+    rr, cc = np.mgrid[:64, :64]
+    outside = (rr - 32) ** 2 + (cc - 32) ** 2 > 64
+    assert terrain.base[32, 32] == pytest.approx(2.0)
+    assert np.all(terrain.base[outside & (z == 0)] == 0.0)
+    terrain.brush(-100, -100, radius=8, amount=2.0)  # off the field: nothing
+    terrain.update(0.5)
+    waves = terrain.heights - terrain.base
+    assert 0 < np.abs(waves).max() <= 0.06 * 10 + 1e-5
+    terrain.update(None)
+    assert terrain.heights is terrain.base
+
+
+def test_terrain_refuses_an_all_nodata_field():
+    with pytest.raises(ValueError, match="no finite"):
+        Terrain(np.full((4, 4), np.nan, np.float32))
+
+
+def test_lighting_quantities_per_mode():
+    assert quantities("ao") == ("ao", "shadow")
+    assert quantities("shadow") == ("shadow",)
+    assert quantities("bent_normals") == ("ao", "shadow", "bent_normals")
+
+
+def test_grid_mesh_spans_texel_centres():
+    vertices, triangles = grid_mesh(10, 20, 1024)
+    assert vertices.shape == (200, 2) and len(triangles) == 9 * 19 * 6
+    assert vertices[:, 0].min() == pytest.approx(0.5 / 20) and vertices[:, 1].max() == pytest.approx(9.5 / 10)
+    coarse, _ = grid_mesh(1000, 500, 100)
+    assert len(coarse) <= 101 * 101
+
+
+# -- the GPU path (skips without a GPU) ------------------------------------------------
+
+
+def _cuda():
+    import hfao
+
+    if not hfao.cuda_available():
+        pytest.skip("no usable CUDA GPU")
+    return pytest.importorskip("cupy")
+
+
+def test_cuda_interop_draws_the_cpu_picture(gl):
+    cupy = _cuda()
+    z = waves_field()
+    state = ViewState(directions=16, sun_azimuth=30.0, sun_elevation=25.0, overlay=False)
+    cpu = render(z, state, frames=2)
+    gpu = render(z, state, frames=2, backend="cuda")
+    a, b = cpu.renderer.screenshot(), gpu.renderer.screenshot()
+    stats = gpu.stats()
+    assert isinstance(gpu.terrain.heights, cupy.ndarray)  # the heights stayed on the GPU
+    cpu.release(), gpu.release()
+    assert stats["interop"], stats["interop_error"]
+    diff = np.abs(a.astype(int) - b)
+    assert diff.max() <= 2 and diff.mean() < 0.05, (diff.max(), diff.mean())
+
+
+def test_cuda_viewer_takes_cupy_heights_and_animates(gl):
+    cupy = _cuda()
+    z = cupy.asarray(waves_field())
+    state = ViewState(directions=8, animate=True, overlay=False)
+    gpu = render(z, state, frames=3, backend="cuda")
+    cpu = render(waves_field(), state, frames=3)
+    a, b = cpu.renderer.screenshot(), gpu.renderer.screenshot()
+    cpu.release(), gpu.release()
+    assert np.abs(a.astype(int) - b).max() <= 2
