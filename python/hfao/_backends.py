@@ -83,9 +83,11 @@ def _allocate(shape: tuple, outputs: set, n_dirs: int, xp=np) -> dict:
     return buffers
 
 
-def _sweep(kernel, z, dx, dy, sweep: Sweep, outputs: set, xp=np, **options) -> dict:
-    """Allocate the outputs and run one of the core's sweeps into them."""
-    buffers = _allocate(z.shape, outputs, len(sweep.azimuths), xp)
+def _sweep(kernel, z, dx, dy, sweep: Sweep, outputs: set, xp=np, *, out=None, **options) -> dict:
+    """Run one of the core's sweeps into the arrays of `out` (validated) and new
+    ones for the other outputs."""
+    buffers = _allocate(z.shape, outputs - set(out or ()), len(sweep.azimuths), xp)
+    buffers.update(out or {})
     per_direction = (sweep.azimuths, sweep.weights, sweep.sun_low, sweep.sun_high, sweep.sun_weight)
     kernel(
         z,
@@ -118,8 +120,9 @@ def reference(
     min_distance: float = 0.0,
     progress=None,
     substeps: int = 4,
+    out=None,
 ) -> dict:
-    del near_field, placement  # the oracle marches every ray in full, from each texel
+    del near_field, placement, out  # the oracle marches every ray in full; compute copies
     g = _core.horizon_reference(
         z, dx, dy, sweep.azimuths, substeps, threads, max_distance, min_distance
     )

@@ -78,3 +78,28 @@ def angle(value, name: str, low: float, high: float) -> float:
     if not (low <= value <= high):
         raise ValueError(f"{name} must lie in [{low:.6g}, {high:.6g}] radians, got {value!r}")
     return value
+
+
+def outputs(out, names: tuple, shape: tuple, directions: int, xp) -> dict:
+    """`compute`'s ``out=``: a dict of some of `names` to float32 C-contiguous arrays
+    of each quantity's shape, of module `xp`; {} for None."""
+    if out is None:
+        return {}
+    if not isinstance(out, dict):
+        raise TypeError(f"out must be a dict of quantity names to arrays, got {type(out).__name__}")
+    checked = {}
+    for name, array in out.items():
+        if name not in names:
+            raise ValueError(f"out[{name!r}]: not a quantity of this call ({', '.join(names)})")
+        want = (directions, *shape) if name == "horizon" else (
+            (*shape, 3) if name == "bent_normals" else tuple(shape))  # fmt: skip
+        module = type(array).__module__.split(".")[0]
+        if module != xp.__name__:
+            raise TypeError(f"out[{name!r}]: a {module} array for a {xp.__name__} field; "
+                            "no silent copies")  # fmt: skip
+        if array.dtype != xp.float32 or tuple(array.shape) != want:
+            raise ValueError(f"out[{name!r}]: needs float32 {want}, got {array.dtype} {tuple(array.shape)}")
+        if not array.flags.c_contiguous:
+            raise ValueError(f"out[{name!r}]: must be C-contiguous")
+        checked[name] = array
+    return checked

@@ -66,6 +66,7 @@ def compute(
     progress=None,
     near_distance: float | None = None,
     coarsening: int | None = None,
+    out: dict | None = None,
 ) -> dict:
     """Compute several horizon quantities of a height field in one sweep.
 
@@ -120,6 +121,12 @@ def compute(
     coarsening : int, optional
         Dask arrays without a radius only: cells per side of a block of that coarsened
         copy. Default: from `near_distance` and the field's size (DESIGN.md, "Tiling").
+    out : dict of str to array, optional
+        Arrays to write some or all of the quantities into, as numpy's ``out=``:
+        float32, C-contiguous, of the quantity's shape, on `z`'s device (numpy for
+        numpy input, CuPy for CuPy). With an open boundary the sweep writes into
+        them directly (e.g. a renderer's OpenGL-mapped buffers); they are returned
+        in the dict. Not for Dask arrays.
 
     Returns
     -------
@@ -140,15 +147,24 @@ def compute(
     if progress is not None and not callable(progress):
         raise TypeError(f"progress must be callable(done, total), got {progress!r}")
     if _dask_tiling.is_dask_array(z):
+        if out is not None:
+            raise ValueError("out= is not supported for Dask arrays (the result is lazy)")
         return _dask_tiling.compute(z, plan, near_distance=near_distance, coarsening=coarsening)
     if near_distance is not None or coarsening is not None:
         raise ValueError("near_distance and coarsening apply only to Dask arrays")
     field = _validate.height_field(z, plan.z_scale)
     shape = field.shape
+    out = _validate.outputs(out, plan.names, shape, plan.directions, _backends.array_module(field))
     pad = _boundary.padding(shape, plan.boundary, plan.max_distance, plan.dx, plan.dy)
     field = _boundary.extend(field, plan.boundary, pad, _backends.array_module(field))
-    result = run_sweeps(field, plan, placement=_boundary.placement(shape, pad), progress=progress)
-    return _boundary.centre(result, pad, shape)
+    result = run_sweeps(field, plan, placement=_boundary.placement(shape, pad), progress=progress,
+                        out=out if pad == (0, 0) else {})  # fmt: skip
+    result = _boundary.centre(result, pad, shape)
+    for name, given in out.items():  # padded fields were swept into their own arrays
+        if result[name] is not given:
+            given[...] = result[name]
+            result[name] = given
+    return result
 
 
 @dataclass(frozen=True)
@@ -214,10 +230,12 @@ def _plan(quantities, cell_size, directions, z_scale, backend, threads, near_fie
 
 def run_sweeps(field, plan: Plan, *, placement: tuple, min_distance: float = 0.0,
                max_distance: float | None = None, threads: int | None = None,
-               progress=None) -> dict:  # fmt: skip
+               progress=None, out: dict | None = None) -> dict:  # fmt: skip
     """Every sweep `plan` needs over one validated float32 `field` placed at
     `placement` in a larger raster: a dict of the plan's quantities. `max_distance`
-    and `threads` override the plan's (the tiles of a Dask run set them)."""
+    and `threads` override the plan's (the tiles of a Dask run set them); `out`
+    gives arrays (validated) for some quantities to be swept into."""
+    out = out or {}
     sweeps = plan.sweeps()
     total = sum(len(s.azimuths) for _, s, _, _ in sweeps)
     result, done = {}, 0
@@ -238,6 +256,7 @@ def run_sweeps(field, plan: Plan, *, placement: tuple, min_distance: float = 0.0
             min_distance=min_distance,
             placement=placement,
             progress=report,
+            out={core: out[rename or core] for core in outputs if (rename or core) in out},
         )
         done += len(sweep.azimuths)
         if rename:

@@ -139,3 +139,33 @@ def test_short_device_memory_runs_in_bands_with_the_same_result(max_distance):
     for banded in results[1:]:
         for got, want in zip(banded, results[0]):
             np.testing.assert_allclose(got, want, atol=1e-6, rtol=0)
+
+
+@needs_cupy
+@pytest.mark.parametrize("chunks", [(100, 100), (64, 150)])
+def test_dask_with_cupy_chunks_runs_on_the_gpu_and_equals_in_memory(chunks):
+    # Issue 7: CuPy chunks run on CUDA, and with a radius the tiles equal the
+    # in-memory result whatever the chunking (here within CUDA's 1e-5 of atomics).
+    da = pytest.importorskip("dask.array")
+    z, cell = load_crop("slovenia_lidar")
+    kw = dict(cell_size=cell, directions=16, max_distance=30.0, **SUN)
+    names = ("svf", "ao", "shadow")
+    want = hfao.compute(z, names, backend="cpu", **kw)
+    lazy = hfao.compute(da.from_array(cupy.asarray(z), chunks=chunks, asarray=False), names,
+                        backend="cuda", **kw)  # fmt: skip
+    for q in names:
+        got = lazy[q].compute(scheduler="threads")
+        assert isinstance(got, cupy.ndarray), type(got)
+        np.testing.assert_allclose(cupy.asnumpy(got), want[q], atol=TOL, rtol=0, err_msg=q)
+
+
+@needs_cupy
+def test_dask_with_cupy_chunks_without_a_radius_is_within_the_far_field_bound():
+    da = pytest.importorskip("dask.array")
+    z, cell = load_crop("slovenia_lidar")
+    want = hfao.compute(z, ("svf",), cell_size=cell, directions=16, backend="cpu")["svf"]
+    lazy = hfao.compute(da.from_array(cupy.asarray(z), chunks=(100, 100), asarray=False),
+                        ("svf",), cell_size=cell, directions=16, backend="cuda")  # fmt: skip
+    got = cupy.asnumpy(lazy["svf"].compute(scheduler="threads"))
+    diff = np.abs(got - want)
+    assert diff.mean() <= 0.002 and np.quantile(diff, 0.99) <= 0.01

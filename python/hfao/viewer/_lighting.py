@@ -30,11 +30,17 @@ class Lighter:
     def __init__(self, backend: str, cell_size: tuple, z_scale: float):
         self.backend, self.cell_size, self.z_scale = backend, cell_size, z_scale
 
-    def __call__(self, heights, state: ViewState) -> dict:
-        """{"sky", "sun"} planes in 0..1, and "bent" (rows, cols, 3) when shown."""
-        out = api.compute(
+    def __call__(self, heights, state: ViewState, out: dict | None = None) -> dict:
+        """{"sky", "sun"} planes and, when shown, "bent" (rows, cols, 3), written into
+        the arrays of `out` (same keys) where given. "sky" is the mode's quantity as
+        hfao defines it (openness in radians; absent in shadow mode)."""
+        names = quantities(state.quantity)
+        sky = SKY_QUANTITY[state.quantity]
+        ours = {"sky": sky, "sun": "shadow", "bent": "bent_normals"}
+        targets = {ours[k]: v for k, v in (out or {}).items() if ours[k] in names}
+        result = api.compute(
             heights,
-            quantities(state.quantity),
+            names,
             cell_size=self.cell_size,
             z_scale=self.z_scale,
             directions=state.directions,
@@ -42,12 +48,6 @@ class Lighter:
             sun_azimuth=math.radians(state.sun_azimuth),
             sun_elevation=math.radians(state.sun_elevation),
             sun_radius=math.radians(state.sun_radius),
+            out=targets,
         )
-        sky = SKY_QUANTITY[state.quantity]
-        if sky == "openness":  # pi/4..3pi/4 (a deep valley..a sharp peak) on 0..1
-            value = ((out["openness"] - math.pi / 4) / (math.pi / 2)).clip(0.0, 1.0)
-        elif sky is None:
-            value = out["shadow"]
-        else:
-            value = out[sky]
-        return {"sky": value, "sun": out["shadow"], "bent": out.get("bent_normals")}
+        return {k: result[q] for k, q in ours.items() if q in result}

@@ -36,7 +36,9 @@ void main() {
 FRAGMENT_SHADER = """
 #version 330
 uniform sampler2D heights;
-uniform sampler2D light;     // sky term, sun visibility, bent normal east, north
+uniform sampler2D sky_light; // the mode's hfao quantity
+uniform sampler2D sun_light; // visible fraction of the sun disk
+uniform sampler2D bent;      // bent normal (east, north, up)
 uniform vec2 texel;          // one texel in uv
 uniform vec2 slope_scale;    // z_scale / (2 * cell size), east and south
 uniform vec3 sun_dir;        // toward the sun (east, up, south)
@@ -54,16 +56,19 @@ void main() {
     vec3 n = normalize(vec3(-(height(vec2(1, 0)) - height(vec2(-1, 0))) * slope_scale.x, 1.0,
                             -(height(vec2(0, 1)) - height(vec2(0, -1))) * slope_scale.y));
     if (any(isnan(n))) n = vec3(0.0, 1.0, 0.0);
-    vec4 l = texture(light, v_uv);
-    float sky = isnan(l.r) ? 0.0 : l.r;
-    float sun = isnan(l.g) ? 0.0 : l.g;
+    float sky = texture(sky_light, v_uv).r;
+    if (mode == 2) sky = clamp((sky - 0.785398) / 1.570796, 0.0, 1.0);  // openness pi/4..3pi/4
+    sky = isnan(sky) ? 0.0 : sky;
+    float sun = texture(sun_light, v_uv).r;
+    sun = isnan(sun) ? 0.0 : sun;
     float direct = max(dot(n, sun_dir), 0.0) * sun;
     vec3 albedo = vec3(0.80, 0.78, 0.72);
     vec3 c;
     if (mode == 3) {            // shadow: the sun alone
         c = albedo * (0.12 + 0.88 * direct);
     } else if (mode == 4) {     // bent normals: sky light from where the sky is seen
-        vec3 b = vec3(l.b, sqrt(max(1.0 - l.b * l.b - l.a * l.a, 0.0)), -l.a);
+        vec3 e_n_u = texture(bent, v_uv).rgb;
+        vec3 b = any(isnan(e_n_u)) ? vec3(0.0, 1.0, 0.0) : vec3(e_n_u.x, e_n_u.z, -e_n_u.y);
         vec3 sky_colour = mix(vec3(0.42, 0.36, 0.30), vec3(0.60, 0.72, 0.95), 0.5 + 0.5 * b.y);
         float bent_sun = max(dot(b, sun_dir), 0.0);
         c = albedo * (0.9 * sky * sky_colour + vec3(0.55, 0.50, 0.42) * direct
@@ -113,8 +118,13 @@ def grid_mesh(rows: int, cols: int, cells: int) -> tuple[np.ndarray, np.ndarray]
     return vertices, triangles.ravel()
 
 
+#: The textures hfao fills each frame: name -> components (float32 each).
+PLANES = {"heights": 1, "sky": 1, "sun": 1, "bent": 3}
+
+
 class Renderer:
-    """The GL objects of one field; `upload` or `upload_device`, then `draw`."""
+    """The GL objects of one field; `upload` (host arrays) or `upload_from_buffers`
+    (pixel buffers filled on the GPU), then `draw`."""
 
     def __init__(self, ctx, shape: tuple, cell_size: tuple, z_scale: float, heights: tuple,
                  size: tuple, mesh_cells: int = 1024, exaggeration: float = 1.0):  # fmt: skip
@@ -130,14 +140,17 @@ class Renderer:
         self.height_mid = 0.5 * (low + high)
         self.height_scale = scale * z_scale * exaggeration
 
-        self.heights = ctx.texture((cols, rows), 1, dtype="f4")
-        self.light = ctx.texture((cols, rows), 4, dtype="f4")
-        for tex in (self.heights, self.light):
+        self.textures = {}
+        for unit, (name, components) in enumerate(PLANES.items()):
+            tex = ctx.texture((cols, rows), components, dtype="f4")
             tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
             tex.repeat_x = tex.repeat_y = False
+            tex.write(np.zeros((rows, cols, components), np.float32))
+            self.textures[name] = (tex, unit)
         self.program = ctx.program(vertex_shader=VERTEX_SHADER, fragment_shader=FRAGMENT_SHADER)
-        self.program["heights"].value = 0
-        self.program["light"].value = 1
+        for name, sampler in (("heights", "heights"), ("sky", "sky_light"), ("sun", "sun_light"),
+                              ("bent", "bent")):  # fmt: skip
+            self.program[sampler].value = self.textures[name][1]
         self.program["extent"].value = self.extent
         self.program["height_mid"].value = self.height_mid
         self.program["height_scale"].value = self.height_scale
@@ -170,20 +183,24 @@ class Renderer:
 
     # -- data in --------------------------------------------------------------------
 
-    def upload(self, heights, light: dict) -> None:
-        """From host (numpy) arrays."""
-        self.heights.write(np.ascontiguousarray(heights, np.float32))
-        self.light.write(_pack_light(light, np))
-
-    def device_buffers(self):
-        """Pixel buffers CUDA writes into (interop), sized for `upload_device`."""
+    def plane_shape(self, name: str) -> tuple:
         rows, cols = self.shape
-        return (self.ctx.buffer(reserve=rows * cols * 4), self.ctx.buffer(reserve=rows * cols * 16))
+        return (rows, cols) if PLANES[name] == 1 else (rows, cols, PLANES[name])
 
-    def upload_from_buffers(self, height_buffer, light_buffer) -> None:
+    def upload(self, planes: dict) -> None:
+        """From host (numpy) float32 arrays, some or all of `PLANES`."""
+        for name, array in planes.items():
+            self.textures[name][0].write(np.ascontiguousarray(array, np.float32))
+
+    def pixel_buffers(self) -> dict:
+        """An OpenGL pixel buffer per plane, for CUDA to write into (interop)."""
+        rows, cols = self.shape
+        return {n: self.ctx.buffer(reserve=rows * cols * 4 * c) for n, c in PLANES.items()}
+
+    def upload_from_buffers(self, buffers: dict) -> None:
         """From pixel buffers already filled on the GPU: no host memory involved."""
-        self.heights.write(height_buffer)
-        self.light.write(light_buffer)
+        for name, buffer in buffers.items():
+            self.textures[name][0].write(buffer)
 
     # -- drawing --------------------------------------------------------------------
 
@@ -200,8 +217,8 @@ class Renderer:
         self.program["sun_dir"].value = tuple(state.sun_vector())
         self.program["mode"].value = MODES.index(state.quantity)
         self.program["wire"].value = state.wireframe
-        self.heights.use(0)
-        self.light.use(1)
+        for tex, unit in self.textures.values():
+            tex.use(unit)
         ctx.wireframe = state.wireframe
         self.mesh.render(moderngl.TRIANGLES)
         ctx.wireframe = False
@@ -247,22 +264,6 @@ class Renderer:
         col = (world[0] / self.extent[0] + 0.5) * cols - 0.5
         row = (world[2] / self.extent[1] + 0.5) * rows - 0.5
         return float(row), float(col)
-
-
-def _pack_light(light: dict, xp, out=None):
-    """(rows, cols, 4) float32: sky, sun, bent normal east and north (0 without)."""
-    sky = light["sky"]
-    if out is None:
-        out = xp.zeros((*sky.shape, 4), xp.float32)
-    out[..., 0] = sky
-    out[..., 1] = light["sun"]
-    bent = light.get("bent")
-    if bent is not None:
-        out[..., 2] = bent[..., 0]
-        out[..., 3] = bent[..., 1]
-    else:
-        out[..., 2:] = 0.0
-    return out
 
 
 class Overlay:

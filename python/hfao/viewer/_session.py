@@ -7,13 +7,14 @@ from __future__ import annotations
 import statistics
 import time
 import warnings
+from contextlib import ExitStack, contextmanager
 
 import numpy as np
 
 from .. import _backends
 from ._controls import Camera, ViewState, apply_key
-from ._lighting import Lighter
-from ._render import Renderer, _pack_light
+from ._lighting import SKY_QUANTITY, Lighter
+from ._render import PLANES, Renderer
 from ._terrain import Terrain
 
 PHASES = ("heights", "lighting", "upload", "draw", "frame")
@@ -78,24 +79,33 @@ class Viewer:
         self.camera = camera or Camera()
         self.state = state or ViewState()
         self.times = {phase: [] for phase in PHASES}
-        self.interop, self.interop_error = None, None
+        self.interop, self.interop_error, self.uses_interop = None, None, False
         if self.backend == "cuda":
             self._link_buffers()
+        if self.interop is None:  # the planes hfao writes, allocated once
+            self.planes = {n: self.xp.zeros(self.renderer.plane_shape(n), self.xp.float32)
+                           for n in PLANES}  # fmt: skip
         self._text, self._text_time = None, -1e9
 
     def _link_buffers(self) -> None:
         from ._interop import DeviceBuffer
 
-        buffers = self.renderer.device_buffers()
+        linked = {}
         try:
-            self.interop = tuple(DeviceBuffer(b) for b in buffers)
+            for name, buffer in self.renderer.pixel_buffers().items():
+                linked[name] = DeviceBuffer(buffer)
         except RuntimeError as err:  # e.g. the GL context is Mesa's, not the GPU's
+            for link in linked.values():
+                link.release()
             self.interop_error = str(err)
             warnings.warn(
                 f"CUDA-GL interop unavailable ({err}); results go through host memory",
                 RuntimeWarning,
                 stacklevel=3,
             )
+            return
+        self.interop = linked
+        self.uses_interop = True
 
     # -- one frame ----------------------------------------------------------------
 
@@ -103,42 +113,49 @@ class Viewer:
         if self.xp is not np:
             self.xp.cuda.get_current_stream().synchronize()
 
+    @contextmanager
+    def _writable_planes(self):
+        """The arrays hfao writes this frame: OpenGL's own buffers, mapped into CUDA
+        (interop), or the viewer's arrays."""
+        if self.interop is None:
+            yield self.planes
+            return
+        with ExitStack() as stack:
+            yield {n: stack.enter_context(link.mapped(self.renderer.plane_shape(n)))
+                   for n, link in self.interop.items()}  # fmt: skip
+
     def frame(self, seconds: float) -> None:
         """Update, light, upload and draw one frame at animation time `seconds`."""
         with self.ctx:  # current on this thread, whichever viewer drew last
             self._frame(seconds)
 
     def _frame(self, seconds: float) -> None:
-        t0 = time.perf_counter()
-        self.terrain.update(seconds if self.state.animate else None)
-        self._sync()
-        t1 = time.perf_counter()
-        light = self.lighter(self.terrain.heights, self.state)
-        self._sync()
-        t2 = time.perf_counter()
-        self._upload(light)
+        state = self.state
+        written = ["heights", "sun"]
+        written += ["sky"] if SKY_QUANTITY[state.quantity] else []
+        written += ["bent"] if state.quantity == "bent_normals" else []
+        with self._writable_planes() as planes:
+            t0 = time.perf_counter()
+            self.terrain.update(seconds if state.animate else None)
+            planes["heights"][...] = self.terrain.heights
+            self._sync()
+            t1 = time.perf_counter()
+            self.lighter(planes["heights"], state, out={n: planes[n] for n in written[1:]})
+            self._sync()
+            t2 = time.perf_counter()
+        if self.interop is not None:  # unmapped: OpenGL copies buffer -> texture on the GPU
+            self.renderer.upload_from_buffers({n: self.interop[n].buffer for n in written})
+        elif self.xp is not np:  # CUDA without interop: through the host (said in stats)
+            self.renderer.upload({n: self.planes[n].get() for n in written})
+        else:
+            self.renderer.upload({n: self.planes[n] for n in written})
         self.ctx.finish()
         t3 = time.perf_counter()
-        self.renderer.draw(self.camera, self.state, self._overlay_text() if self.state.overlay else None)
+        self.renderer.draw(self.camera, state, self._overlay_text() if state.overlay else None)
         self.ctx.finish()
         t4 = time.perf_counter()
         for phase, dt in zip(PHASES, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t4 - t0)):
             self.times[phase].append(dt)
-
-    def _upload(self, light: dict) -> None:
-        heights = self.terrain.heights
-        if self.interop is not None:
-            height_buffer, light_buffer = self.interop
-            with height_buffer.mapped(heights.shape) as h:
-                h[...] = heights
-            with light_buffer.mapped((*heights.shape, 4)) as packed:
-                _pack_light(light, self.xp, packed)
-            self.renderer.upload_from_buffers(height_buffer.buffer, light_buffer.buffer)
-            return
-        if self.xp is not np:  # CUDA without interop: through the host, said in the stats
-            heights = heights.get()
-            light = {k: (v.get() if v is not None else None) for k, v in light.items()}
-        self.renderer.upload(heights, light)
 
     def _overlay_text(self) -> str:
         now = time.perf_counter()
@@ -146,7 +163,7 @@ class Viewer:
             ms = {p: 1e3 * statistics.fmean(t[-30:]) if t else 0.0 for p, t in self.times.items()}
             s = self.state
             rows, cols = self.terrain.shape
-            path = "CUDA, GL interop" if self.interop else self.backend.upper()
+            path = "CUDA, GL interop" if self.uses_interop else self.backend.upper()
             self._text = (
                 f"hfao {path}   {cols} x {rows}   {s.quantity}, {s.directions} directions\n"
                 f"frame {ms['frame']:.2f} ms ({1e3 / ms['frame'] if ms['frame'] else 0:.0f} fps)"
@@ -180,7 +197,7 @@ class Viewer:
         rows, cols = self.terrain.shape
         return {
             "backend": self.backend,
-            "interop": self.interop is not None,
+            "interop": self.uses_interop,
             "interop_error": self.interop_error,
             "gl_renderer": self.gl_renderer,
             "field": [rows, cols],
@@ -200,7 +217,7 @@ class Viewer:
     def release(self) -> None:
         """Unregister the interop buffers (needs the GL context; done before it goes)."""
         with self.ctx:
-            for link in self.interop or ():
+            for link in (self.interop or {}).values():
                 link.release()
         self.interop = None
 
