@@ -135,14 +135,58 @@ def reference(
     return {k: np.asarray(v, np.float32) for k, v in result.items()}
 
 
-def cuda(z, dx, dy, sweep: Sweep, outputs: set, *, threads=0, **options) -> dict:
+def cuda(z, dx, dy, sweep: Sweep, outputs: set, *, threads=0, devices=None, **options) -> dict:
     """The CUDA sweep, with cpu's options (but threads). numpy in: copied to the GPU
     and back. CuPy in: stays on the device, on CuPy's current stream, and CuPy
-    arrays come out."""
+    arrays come out. `devices` (a tuple of GPU indices, _multi_gpu.device_list)
+    shares the directions out over those GPUs."""
     del threads
     xp = array_module(z)
+    if devices is not None:
+        return _on_devices(z, dx, dy, sweep, outputs, devices, xp, **options)
     stream = xp.cuda.get_current_stream().ptr if xp is not np else 0
     return _sweep(_core.sweep_cuda, z, dx, dy, sweep, outputs, xp, stream=stream, **options)
+
+
+def _on_devices(z, dx, dy, sweep, outputs, devices, xp, *, progress=None, out=None, **options):
+    """One call over several GPUs (_multi_gpu): shares on their own GPU and stream,
+    combined where `z` lives (the host, or z's GPU)."""
+    home = None if xp is np else z.device.id
+
+    def share(device, sub):
+        if xp is np:
+            return _sweep(_core.sweep_cuda, z, dx, dy, sub, outputs, np, device=device,
+                          bent_sums=True, **options)  # fmt: skip
+        local = z if device == home else _to_device(z, device, xp)
+        with xp.cuda.Device(device):
+            stream = xp.cuda.Stream(non_blocking=True)
+            with stream:
+                part = _sweep(_core.sweep_cuda, local, dx, dy, sub, outputs, xp,
+                              stream=stream.ptr, device=device, bent_sums=True, **options)  # fmt: skip
+            stream.synchronize()
+        return part if device == home else {k: _to_device(v, home, xp) for k, v in part.items()}
+
+    from . import _multi_gpu
+
+    if xp is np:
+        result = _multi_gpu.run(share, sweep, outputs, devices, np, progress)
+    else:
+        xp.cuda.get_current_stream().synchronize()  # z complete before other streams read it
+        with xp.cuda.Device(home):
+            result = _multi_gpu.run(share, sweep, outputs, devices, xp, progress)
+    for name, given in (out or {}).items():
+        given[...] = result[name]
+        result[name] = given
+    return result
+
+
+def _to_device(a, device: int, xp):
+    """A copy of CuPy array `a` (complete) on GPU `device`, peer to peer where the
+    GPUs can; returns when done."""
+    with xp.cuda.Device(device):
+        copy = xp.empty(a.shape, a.dtype)
+        copy.data.copy_from_device(a.data, a.nbytes)
+    return copy
 
 
 def cuda_available() -> bool:
@@ -174,9 +218,13 @@ def resolve(name: str) -> str:
     return name
 
 
-def run(backend: str, z, dx, dy, sweep: Sweep, outputs: set, **options) -> dict:
+def run(backend: str, z, dx, dy, sweep: Sweep, outputs: set, devices=None, **options) -> dict:
     on_gpu = array_module(z) is not np
-    name = resolve("cuda" if on_gpu and backend == "auto" else backend)
+    name = resolve("cuda" if (on_gpu or devices is not None) and backend == "auto" else backend)
     if on_gpu and name != "cuda":
         raise TypeError(f"a CuPy array needs backend='cuda' (got {backend!r}); no silent copies")
+    if devices is not None:
+        if name != "cuda":
+            raise ValueError(f"devices= needs backend='cuda' (got {backend!r})")
+        options["devices"] = devices
     return BACKENDS[name](z, dx, dy, sweep, outputs, **options)

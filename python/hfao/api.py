@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _backends, _boundary, _validate
+from . import _backends, _boundary, _multi_gpu, _validate
 from . import _dask as _dask_tiling
 from ._backends import Sweep
 from ._xarray import accept_dataarray
@@ -67,6 +67,7 @@ def compute(
     near_distance: float | None = None,
     coarsening: int | None = None,
     out: dict | None = None,
+    devices=None,
 ) -> dict:
     """Compute several horizon quantities of a height field in one sweep.
 
@@ -127,6 +128,11 @@ def compute(
         numpy input, CuPy for CuPy). With an open boundary the sweep writes into
         them directly (e.g. a renderer's OpenGL-mapped buffers); they are returned
         in the dict. Not for Dask arrays.
+    devices : "all", int or sequence of int, optional
+        CUDA only: share the directions out over these GPUs of this host, each on
+        its own stream, and add up (the result equals one GPU's within 1e-5). An
+        index may repeat (that GPU runs two shares at once). For Dask arrays use one
+        worker per GPU instead (README, "Large rasters").
 
     Returns
     -------
@@ -143,12 +149,15 @@ def compute(
     (1.0, 1.0)
     """
     plan = _plan(quantities, cell_size, directions, z_scale, backend, threads, near_field,
-                 max_distance, boundary, sun_azimuth, sun_elevation, sun_radius)  # fmt: skip
+                 max_distance, boundary, sun_azimuth, sun_elevation, sun_radius, devices)  # fmt: skip
     if progress is not None and not callable(progress):
         raise TypeError(f"progress must be callable(done, total), got {progress!r}")
     if _dask_tiling.is_dask_array(z):
         if out is not None:
             raise ValueError("out= is not supported for Dask arrays (the result is lazy)")
+        if plan.devices is not None:
+            raise ValueError("devices= is for in-memory arrays; for Dask run one worker per GPU "
+                             "with CuPy chunks (README, 'Large rasters')")  # fmt: skip
         return _dask_tiling.compute(z, plan, near_distance=near_distance, coarsening=coarsening)
     if near_distance is not None or coarsening is not None:
         raise ValueError("near_distance and coarsening apply only to Dask arrays")
@@ -183,6 +192,7 @@ class Plan:
     max_distance: float  # math.inf: unlimited
     boundary: str
     sun: tuple | None  # (azimuth, elevation, radius) in radians, for shadow
+    devices: tuple | None = None  # GPUs to share the directions over (_multi_gpu)
 
     def sweeps(self) -> list:
         """(sign of the heights, Sweep, outputs, the quantity it makes or None) each."""
@@ -198,12 +208,15 @@ class Plan:
 
 
 def _plan(quantities, cell_size, directions, z_scale, backend, threads, near_field,
-          max_distance, boundary, sun_azimuth, sun_elevation, sun_radius) -> Plan:  # fmt: skip
+          max_distance, boundary, sun_azimuth, sun_elevation, sun_radius,
+          devices=None) -> Plan:  # fmt: skip
     names = _quantity_names(quantities)
     dx, dy = _validate.cell_size(cell_size)
     unlimited = max_distance is None or (
         isinstance(max_distance, float) and max_distance == math.inf
     )
+    if devices is not None and backend not in ("auto", "cuda"):
+        raise ValueError(f"devices= needs backend='cuda' (got {backend!r})")
     sun = None
     if "shadow" in names:
         if sun_azimuth is None or sun_elevation is None:
@@ -225,6 +238,7 @@ def _plan(quantities, cell_size, directions, z_scale, backend, threads, near_fie
         ),
         boundary=_boundary.name(boundary),
         sun=sun,
+        devices=None if devices is None else _multi_gpu.device_list(devices),
     )
 
 
@@ -257,6 +271,7 @@ def run_sweeps(field, plan: Plan, *, placement: tuple, min_distance: float = 0.0
             placement=placement,
             progress=report,
             out={core: out[rename or core] for core in outputs if (rename or core) in out},
+            devices=plan.devices,
         )
         done += len(sweep.azimuths)
         if rename:

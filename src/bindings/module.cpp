@@ -144,7 +144,7 @@ void sweep_cpu(const Field& z, double dx, double dy, const F64& azimuths, const 
                std::optional<Plane> ambient_occlusion, std::optional<Plane> openness,
                std::optional<Plane> bent_normals, std::optional<Plane> sun_visibility,
                int near_field, int threads, int simd, double max_distance, double min_distance,
-               const Placement& placement, nb::object progress) {
+               const Placement& placement, bool bent_sums, nb::object progress) {
     const hfao::HeightField field = make_field(z, dx, dy);
     const std::vector<hfao::Direction> dirs =
         make_directions(azimuths, weights, sun_low, sun_high, sun_weight);
@@ -159,6 +159,7 @@ void sweep_cpu(const Field& z, double dx, double dy, const F64& azimuths, const 
     options.max_distance = checked_radius(max_distance);
     options.min_distance = checked_min_distance(min_distance);
     options.placement = make_placement(placement);
+    options.bent_sums = bent_sums;
     ProgressHook hook{std::move(progress)};
     hook.attach(&options);
     run_with_progress(
@@ -174,7 +175,8 @@ nb::dict sweep_cuda(const AnyField& z, double dx, double dy, const F64& azimuths
                     std::optional<AnyPlane> ambient_occlusion, std::optional<AnyPlane> openness,
                     std::optional<AnyPlane> bent_normals, std::optional<AnyPlane> sun_visibility,
                     int near_field, uintptr_t stream, double max_distance, double min_distance,
-                    const Placement& placement, size_t device_memory, nb::object progress) {
+                    const Placement& placement, size_t device_memory, bool bent_sums, int device,
+                    nb::object progress) {
     const hfao::HeightField field = make_field(z, dx, dy);
     const bool on_device = z.device_type() == nb::device::cuda::value;
     const std::vector<hfao::Direction> dirs =
@@ -188,10 +190,12 @@ nb::dict sweep_cuda(const AnyField& z, double dx, double dy, const F64& azimuths
     options.min_distance = checked_min_distance(min_distance);
     options.placement = make_placement(placement);
     options.device_memory = device_memory;
+    options.bent_sums = bent_sums;
     hfao::CudaStats stats;
     ProgressHook hook{std::move(progress)};
     hook.attach(&options);
     run_with_progress([&] {
+        if (device >= 0) hfao::cuda_set_device(device);  // this thread's GPU, in hfao's runtime
         if (on_device)
             hfao::compute_cuda(field, dirs.data(), static_cast<int>(n), options, out,
                                reinterpret_cast<void*>(stream), &stats);
@@ -277,7 +281,7 @@ NB_MODULE(_core, m) {
           "ambient_occlusion"_a.none(), "openness"_a.none(), "bent_normals"_a.none(),
           "sun_visibility"_a.none(), "near_field"_a, "threads"_a, "simd"_a = 2,
           "max_distance"_a = INFINITY, "min_distance"_a = 0.0,
-          "placement"_a = Placement{0, 0, 0, 0}, "progress"_a = nb::none());
+          "placement"_a = Placement{0, 0, 0, 0}, "bent_sums"_a = false, "progress"_a = nb::none());
     m.def("horizon_reference", &horizon_reference, "z"_a, "dx"_a, "dy"_a, "azimuths"_a,
           "substeps"_a, "threads"_a, "max_distance"_a = INFINITY, "min_distance"_a = 0.0);
     m.def("hull_horizons", &hull_horizons, "profile"_a, "query"_a, "skip"_a, "window"_a = 0);
@@ -286,7 +290,7 @@ NB_MODULE(_core, m) {
           "ambient_occlusion"_a.none(), "openness"_a.none(), "bent_normals"_a.none(),
           "sun_visibility"_a.none(), "near_field"_a, "stream"_a = 0, "max_distance"_a = INFINITY,
           "min_distance"_a = 0.0, "placement"_a = Placement{0, 0, 0, 0}, "device_memory"_a = 0,
-          "progress"_a = nb::none());
+          "bent_sums"_a = false, "device"_a = -1, "progress"_a = nb::none());
     // CUDA–OpenGL interop for the viewer; handles and pointers as integers.
     m.def(
         "gl_register_buffer",
@@ -313,6 +317,7 @@ NB_MODULE(_core, m) {
         "handle"_a);
     m.def("cpu_lanes", &hfao::cpu_lanes, "limit"_a = 2,
           "The widest CPU lanes this processor runs: 0 scalar, 1 AVX2, 2 AVX-512");
+    m.def("cuda_device_count", &hfao::cuda_device_count, "GPUs usable by hfao's CUDA backend");
     m.def("cuda_device_available", &hfao::cuda_device_available,
           "True when this build has the CUDA backend and a GPU is usable");
     m.attr("has_cuda") = HFAO_HAVE_CUDA != 0;

@@ -42,7 +42,7 @@ HFAO_HD void texel_normal(const float* z, Index rows, Index cols, double dx, dou
 HFAO_HD void assemble_texel(const float* z, Index t, Index rows, Index cols,
                             const float* const given[kSumPlanes],
                             const float* const transposed[kSumPlanes], const Outputs& out,
-                            int n_directions) {
+                            int n_directions, bool bent_sums = false) {
     const Index tt = transposed_index(t, rows, cols);
     auto total = [&](int s) { return given[s][t] + (transposed[s] ? transposed[s][tt] : 0.0f); };
     const bool nodata = !(z[t] == z[t]);
@@ -58,7 +58,8 @@ HFAO_HD void assemble_texel(const float* z, Index t, Index rows, Index cols,
         const float b[3] = {total(kBentEast), total(kBentNorth), total(kBentUp)};
         const float len = sqrtf(b[0] * b[0] + b[1] * b[1] + b[2] * b[2]);
         for (int c = 0; c < 3; ++c)
-            out.bent_normals[3 * t + c] = nodata ? nan : (len > 0.0f ? b[c] / len : b[c]);
+            out.bent_normals[3 * t + c] =
+                nodata ? nan : (len > 0.0f && !bent_sums ? b[c] / len : b[c]);
     }
 }
 

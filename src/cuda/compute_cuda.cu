@@ -162,9 +162,10 @@ struct SumPointers {
 
 __global__ void assemble_kernel(const float* __restrict__ z, int64_t rows, int64_t cols,
                                 SumPointers given, SumPointers transposed, Outputs out,
-                                int n_directions) {
+                                int n_directions, bool bent_sums) {
     const int64_t t = static_cast<int64_t>(blockIdx.x) * blockDim.x + threadIdx.x;
-    if (t < rows * cols) assemble_texel(z, t, rows, cols, given.p, transposed.p, out, n_directions);
+    if (t < rows * cols)
+        assemble_texel(z, t, rows, cols, given.p, transposed.p, out, n_directions, bent_sums);
 }
 
 // Device memory for the duration of one call.
@@ -206,9 +207,17 @@ class Workspace {
     std::mutex mutex_;
 };
 
+// One workspace per device (calls on different GPUs run concurrently).
 Workspace& workspace() {
-    static Workspace* w = new Workspace;  // never destroyed: the driver may be gone at exit
-    return *w;
+    constexpr int kMaxDevices = 64;
+    static Workspace* w[kMaxDevices] = {};
+    static std::mutex creating;
+    int device = 0;
+    check(cudaGetDevice(&device), "cudaGetDevice");
+    if (device < 0 || device >= kMaxDevices) throw std::runtime_error("CUDA device index too large");
+    std::lock_guard<std::mutex> hold(creating);
+    if (!w[device]) w[device] = new Workspace;  // never destroyed: the driver may be gone at exit
+    return *w[device];
 }
 
 unsigned blocks_for(int64_t n, int threads) {
@@ -217,9 +226,19 @@ unsigned blocks_for(int64_t n, int threads) {
 
 }  // namespace
 
-bool cuda_device_available() {
+bool cuda_device_available() { return cuda_device_count() > 0; }
+
+int cuda_device_count() {
     int n = 0;
-    return cudaGetDeviceCount(&n) == cudaSuccess && n > 0;
+    return cudaGetDeviceCount(&n) == cudaSuccess ? n : 0;
+}
+
+void cuda_set_device(int device) {
+    const int n = cuda_device_count();
+    if (device < 0 || device >= n)
+        throw std::invalid_argument("CUDA device " + std::to_string(device) + " does not exist (" +
+                                    std::to_string(n) + " usable)");
+    check(cudaSetDevice(device), "cudaSetDevice");
 }
 
 void compute_cuda(const HeightField& field, const Direction* directions, int n_directions,
@@ -375,7 +394,8 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
         transposed.p[s] = any_transposed ? lay[1].sums[s] : nullptr;
     }
     assemble_kernel<<<blocks_for(plane, 256), 256, 0, stream>>>(field.z, rows, cols, given,
-                                                                transposed, out, n_directions);
+                                                                transposed, out, n_directions,
+                                                                options.bent_sums);
     check(cudaGetLastError(), "assemble_kernel launch");
     check(cudaStreamSynchronize(stream), "assemble");
     if (stats) {

@@ -16,6 +16,10 @@ struct CudaStats {
 
 // True when this build has the CUDA backend and a GPU is usable.
 bool cuda_device_available();
+// GPUs usable (0 without the CUDA backend).
+int cuda_device_count();
+// Makes `device` current on the calling thread: the next calls on it run there.
+void cuda_set_device(int device);
 
 // The sweep on the GPU. `field.z` and every output pointer are device pointers;
 // runs on `stream` (a cudaStream_t; null: the default stream) and returns when done.

@@ -7,6 +7,7 @@
 namespace hfao {
 
 bool cuda_device_available() { return false; }
+int cuda_device_count() { return 0; }
 
 static void absent() {
     throw std::runtime_error("hfao was built without CUDA (no nvcc found at build time)");
@@ -21,6 +22,8 @@ void compute_cuda_host(const HeightField&, const Direction*, int, const SweepOpt
                        const Outputs&, CudaStats*) {
     absent();
 }
+
+void cuda_set_device(int) { absent(); }
 
 void* gl_register_buffer(unsigned int) {
     absent();

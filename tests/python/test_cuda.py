@@ -169,3 +169,46 @@ def test_dask_with_cupy_chunks_without_a_radius_is_within_the_far_field_bound():
     got = cupy.asnumpy(lazy["svf"].compute(scheduler="threads"))
     diff = np.abs(got - want)
     assert diff.mean() <= 0.002 and np.quantile(diff, 0.99) <= 0.01
+
+
+# -- several GPUs (issue 9): the split, run on the GPUs there are ---------------------
+
+
+@pytest.mark.parametrize("devices", ["all", [0], [0, 0], [0, 0, 0]])
+def test_devices_give_one_gpus_result(devices):
+    z, cell = load_crop("slovenia_lidar_nanholes")
+    names = ("svf", "ao", "openness", "horizon", "bent_normals", "shadow")
+    kw = dict(cell_size=cell, directions=12, backend="cuda", **SUN)
+    one = hfao.compute(z, names, **kw)
+    calls = []
+    many = hfao.compute(z, names, devices=devices, progress=lambda d, t: calls.append(d), **kw)
+    for q in names:
+        assert isinstance(many[q], np.ndarray) and many[q].shape == one[q].shape
+        np.testing.assert_array_equal(np.isnan(many[q]), np.isnan(one[q]), err_msg=q)
+        diff = np.abs(np.nan_to_num(many[q]) - np.nan_to_num(one[q]))
+        assert diff.max() <= TOL, f"{q}: {diff.max():.2e}"
+    assert calls and calls[-1] == 12 + 16  # the uniform sweep, then the sun's 16 strips
+
+
+@needs_cupy
+@pytest.mark.parametrize("max_distance", [None, 30.0])
+def test_devices_with_cupy_input_stay_on_its_gpu(max_distance):
+    z, cell = load_crop("minnesota_lidar")
+    kw = dict(cell_size=cell, directions=16, backend="cuda", max_distance=max_distance)
+    want = hfao.compute(z, ("svf", "ao", "bent_normals"), **kw)
+    stream = cupy.cuda.Stream(non_blocking=True)
+    with stream:
+        got = hfao.compute(cupy.asarray(z), ("svf", "ao", "bent_normals"), devices=[0, 0], **kw)
+        assert all(isinstance(v, cupy.ndarray) and v.device.id == 0 for v in got.values())
+        host = {q: cupy.asnumpy(v, stream=stream) for q, v in got.items()}
+    stream.synchronize()
+    for q in want:
+        np.testing.assert_allclose(host[q], want[q], atol=TOL, rtol=0, err_msg=q)
+
+
+def test_a_missing_gpu_is_named():
+    from hfao import _core
+
+    n = _core.cuda_device_count()
+    with pytest.raises(ValueError, match=f"GPU {n} does not exist"):
+        hfao.compute(np.zeros((8, 8), np.float32), ("svf",), backend="cuda", devices=[n])
