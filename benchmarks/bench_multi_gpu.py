@@ -24,6 +24,7 @@ except ImportError:
     sys.exit("bench_multi_gpu.py needs CuPy and CUDA GPUs")
 
 import hfao
+import hfao.io
 from hfao import _core
 
 
