@@ -391,3 +391,61 @@ def test_cuda_viewer_takes_cupy_heights_and_animates(gl):
     a, b = cpu.renderer.screenshot(), gpu.renderer.screenshot()
     cpu.release(), gpu.release()
     assert np.abs(a.astype(int) - b).max() <= 2
+
+
+@pytest.fixture
+def x_display(monkeypatch):
+    """A virtual X display (Xvfb) for the window tests; skip without Xvfb."""
+    import shutil
+    import subprocess
+    import time
+
+    if shutil.which("Xvfb") is None:
+        if os.environ.get("HFAO_REQUIRE_GL"):
+            pytest.fail("Xvfb is missing (CI installs it)")
+        pytest.skip("no Xvfb")
+    for number in range(90, 110):
+        if not os.path.exists(f"/tmp/.X11-unix/X{number}") and not os.path.exists(f"/tmp/.X{number}-lock"):
+            break
+    proc = subprocess.Popen(["Xvfb", f":{number}", "-screen", "0", "800x600x24"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    for _ in range(100):
+        if os.path.exists(f"/tmp/.X11-unix/X{number}"):
+            break
+        time.sleep(0.05)
+    monkeypatch.setenv("DISPLAY", f":{number}")
+    yield
+    proc.terminate()
+    proc.wait(5)
+
+
+def test_window_draws_the_offscreen_picture(gl, x_display, tmp_path):
+    # In a process of its own, as a user runs it (GLX there, after this process's EGL).
+    import subprocess
+    import sys
+
+    pytest.importorskip("glfw")
+    z = waves_field()
+    np.save(tmp_path / "z.npy", z)
+    shot = tmp_path / "window.png"
+    cam = Camera(**TOP_DOWN)
+    code = (
+        "import sys, numpy as np; from hfao.viewer import run_window, ViewState, Camera; "
+        "from hfao.preview import save_png; "
+        f"v = run_window(np.load(sys.argv[1]), frames=2, size={SIZE}, backend='cpu', "
+        "state=ViewState(directions=16, overlay=False), exaggeration=1.0, "
+        f"camera=Camera(yaw={cam.yaw}, pitch={cam.pitch}, distance={cam.distance}), "
+        "on_close=lambda v: save_png(sys.argv[2], v.renderer.screenshot())); "
+        "assert len(v.times['frame']) == 2"
+    )
+    done = subprocess.run([sys.executable, "-c", code, str(tmp_path / "z.npy"), str(shot)],
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert "left drag: orbit" in done.stderr  # the key help, printed on opening
+    from PIL import Image
+
+    seen = np.asarray(Image.open(shot).convert("RGB"))
+    headless = render(z, ViewState(directions=16, overlay=False))
+    want = headless.renderer.screenshot()
+    headless.release()
+    assert np.abs(seen.astype(int) - want).max() <= 2

@@ -101,7 +101,8 @@ def help_lines() -> list:
         "right drag: raise terrain (shift: lower)",
         "r: reset the camera",
     ]
-    return [f"{k}: {what}" for k, (what, _) in KEYS.items() if len(k) > 1 or not k.isdigit()] + mouse
+    keys = [f"{k}: {what}" for k, (what, _) in KEYS.items() if len(k) > 1 or not k.isdigit()]
+    return [f"1-{len(MODES)}: " + ", ".join(MODES), *keys, *mouse]
 
 
 @dataclass

@@ -5,6 +5,7 @@ real; the frame rate includes those waits)."""
 from __future__ import annotations
 
 import statistics
+import sys
 import time
 import warnings
 from contextlib import ExitStack, contextmanager
@@ -12,7 +13,7 @@ from contextlib import ExitStack, contextmanager
 import numpy as np
 
 from .. import _backends
-from ._controls import Camera, ViewState, apply_key
+from ._controls import Camera, ViewState, apply_key, help_lines
 from ._lighting import SKY_QUANTITY, Lighter
 from ._render import PLANES, Renderer
 from ._terrain import Terrain
@@ -168,7 +169,7 @@ class Viewer:
                 f"hfao {path}   {cols} x {rows}   {s.quantity}, {s.directions} directions\n"
                 f"frame {ms['frame']:.2f} ms ({1e3 / ms['frame'] if ms['frame'] else 0:.0f} fps)"
                 f"   lighting {ms['lighting']:.2f} ms   draw {ms['draw']:.2f} ms\n"
-                f"sun {s.sun_azimuth:.0f} deg az, {s.sun_elevation:.0f} deg el   h: help"
+                f"sun {s.sun_azimuth:.0f} deg az, {s.sun_elevation:.0f} deg el   h: hide"
             )
             self._text_time = now
         return self._text
@@ -276,6 +277,7 @@ def run_window(z, *, frames: int | None = None, title: str = "hfao", on_close=No
         glfw.swap_interval(0)  # the frame rate shown is hfao's, not the display's
         ctx = moderngl.create_context(require=330)
         viewer = Viewer(ctx, z, size=glfw.get_framebuffer_size(window), **viewer_options)
+        print("hfao view: " + "; ".join(help_lines()), file=sys.stderr)
         _drive(glfw, window, viewer, frames)
         if on_close is not None:
             on_close(viewer)
