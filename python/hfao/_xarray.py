@@ -62,6 +62,10 @@ def _crs(da):
     if rio is not None and rio.crs is not None:
         return rio.crs
     text = da.attrs.get("crs") or da.attrs.get("crs_wkt")
+    mapping = da.attrs.get("grid_mapping") or da.encoding.get("grid_mapping")
+    if not text and mapping in da.coords:  # a CF grid mapping, as rioxarray writes it
+        attrs = da.coords[mapping].attrs
+        text = attrs.get("crs_wkt") or attrs.get("spatial_ref")
     if text:
         from rasterio.crs import CRS
 
@@ -102,13 +106,13 @@ def grid(da, *, cell_size_given: bool = False) -> _Grid:
     return _Grid(crs, transform, geographic, south_up)
 
 
-def _heights(da):
+def heights(da):
     """The heights, NaN for nodata: numpy, or the lazy Dask array of a chunked DataArray."""
     lazy = da.chunks is not None
     z = da.data if lazy else np.asarray(da.values)
     rio = _rio(da)
     nodata = rio.nodata if rio is not None else da.attrs.get("_FillValue", da.attrs.get("nodata"))
-    if nodata is not None and not (isinstance(nodata, float) and math.isnan(nodata)):
+    if nodata is not None and not math.isnan(float(nodata)):
         if lazy:
             z = z.map_blocks(_nodata_to_nan, nodata, dtype=np.float32)
         else:
@@ -130,13 +134,15 @@ def _rows_reversed(out: dict) -> dict:
     return {k: v if hasattr(v, "dask") else np.ascontiguousarray(v) for k, v in flipped.items()}
 
 
-def _wrap(value, da, name: str):
+def wrap(value, da, name: str):
+    """`value` (a result of `da`'s heights) as a DataArray named `name`, on `da`'s grid."""
     import xarray as xr
 
     from .api import QUANTITIES
 
     attrs = {k: v for k, v in da.attrs.items() if k not in _VALUE_ATTRS}
-    attrs["long_name"] = QUANTITIES[name]
+    if name in QUANTITIES:
+        attrs["long_name"] = QUANTITIES[name]
     attrs["units"] = _UNITS.get(name, "1")
     coords = {k: c for k, c in da.coords.items()}
     dims = da.dims
@@ -168,7 +174,7 @@ def compute_dataarray(compute, da, *args, **kwargs) -> dict:
     if args:
         raise TypeError("compute takes the height field and the quantities as positional arguments")
     where = grid(da, cell_size_given="cell_size" in kwargs)
-    z = _heights(da)
+    z = heights(da)
     if where.south_up:
         z = z[::-1]  # the same terrain with row 0 north, as the core wants it
     out = _geo.compute_on_grid(
@@ -182,7 +188,7 @@ def compute_dataarray(compute, da, *args, **kwargs) -> dict:
     )
     if where.south_up:
         out = _rows_reversed(out)
-    return {name: _wrap(value, da, name) for name, value in out.items()}
+    return {name: wrap(value, da, name) for name, value in out.items()}
 
 
 def accept_dataarray(compute):
@@ -224,10 +230,21 @@ def open_dataarray(path):
     >>> hfao.open(path).dims
     ('y', 'x')
     """
-    xr = _require_xarray()
+    _require_xarray()
     from . import io
 
     z, meta = io.read_height_field(path)
+    attrs = {"source": str(path), "source_format": meta["format"]}
+    if meta.get("nodata") is not None:
+        attrs["source_nodata"] = meta["nodata"]
+    return dataarray(z, meta, name="height", attrs=attrs)
+
+
+def dataarray(z, meta: dict, *, name: str, attrs: dict | None = None):
+    """`z` as a DataArray (y, x) on the grid of a reader's `meta`: cell-centre
+    coordinates from its transform, its CRS on ``.rio`` (rioxarray) or as WKT in
+    ``attrs["crs"]``."""
+    xr = _require_xarray()
     rows, cols = z.shape
     coords = {}
     tr = meta.get("transform")
@@ -236,10 +253,7 @@ def open_dataarray(path):
             "y": tr.f + tr.e * (np.arange(rows) + 0.5),
             "x": tr.c + tr.a * (np.arange(cols) + 0.5),
         }
-    attrs = {"source": str(path), "source_format": meta["format"]}
-    if meta.get("nodata") is not None:
-        attrs["source_nodata"] = meta["nodata"]
-    da = xr.DataArray(z, dims=("y", "x"), coords=coords, attrs=attrs, name="height")
+    da = xr.DataArray(z, dims=("y", "x"), coords=coords, attrs=dict(attrs or {}), name=name)
     crs = meta.get("crs")
     if crs is not None:
         if _rio(da) is not None:
@@ -259,7 +273,7 @@ def save(array, path, *, like=None, quantity=None, overwrite=False, creation_opt
         A DataArray brings its own CRS, transform and name (the quantity).
     path : str or os.PathLike
         ``.tif`` (float32 COG, georeferenced), ``.png``, ``.r16``/``.raw``, ``.npy``,
-        ``.exr``.
+        ``.exr``, ``.zarr`` (a store with one variable, named after the quantity).
     like : DataArray, path or the meta dict of ``hfao.io.read_height_field``, optional
         Where the CRS and transform come from for a numpy `array`.
     quantity : str, optional

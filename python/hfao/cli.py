@@ -277,10 +277,10 @@ def _input_path(input_path, input_option) -> Path:
     return input_path if input_path is not None else input_option
 
 
-def _read(source: Path, nodata=None):
+def _read(source: Path, nodata=None, variable=None):
     try:
-        z, meta = io.read_height_field(source)
-    except (OSError, ValueError) as err:
+        z, meta = io.read_height_field(source, variable=variable)
+    except (OSError, ValueError, ImportError) as err:
         _fail(_os_message(err) if isinstance(err, OSError) else str(err))
     return _with_nodata(z, meta, nodata)
 
@@ -374,10 +374,19 @@ def _output_shape(name: str, shape: tuple, directions: int) -> tuple:
 
 
 def _output_paths(output: Path, names: tuple) -> dict:
-    """One file per quantity: OUTPUT itself for one, OUTPUT_<name>.ext for several."""
-    if len(names) == 1:
-        return {names[0]: output}
+    """One file per quantity: OUTPUT itself for one, OUTPUT_<name>.ext for several;
+    a store (.zarr) holds them all."""
+    if len(names) == 1 or io.is_store(output):
+        return dict.fromkeys(names, output)
     return {n: output.with_name(f"{output.stem}_{n}{output.suffix}") for n in names}
+
+
+def _by_path(outputs: dict) -> dict:
+    """path -> the quantities written there (several only in a store)."""
+    groups: dict = {}
+    for name, path in outputs.items():
+        groups.setdefault(path, []).append(name)
+    return groups
 
 
 def _memory_bytes(shape: tuple, names, directions: int) -> int:
@@ -417,16 +426,25 @@ def _show_progress(quiet: bool) -> bool:
     return not quiet and sys.stderr.isatty()
 
 
+# dir_okay: a Zarr store is a directory (the readers refuse other directories).
 _input_argument = click.argument(
-    "input_path", metavar="[INPUT]", required=False, type=click.Path(dir_okay=False, path_type=Path)
+    "input_path", metavar="[INPUT]", required=False, type=click.Path(path_type=Path)
 )
 _input_option = click.option(
     "-i",
     "--input",
     "input_option",
-    type=click.Path(dir_okay=False, path_type=Path),
+    type=click.Path(path_type=Path),
     help="Height field to read, instead of INPUT: GeoTIFF (.tif), 8/16-bit grayscale "
-    ".png, raw 16-bit .r16/.raw, .npy" + (", .exr" if ".exr" in io.READERS else "") + ".",
+    ".png, raw 16-bit .r16/.raw, .npy"
+    + (", .exr" if ".exr" in io.READERS else "")
+    + ", a Zarr store (.zarr: a 2-D array or an xarray Dataset's variable).",
+)
+_variable_option = click.option(
+    "--variable",
+    metavar="NAME",
+    default=None,
+    help="The variable of a Zarr input that holds the heights [default: its only data variable].",
 )
 _cell_size_option = click.option(
     "--cell-size",
@@ -506,11 +524,11 @@ def _available_memory() -> int:
         return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
 
 
-def _stream_chunks(source, names, directions, chunks, workers, scheduler):
+def _stream_chunks(source, variable, names, directions, chunks, workers, scheduler):
     """The tile side if this run streams (asked for, or too big for memory), else None."""
     if chunks is not None:
         return chunks
-    shape = io.raster_shape(source)
+    shape = io.raster_shape(source, variable=variable)
     too_big = shape is not None and (
         _memory_bytes(shape, names, directions) > MEMORY_SHARE * _available_memory()
     )
@@ -519,11 +537,12 @@ def _stream_chunks(source, names, directions, chunks, workers, scheduler):
     return None
 
 
-def _read_chunked(source: Path, chunks: int, nodata=None):
+def _read_chunked(source: Path, chunks: int, nodata=None, variable=None):
     try:
-        return _with_nodata(*io.open_chunked(source, chunks), nodata)
-    except ImportError:
-        _fail("streaming needs Dask: pip install 'hfao[dask]'")
+        return _with_nodata(*io.open_chunked(source, chunks, variable=variable), nodata)
+    except ImportError as err:
+        zarr = str(err).startswith("Zarr")  # a Zarr input without the zarr extra
+        _fail(str(err) if zarr else "streaming needs Dask: pip install 'hfao[dask]'")
     except (OSError, ValueError) as err:
         _fail(_os_message(err) if isinstance(err, OSError) else str(err))
 
@@ -567,12 +586,16 @@ def _write_streamed(source, out, outputs, write_metas, overwrite, quiet, threads
                    dynamic_ncols=True)  # fmt: skip
     try:
         with ExitStack() as files:
-            targets = {
-                name: files.enter_context(
-                    io.chunk_writer(path, out[name].shape, write_metas[name], overwrite=overwrite)
-                )
-                for name, path in outputs.items()
-            }
+            targets = {}
+            for path, group in _by_path(outputs).items():
+                meta = write_metas[group[0]]
+                if io.is_store(path):
+                    writer = io.store_writer(path, {n: out[n] for n in group}, meta,
+                                             overwrite=overwrite)  # fmt: skip
+                    targets.update(files.enter_context(writer))
+                else:
+                    writer = io.chunk_writer(path, out[group[0]].shape, meta, overwrite=overwrite)
+                    targets[group[0]] = files.enter_context(writer)
             _stream.write_blocks({n: out[n] for n in outputs}, targets, client=client,
                                  threads=threads, progress=bar.update if bar else None)  # fmt: skip
         peaks = {"client": _stream.peak_rss_bytes()}
@@ -606,12 +629,14 @@ def _write_streamed(source, out, outputs, write_metas, overwrite, quiet, threads
 @click.option(
     "-o",
     "--output",
-    type=click.Path(dir_okay=False, path_type=Path),
+    type=click.Path(path_type=Path),
     required=True,
     help="Result file: .tif (float32 Cloud-Optimized GeoTIFF, the input's CRS and "
     "transform, NaN nodata), .npy (float32), .png (16-bit gray, 8 with --co NBITS=8), "
     ".r16/.raw (16-bit); 8/16-bit files map fixed ranges (svf, ao, shadow 0..1, "
-    "openness 0..pi). With several quantities: OUTPUT_<quantity>.ext each.",
+    "openness 0..pi). With several quantities: OUTPUT_<quantity>.ext each. A .zarr "
+    "store holds every quantity as a float32 variable of that name, on x/y coordinates "
+    "with the input's CRS (xarray.open_zarr, rioxarray).",
 )
 @click.option(
     "--quantity",
@@ -670,7 +695,7 @@ def _write_streamed(source, out, outputs, write_metas, overwrite, quiet, threads
     type=click.IntRange(min=64),
     default=None,
     help="Stream: compute in tiles of CHUNKS x CHUNKS cells with Dask, reading and "
-    "writing one tile at a time (.tif or .npy in and out), exact at the seams with "
+    "writing one tile at a time (.tif, .npy or .zarr in and out), exact at the seams with "
     f"--max-distance [default: {DEFAULT_CHUNKS} when the input would not fit in memory].",
 )
 @click.option(
@@ -707,6 +732,7 @@ def _write_streamed(source, out, outputs, write_metas, overwrite, quiet, threads
     "blocks [default: from --near-distance and the field's size].",
 )
 @_nodata_option
+@_variable_option
 @_overwrite_option
 @_quiet_option
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary on stdout.")
@@ -734,6 +760,7 @@ def compute(
     near_distance,
     coarsening,
     nodata,
+    variable,
     overwrite,
     quiet,
     as_json,
@@ -764,7 +791,7 @@ def compute(
         )
     # Check the outputs before the (possibly long) computation, not after it.
     outputs = _output_paths(output, names)
-    for path in outputs.values():
+    for path in _by_path(outputs):
         if path.suffix.lower() not in io.WRITERS:
             raise click.BadParameter(
                 f"{path}: cannot write {path.suffix or 'no extension'}; "
@@ -773,6 +800,8 @@ def compute(
             )
         if path.exists() and not overwrite:
             _fail(f"{path}: already exists (use --overwrite to replace it)")
+        if path.is_dir() and not io.is_store(path):
+            _fail(f"{path}: is a directory")
         if not path.parent.is_dir():
             _fail(f"{path.parent}: not an existing directory")
     resolved = _backend_name(backend)
@@ -780,19 +809,22 @@ def compute(
         raise click.UsageError("--near-distance and --coarsening apply only without --max-distance")
     if in_memory and (chunks or workers or scheduler):
         raise click.UsageError("--in-memory excludes --chunks, --workers and --scheduler")
-    chunk = None if in_memory else _stream_chunks(source, names, directions, chunks, workers,
-                                                   scheduler)  # fmt: skip
+    chunk = None if in_memory else _stream_chunks(source, variable, names, directions, chunks,
+                                                   workers, scheduler)  # fmt: skip
     if chunk is None and (near_distance is not None or coarsening is not None):
         raise click.UsageError("--near-distance and --coarsening apply only when streaming")
     if chunk is not None:
         for path in outputs.values():
-            if path.suffix.lower() not in io.CHUNK_WRITERS:
+            if path.suffix.lower() not in io.CHUNK_WRITERS and not io.is_store(path):
                 raise click.BadParameter(
-                    f"{path}: a streamed run writes {' or '.join(io.CHUNK_WRITERS[::2])}",
+                    f"{path}: a streamed run writes .tif, .npy or {' or '.join(io.STORES)}",
                     param_hint="'-o' / '--output'",
                 )
 
-    z, meta = _read(source, nodata) if chunk is None else _read_chunked(source, chunk, nodata)
+    if chunk is None:
+        z, meta = _read(source, nodata, variable)
+    else:
+        z, meta = _read_chunked(source, chunk, nodata, variable)
     read_done = time.perf_counter()
     grid = _grid_of(source, z, meta, cell_size)
     like = {"crs": meta.get("crs"), "transform": meta.get("transform")}
@@ -803,7 +835,7 @@ def compute(
         )
         try:
             io.check_output(path, _output_shape(name, z.shape, directions), write_metas[name])
-        except ValueError as err:
+        except (ValueError, ImportError) as err:
             _fail(str(err))
 
     sun = {}
@@ -838,9 +870,10 @@ def compute(
     write_start = time.perf_counter()
     streamed = None
     if chunk is None:
-        for name, path in outputs.items():
+        for path, group in _by_path(outputs).items():
             try:
-                io.write_array(path, out[name], overwrite=overwrite, meta=write_metas[name])
+                io.write_arrays(path, {n: out[n] for n in group}, meta=write_metas[group[0]],
+                                overwrite=overwrite)  # fmt: skip
             except FileExistsError:
                 _fail(f"{path}: already exists (use --overwrite to replace it)")
             except ValueError as err:
@@ -920,14 +953,15 @@ def compute(
 )
 @_directions_option
 @_nodata_option
+@_variable_option
 @click.option("--json", "as_json", is_flag=True, help="Print the same as JSON.")
-def info(input_path, input_option, cell_size, quantities, directions, nodata, as_json):
+def info(input_path, input_option, cell_size, quantities, directions, nodata, variable, as_json):
     """Print the size, CRS, cell size in metres, nodata and memory hfao would use
     for INPUT, without computing anything.
     """
     source = _input_path(input_path, input_option)
     names = tuple(dict.fromkeys(n for group in quantities for n in group)) or ("svf",)
-    z, meta = _read(source, nodata)
+    z, meta = _read(source, nodata, variable)
     crs, transform, geographic, dx, dy = _grid_of(source, z, meta, cell_size)
     finite = _np.isfinite(z)
     nan_cells = int(z.size - finite.sum()) if z.dtype.kind == "f" else 0
@@ -1031,6 +1065,7 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, as
 @_max_distance_option
 @_boundary_option
 @_nodata_option
+@_variable_option
 @_overwrite_option
 @_quiet_option
 def preview_command(
@@ -1049,6 +1084,7 @@ def preview_command(
     max_distance,
     boundary,
     nodata,
+    variable,
     overwrite,
     quiet,
 ):
@@ -1066,7 +1102,7 @@ def preview_command(
     if output.exists() and not overwrite:
         _fail(f"{output}: already exists (use --overwrite to replace it)")
     _backend_name(backend)
-    z, meta = _read(source, nodata)
+    z, meta = _read(source, nodata, variable)
     grid = _grid_of(source, z, meta, cell_size)
     crs, transform, geographic, dx, dy = grid
     names = () if light == "none" else (light,)

@@ -4,8 +4,9 @@ Readers and writers are looked up by file extension in `READERS` and `WRITERS`. 
 reader takes a path and returns ``(array, meta)``; a writer writes ``(array, meta)``
 to a path that `write_array` made temporary, so a failed write leaves nothing
 behind. To add a format, register both under its extension; nothing else in hfao
-needs to change. The formats themselves live in ``_geotiff`` (rasterio) and
-``_heightmap`` (PNG, raw R16, EXR).
+needs to change. The formats themselves live in ``_geotiff`` (rasterio),
+``_heightmap`` (PNG, raw R16, EXR) and ``_zarr`` (Zarr stores, directories that hold
+one variable per quantity: `STORES`).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from __future__ import annotations
 import math
 import os
 import secrets
+import shutil
 from collections.abc import Callable
 from contextlib import contextmanager
 from pathlib import Path
@@ -20,7 +22,7 @@ from typing import BinaryIO, NamedTuple
 
 import numpy as np
 
-from . import _geotiff, _heightmap
+from . import _geotiff, _heightmap, _stream, _zarr
 from ._meta import empty_meta, no_creation_options
 
 #: The demo terrain shipped inside the package (see data/README.md).
@@ -70,6 +72,11 @@ def _check_npy(path: Path, shape: tuple, meta: dict) -> None:
     no_creation_options(path, meta)
 
 
+def _write_zarr(path: Path, array, meta: dict) -> None:
+    """One array as a store's one variable, named after its quantity."""
+    _zarr.create(path, {meta.get("quantity") or "value": array}, meta)
+
+
 class Writer(NamedTuple):
     """How to write one format: ``write(path, array, meta)``, and ``check(path, shape,
     meta)``, which raises ValueError before a long computation if the format cannot
@@ -87,6 +94,7 @@ READERS: dict[str, Callable[[Path], tuple[np.ndarray, dict]]] = {
     ".png": _heightmap.read_png,
     ".r16": _heightmap.read_raw16,
     ".raw": _heightmap.read_raw,
+    ".zarr": _zarr.read,
 }
 
 #: Array writers by lower-case extension.
@@ -97,11 +105,21 @@ WRITERS: dict[str, Writer] = {
     ".png": Writer(_heightmap.write_png, _heightmap.check_png),
     ".r16": Writer(_heightmap.write_raw16, _heightmap.check_raw16),
     ".raw": Writer(_heightmap.write_raw16, _heightmap.check_raw16),
+    ".zarr": Writer(_write_zarr, _zarr.check),
 }
+
+#: Formats whose path is a directory holding several named arrays: one variable per
+#: quantity, written together by `write_arrays` or `store_writer`.
+STORES = (".zarr",)
 
 if _heightmap.exr_available():
     READERS[".exr"] = _heightmap.read_exr
     WRITERS[".exr"] = Writer(_heightmap.write_exr, _heightmap.check_exr)
+
+
+def is_store(path) -> bool:
+    """Whether `path` names a store (`STORES`: one path, a variable per quantity)."""
+    return Path(path).suffix.lower() in STORES
 
 
 def _lookup(table: dict, path: Path, what: str):
@@ -114,7 +132,7 @@ def _lookup(table: dict, path: Path, what: str):
     return table[ext]
 
 
-def read_height_field(path) -> tuple[np.ndarray, dict]:
+def read_height_field(path, *, variable: str | None = None) -> tuple[np.ndarray, dict]:
     """Read a 2-D numeric height field from `path`.
 
     Parameters
@@ -122,7 +140,12 @@ def read_height_field(path) -> tuple[np.ndarray, dict]:
     path : str or os.PathLike
         A file whose extension is in `READERS`: GeoTIFF (``.tif``), 8/16-bit
         grayscale PNG, raw little-endian 16-bit (``.r16``, ``.raw``), ``.npy``,
-        ``.exr`` where OpenEXR is installed.
+        ``.exr`` where OpenEXR is installed, or a Zarr store (``.zarr``, with the
+        ``zarr`` extra): a 2-D array, or an xarray Dataset's variable with x/y
+        coordinates and its CRS as rioxarray writes it.
+    variable : str, optional
+        The variable of a Zarr Dataset that holds the heights [default: its only
+        data variable].
 
     Returns
     -------
@@ -153,12 +176,26 @@ def read_height_field(path) -> tuple[np.ndarray, dict]:
     ((3, 4), 'npy')
     """
     path = Path(path)
+    reader = _checked_reader(path, variable)
+    arr, meta = reader(path, variable) if is_store(path) else reader(path)
+    return _checked(path, arr, meta)
+
+
+def _checked_reader(path: Path, variable):
     reader = _lookup(READERS, path, "read")
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such file")
+    if is_store(path):
+        return reader
+    if variable is not None:
+        raise ValueError(f"{path}: a variable name applies only to Zarr stores")
     if path.is_dir():
         raise IsADirectoryError(f"{path}: is a directory, not a height-field file")
-    arr, meta = reader(path)
+    return reader
+
+
+def _checked(path: Path, arr, meta: dict):
+    """`arr`, `meta` of a reader, refused unless a 2-D real-valued height field."""
     if arr.dtype.kind not in "iuf":
         raise ValueError(f"{path}: dtype {arr.dtype} is not a real number type")
     if arr.ndim != 2:
@@ -167,6 +204,47 @@ def read_height_field(path) -> tuple[np.ndarray, dict]:
         raise ValueError(f"{path}: the height field is empty (shape {arr.shape})")
     meta.setdefault("path", str(path))
     return arr, meta
+
+
+@contextmanager
+def _replaced_store_atomically(path, overwrite: bool):
+    """Yield a fresh, empty temporary directory beside `path` for a store; rename it
+    onto `path` if the block succeeds, remove it if anything goes wrong. An existing
+    store (or file) is replaced only with `overwrite`: moved aside, the new one
+    renamed in, the old one removed; a directory that is no Zarr store never is."""
+    path = Path(path)
+    present = path.exists() or path.is_symlink()
+    if present and not overwrite:
+        raise FileExistsError(f"{path}: already exists (pass overwrite to replace it)")
+    if present and path.is_dir() and not _zarr.is_store(path):
+        raise IsADirectoryError(f"{path}: a directory that is not a Zarr store; not replacing it")
+    parent = path.parent
+    if not parent.is_dir():
+        raise FileNotFoundError(f"{parent}: output directory does not exist")
+    token = secrets.token_hex(4)
+    tmp = parent / f".{path.name}.{token}.tmp"
+    os.mkdir(tmp)  # fails if it exists: a fresh directory
+    try:
+        yield tmp
+        if not present:
+            if path.exists():  # appeared meanwhile: keep it
+                raise FileExistsError(f"{path}: already exists (pass overwrite to replace it)")
+            os.rename(tmp, path)
+            return
+        old = parent / f".{path.name}.{token}.old"
+        os.rename(path, old)
+        try:
+            os.rename(tmp, path)
+        except BaseException:
+            os.rename(old, path)
+            raise
+        if old.is_dir() and not old.is_symlink():
+            shutil.rmtree(old)
+        else:
+            old.unlink()
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
 
 
 @contextmanager
@@ -266,7 +344,9 @@ def write_array(path, array, overwrite: bool = False, *, meta: dict | None = Non
     path : str or os.PathLike
         Output file; its extension must be in `WRITERS`. GeoTIFF: float32 with NaN
         nodata, the CRS and transform of ``meta``, a Cloud-Optimized layout. PNG,
-        R16: ``meta["value_range"]`` mapped onto the full integer range.
+        R16: ``meta["value_range"]`` mapped onto the full integer range. Zarr: a
+        store with one variable named after ``meta["quantity"]`` (see
+        `write_arrays`).
     array : array_like
         Real numbers: (rows, cols), (bands, rows, cols), or bent normals (rows,
         cols, 3) when ``meta["quantity"]`` says so.
@@ -289,8 +369,78 @@ def write_array(path, array, overwrite: bool = False, *, meta: dict | None = Non
         raise ValueError(f"{path}: refusing to write dtype {arr.dtype}; only real numbers")
     meta = meta or write_meta()
     writer.check(path, arr.shape, meta)
-    with _replaced_atomically(path, overwrite) as tmp:
+    replaced = _replaced_store_atomically if is_store(path) else _replaced_atomically
+    with replaced(path, overwrite) as tmp:
         writer.write(tmp, arr, meta)
+
+
+def write_arrays(path, arrays: dict, *, meta: dict | None = None, overwrite: bool = False,
+                 threads: int | None = None) -> None:  # fmt: skip
+    """Write several named arrays to one store (`STORES`), atomically; or one array
+    to any format, as `write_array`.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A ``.zarr`` store: an xarray Dataset with one float32 variable per name,
+        x/y cell-centre coordinates from ``meta["transform"]``, the CRS in a
+        ``spatial_ref`` grid mapping (rioxarray's convention: ``xarray.open_zarr``
+        and ``.rio.crs`` give it back), NaN nodata.
+    arrays : dict
+        Quantity name -> numpy or Dask array, shaped as `hfao.compute` returns them.
+        Dask arrays are computed and written block by block (threaded scheduler,
+        `threads` threads), so a result larger than memory streams.
+    meta : dict, optional
+        From `write_meta`: the georeference (its quantity is ignored: each array's
+        is its name).
+    overwrite : bool
+        Replace an existing store (never a directory that is no Zarr store).
+
+    Examples
+    --------
+    >>> import numpy as np, tempfile, os, xarray, hfao, hfao.io
+    >>> out = hfao.compute(np.zeros((64, 64), np.float32), ("svf", "ao"), directions=8)
+    >>> path = os.path.join(tempfile.mkdtemp(), "out.zarr")
+    >>> hfao.io.write_arrays(path, out)
+    >>> sorted(xarray.open_zarr(path).data_vars)
+    ['ao', 'svf']
+    """
+    path = Path(path)
+    meta = meta or write_meta()
+    if not is_store(path):
+        if len(arrays) != 1:
+            raise ValueError(f"{path}: holds one array; {len(arrays)} given (use a .zarr store)")
+        ((name, array),) = arrays.items()
+        write_array(path, array, overwrite, meta={**meta, "quantity": name})
+        return
+    if not any(hasattr(a, "dask") for a in arrays.values()):
+        for array in arrays.values():
+            check_output(path, np.shape(array), meta)
+        with _replaced_store_atomically(path, overwrite) as tmp:
+            _zarr.create(tmp, arrays, meta)
+        return
+    import dask.array as da
+
+    arrays = {name: da.asarray(array) for name, array in arrays.items()}
+    with store_writer(path, arrays, meta, overwrite=overwrite) as targets:
+        _stream.write_blocks(arrays, targets, threads=threads)
+
+
+@contextmanager
+def store_writer(path, arrays: dict, meta: dict | None = None, *, overwrite: bool = False):
+    """Yield ``{name: target}`` for ``target[key] = block`` writes (``dask.array.store``'s
+    protocol) of the Dask `arrays` (name -> array) into one store at `path` (see
+    `write_arrays`), atomically: the store is built in a temporary directory that is
+    renamed onto `path` when the block exits cleanly. Each array is stored in chunks
+    of its first Dask blocks."""
+    path = Path(path)
+    if not is_store(path):
+        raise ValueError(f"{path}: not a store; use {', '.join(STORES)}")
+    meta = meta or write_meta()
+    for array in arrays.values():
+        check_output(path, array.shape, meta)
+    with _replaced_store_atomically(path, overwrite) as tmp:
+        yield _zarr.create(tmp, arrays, meta)
 
 
 def load_demo() -> tuple[np.ndarray, dict]:
@@ -325,38 +475,45 @@ def load_demo() -> tuple[np.ndarray, dict]:
 
 
 #: Formats read a window at a time by `open_chunked`; the rest are read whole.
-WINDOWED_READERS = (".tif", ".tiff", ".npy")
-#: Formats `chunk_writer` writes a chunk at a time.
+WINDOWED_READERS = (".tif", ".tiff", ".npy", ".zarr")
+#: Formats `chunk_writer` writes a chunk at a time (stores: `store_writer`).
 CHUNK_WRITERS = (".tif", ".tiff", ".npy")
 
 
-def raster_shape(path) -> tuple | None:
-    """(rows, cols) of a GeoTIFF or .npy without reading its cells; None for other
-    formats or unreadable files (the full read then reports the problem)."""
+def raster_shape(path, *, variable: str | None = None) -> tuple | None:
+    """(rows, cols) of a GeoTIFF, .npy or Zarr store without reading its cells; None
+    for other formats or unreadable files (the full read then reports the problem)."""
     path = Path(path)
     try:
+        if is_store(path):
+            shape = open_chunked(path, _zarr.CHUNK, variable=variable)[0].shape
+            return tuple(shape)
         if path.suffix.lower() in (".tif", ".tiff"):
             return tuple(_geotiff.describe(path)["shape"])
         if path.suffix.lower() == ".npy":
             shape = np.load(path, mmap_mode="r", allow_pickle=False).shape
             return tuple(shape) if len(shape) == 2 else None
-    except (OSError, ValueError):
+    except (OSError, ValueError, ImportError):
         return None
     return None
 
 
-def open_chunked(path, chunks: int):
+def open_chunked(path, chunks: int, *, variable: str | None = None):
     """Heights of `path` as a lazy `dask.array.Array` of (chunks, chunks) blocks.
 
     GeoTIFFs are read a window per block as Dask computes them (each worker opens
-    the file itself), ``.npy`` files are memory-mapped; other formats are read
-    whole, then chunked. Returns ``(array, meta)`` as `read_height_field`, with
-    ``meta["nodata_count"]`` None where the cells were not read.
+    the file itself), Zarr stores a block at a time through xarray, ``.npy`` files
+    are memory-mapped; other formats are read whole, then chunked. Returns
+    ``(array, meta)`` as `read_height_field`, with ``meta["nodata_count"]`` None
+    where the cells were not read.
     """
     import dask.array as da
 
     path = Path(path)
     ext = path.suffix.lower()
+    if is_store(path):
+        reader = _checked_reader(path, variable)
+        return _checked(path, *reader(path, variable, chunks))
     if ext in (".tif", ".tiff"):
         _lookup(READERS, path, "read")
         if not path.exists():

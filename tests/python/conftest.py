@@ -27,6 +27,21 @@ REFERENCE_DIRECTIONS = 32
 REFERENCE_QUANTITIES = ("svf", "ao", "openness", "bent_normals")
 
 
+@pytest.fixture
+def run(tmp_path, monkeypatch):
+    """run(*args) -> click's Result of ``hfao ARGS`` in `tmp_path`."""
+    from click.testing import CliRunner
+
+    from hfao.cli import cli
+
+    monkeypatch.chdir(tmp_path)
+
+    def invoke(*args):
+        return CliRunner().invoke(cli, [str(a) for a in args], catch_exceptions=False)
+
+    return invoke
+
+
 @pytest.fixture(autouse=True)
 def _auto_means_cpu(request, monkeypatch):
     """backend="auto" runs the CPU outside test_cuda.py. Many tests compare results

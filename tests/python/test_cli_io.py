@@ -8,7 +8,6 @@ import shutil
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
 
 rasterio = pytest.importorskip("rasterio")
 
@@ -16,16 +15,6 @@ from io_files import HEIGHTMAP, MINNESOTA, SRTM  # noqa: E402
 
 import hfao  # noqa: E402
 from hfao import _geo, cli, io  # noqa: E402
-
-
-@pytest.fixture
-def run(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-
-    def invoke(*args):
-        return CliRunner().invoke(cli.cli, [str(a) for a in args], catch_exceptions=False)
-
-    return invoke
 
 
 def test_compute_geotiff_keeps_georeference_and_matches_python(run, tmp_path):

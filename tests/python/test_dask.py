@@ -235,20 +235,6 @@ def test_cupy_chunks_run_on_the_gpu_and_stay_there():
 # ---- the CLI's streamed runs ---------------------------------------------------------
 
 
-@pytest.fixture
-def run_cli(tmp_path, monkeypatch):
-    from click.testing import CliRunner
-
-    from hfao import cli
-
-    monkeypatch.chdir(tmp_path)
-
-    def invoke(*args):
-        return CliRunner().invoke(cli.cli, [str(a) for a in args], catch_exceptions=False)
-
-    return invoke
-
-
 def _read_bands(path):
     import rasterio
 
@@ -257,14 +243,14 @@ def _read_bands(path):
 
 
 @pytest.mark.parametrize("source", ["SRTM", "SLOVENIA"])
-def test_a_streamed_run_writes_the_in_memory_result(run_cli, tmp_path, source):
+def test_a_streamed_run_writes_the_in_memory_result(run, tmp_path, source):
     import io_files
 
     path = getattr(io_files, source)  # geographic int16 with voids; NaN holes
     common = ("--quantity", "svf,horizon,bent-normals", "--directions", 4, "--max-distance",
               400 if source == "SRTM" else 12, "-q")  # fmt: skip
-    assert run_cli("compute", path, "-o", "mem.tif", *common).exit_code == 0
-    result = run_cli("compute", path, "-o", "st.tif", *common, "--chunks", 64, "--json")
+    assert run("compute", path, "-o", "mem.tif", *common).exit_code == 0
+    result = run("compute", path, "-o", "st.tif", *common, "--chunks", 64, "--json")
     assert result.exit_code == 0, result.output
     import json
 
@@ -278,7 +264,7 @@ def test_a_streamed_run_writes_the_in_memory_result(run_cli, tmp_path, source):
     assert not list(tmp_path.glob(".*.tmp"))  # the temporary files were renamed
 
 
-def test_a_streamed_run_on_local_workers_is_within_the_bound(run_cli, tmp_path):
+def test_a_streamed_run_on_local_workers_is_within_the_bound(run, tmp_path):
     pytest.importorskip("distributed")
     import json
 
@@ -290,7 +276,7 @@ def test_a_streamed_run_on_local_workers_is_within_the_bound(run_cli, tmp_path):
                    crs="EPSG:32633", transform=from_origin(0, 7000, 1.0, 1.0))  # fmt: skip
     with rasterio.open(tmp_path / "dem.tif", "w", **profile) as ds:
         ds.write(z, 1)
-    result = run_cli("compute", "dem.tif", "-o", "svf.tif", "--directions", 8, "--chunks", 256,
+    result = run("compute", "dem.tif", "-o", "svf.tif", "--directions", 8, "--chunks", 256,
                      "--workers", 2, "--json", "-q")  # fmt: skip
     assert result.exit_code == 0, result.output
     summary = json.loads(result.output)
@@ -301,13 +287,13 @@ def test_a_streamed_run_on_local_workers_is_within_the_bound(run_cli, tmp_path):
     assert diff.mean() <= MEAN_BOUND and np.percentile(diff, 99) <= P99_BOUND
 
 
-def test_streamed_runs_refuse_what_they_cannot_do(run_cli):
+def test_streamed_runs_refuse_what_they_cannot_do(run):
     import io_files
 
-    png = run_cli("compute", io_files.MINNESOTA, "-o", "svf.png", "--chunks", 128)
+    png = run("compute", io_files.MINNESOTA, "-o", "svf.png", "--chunks", 128)
     assert png.exit_code == 2 and "streamed run writes" in png.output
-    both = run_cli("compute", io_files.MINNESOTA, "-o", "svf.tif", "--chunks", 128,
+    both = run("compute", io_files.MINNESOTA, "-o", "svf.tif", "--chunks", 128,
                    "--max-distance", 5, "--near-distance", 20)  # fmt: skip
     assert both.exit_code == 2 and "only without --max-distance" in both.output
-    never = run_cli("compute", io_files.MINNESOTA, "-o", "svf.tif", "--in-memory", "--chunks", 128)
+    never = run("compute", io_files.MINNESOTA, "-o", "svf.tif", "--in-memory", "--chunks", 128)
     assert never.exit_code == 2 and "--in-memory excludes" in never.output
