@@ -165,10 +165,14 @@ class Viewer:
             s = self.state
             rows, cols = self.terrain.shape
             path = "CUDA, GL interop" if self.uses_interop else self.backend.upper()
+            timing = (
+                f"frame {ms['frame']:.2f} ms ({1e3 / ms['frame']:.0f} fps)   lighting "
+                f"{ms['lighting']:.2f} ms   draw {ms['draw']:.2f} ms"
+                if self.times["frame"] else "first frame"
+            )  # fmt: skip
             self._text = (
                 f"hfao {path}   {cols} x {rows}   {s.quantity}, {s.directions} directions\n"
-                f"frame {ms['frame']:.2f} ms ({1e3 / ms['frame'] if ms['frame'] else 0:.0f} fps)"
-                f"   lighting {ms['lighting']:.2f} ms   draw {ms['draw']:.2f} ms\n"
+                f"{timing}\n"
                 f"sun {s.sun_azimuth:.0f} deg az, {s.sun_elevation:.0f} deg el   h: hide"
             )
             self._text_time = now
