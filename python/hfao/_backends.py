@@ -40,6 +40,11 @@ class Sweep:
         zeros = np.zeros(count, np.float32)
         return Sweep(az, np.full(count, 1.0 / count, np.float32), zeros, zeros, zeros)
 
+    def then(self, other: Sweep) -> Sweep:
+        """This sweep's directions followed by `other`'s, as one sweep."""
+        return Sweep(*(np.concatenate([getattr(self, f), getattr(other, f)])
+                       for f in Sweep.__dataclass_fields__))  # fmt: skip
+
     @staticmethod
     def sun_disk(azimuth: float, elevation: float, radius: float, strips: int = 16) -> Sweep:
         """Vertical strips of the sun disk, each an azimuth with its chord and area share."""

@@ -344,7 +344,7 @@ def _near_far_tile(window, far_block, block_index, *, plan, layout: Layout,
                               coarse.f, coarse.shape, xp)  # fmt: skip
     batch = max(1, BATCH_CELLS // window.size)
     result, band = {}, 0
-    for sign, sweep, outputs, rename in plan.sweeps():
+    for sign, sweep, outputs, names in plan.sweeps():
         heights = window if sign > 0 else -window
         sums = HorizonSums(heights, (rows, cols), plan.dx, plan.dy, outputs, sweep, xp)
         for k0 in range(0, len(sweep.azimuths), batch):
@@ -359,7 +359,7 @@ def _near_far_tile(window, far_block, block_index, *, plan, layout: Layout,
             sums.add(near, k0)
         band += len(sweep.azimuths)
         out = sums.result()
-        result.update({rename: out[next(iter(out))]} if rename else out)
+        result.update({names[core]: value for core, value in out.items()})
     return _stacked(result, plan, xp)
 
 

@@ -195,15 +195,24 @@ class Plan:
     devices: tuple | None = None  # GPUs to share the directions over (_multi_gpu)
 
     def sweeps(self) -> list:
-        """(sign of the heights, Sweep, outputs, the quantity it makes or None) each."""
+        """(sign of the heights, Sweep, outputs, {output: the quantity it is}) each."""
         main = {q for q in self.names if q in _backends.SWEEP_OUTPUTS}
         out = []
         if main:
-            out.append((1.0, Sweep.uniform(self.directions), main, None))
+            out.append((1.0, Sweep.uniform(self.directions), main, {q: q for q in main}))
         if "negative_openness" in self.names:
-            out.append((-1.0, Sweep.uniform(self.directions), {"openness"}, "negative_openness"))
+            out.append((-1.0, Sweep.uniform(self.directions), {"openness"},
+                        {"openness": "negative_openness"}))  # fmt: skip
         if "shadow" in self.names:
-            out.append((1.0, Sweep.sun_disk(*self.sun), {"sun"}, "shadow"))
+            sun = Sweep.sun_disk(*self.sun)
+            if main and "horizon" not in main:
+                # One sweep of both sets of directions (each weighs nothing in the
+                # other's sums): on a GPU one launch, where one sweep of a small field
+                # leaves it half idle; on the CPU the same work, bit for bit.
+                _, uniform, outputs, names = out[0]
+                out[0] = (1.0, uniform.then(sun), outputs | {"sun"}, {**names, "sun": "shadow"})
+            else:
+                out.append((1.0, sun, {"sun"}, {"sun": "shadow"}))
         return out
 
 
@@ -253,7 +262,7 @@ def run_sweeps(field, plan: Plan, *, placement: tuple, min_distance: float = 0.0
     sweeps = plan.sweeps()
     total = sum(len(s.azimuths) for _, s, _, _ in sweeps)
     result, done = {}, 0
-    for sign, sweep, outputs, rename in sweeps:
+    for sign, sweep, outputs, names in sweeps:
         report = None
         if progress is not None:
             report = lambda d, _t, before=done: progress(before + d, total)  # noqa: E731
@@ -270,15 +279,11 @@ def run_sweeps(field, plan: Plan, *, placement: tuple, min_distance: float = 0.0
             min_distance=min_distance,
             placement=placement,
             progress=report,
-            out={core: out[rename or core] for core in outputs if (rename or core) in out},
+            out={core: out[names[core]] for core in outputs if names[core] in out},
             devices=plan.devices,
         )
         done += len(sweep.azimuths)
-        if rename:
-            (value,) = out.values()
-            result[rename] = value
-        else:
-            result.update(out)
+        result.update({names[core]: value for core, value in out.items()})
     return {q: result[q] for q in plan.names}
 
 

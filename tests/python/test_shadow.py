@@ -160,3 +160,15 @@ def test_shadow_of_nodata_texels_is_nan_and_nodata_casts_no_shadow():
     np.testing.assert_array_equal(np.isnan(shadow), np.isnan(z))
     assert shadow[35, WALL_COL - 5] == 1.0  # sunlight passes through the gap
     assert shadow[10, WALL_COL - 5] == 0.0
+
+
+@pytest.mark.parametrize("names", [("svf", "ao", "shadow"), ("openness", "bent_normals", "shadow")])
+def test_shadow_with_sky_quantities_in_one_sweep_equals_separate_calls(crop, names):
+    # compute() sweeps the sun's strips with the sky's directions (one GPU launch);
+    # each set weighs nothing in the other's sums, so the CPU gives the same bits.
+    z, cell = crop("slovenia_lidar_nanholes")
+    kw = dict(cell_size=cell, directions=16, sun_azimuth=2.0, sun_elevation=0.3, sun_radius=0.01)
+    together = hfao.compute(z, names, **kw)
+    apart = {**hfao.compute(z, names[:-1], **kw), **hfao.compute(z, ("shadow",), **kw)}
+    for q in names:
+        np.testing.assert_array_equal(together[q], apart[q], err_msg=q)
