@@ -449,3 +449,15 @@ def test_window_draws_the_offscreen_picture(gl, x_display, tmp_path):
     want = headless.renderer.screenshot()
     headless.release()
     assert np.abs(seen.astype(int) - want).max() <= 2
+
+
+def test_cli_averages_a_field_larger_than_max_size(gl, tmp_path, capsys):
+    src = tmp_path / "z.npy"
+    np.save(src, waves_field(40, 40))
+    stats = tmp_path / "stats.json"
+    with pytest.raises(SystemExit) as done:
+        main(["view", str(src), "--offscreen", "--size", "64x64", "--directions", "4",
+              "--backend", "cpu", "--max-size", "16", "--stats", str(stats)])  # fmt: skip
+    assert done.value.code == 0
+    assert "averaged 3 x 3" in capsys.readouterr().err
+    assert json.loads(stats.read_text())["field"] == [13, 13]
