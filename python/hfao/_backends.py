@@ -147,8 +147,12 @@ def cuda(z, dx, dy, sweep: Sweep, outputs: set, *, threads=0, devices=None, **op
     shares the directions out over those GPUs."""
     del threads
     xp = array_module(z)
-    if devices is not None:
+    if isinstance(devices, tuple):
         return _on_devices(z, dx, dy, sweep, outputs, devices, xp, **options)
+    if devices is not None:  # a _multi_gpu.DevicePool: this call on one free GPU
+        with devices.lease() as device:
+            return _sweep(_core.sweep_cuda, z, dx, dy, sweep, outputs, xp, device=device,
+                          **options)  # fmt: skip
     stream = xp.cuda.get_current_stream().ptr if xp is not np else 0
     return _sweep(_core.sweep_cuda, z, dx, dy, sweep, outputs, xp, stream=stream, **options)
 

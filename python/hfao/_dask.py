@@ -316,6 +316,7 @@ def _far_horizons(coarse, *, plan, far: FarField):
             max_distance=math.inf,
             min_distance=far.min_distance,
             placement=(0, 0, 0, 0),
+            devices=plan.devices,
         )
         parts.append(out["horizon"])
     return xp.concatenate(parts, axis=0)
@@ -352,7 +353,7 @@ def _near_far_tile(window, far_block, block_index, *, plan, layout: Layout,
             near = _backends.run(
                 plan.backend, heights, plan.dx, plan.dy, part, {"horizon"}, threads=threads,
                 near_field=plan.near_field, max_distance=far.near_distance,
-                placement=layout.placement(i, j),
+                placement=layout.placement(i, j), devices=plan.devices,
             )["horizon"][:, rows, cols]  # fmt: skip
             for k in range(near.shape[0]):
                 xp.fmax(near[k], interpolate(far_block[band + k0 + k]), out=near[k])

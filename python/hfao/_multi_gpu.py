@@ -1,5 +1,8 @@
 """Several GPUs of one host for one call (``devices=``): each GPU sweeps a share of
-the azimuths over the whole field, on its own stream, and the shares add up.
+the azimuths over the whole field, on its own stream, and the shares add up. A
+field too large for each GPU goes in tiles instead (`by_tiles`): the Dask tiling
+(exact halos with a radius, the far-field scheme without), each tile on whichever
+GPU is free.
 
 Every output is a sum over directions of per-direction terms (DESIGN.md,
 "Quantities"), except the bent normal, which is the direction of such a sum: the
@@ -9,11 +12,21 @@ So the result equals one GPU's up to the order of float32 additions.
 
 from __future__ import annotations
 
+import queue
+import threading
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from . import _core
+
+#: Share of a GPU's free memory one in-memory call may plan to take.
+MEMORY_SHARE = 0.8
+#: float32 planes a call keeps on the GPU besides its outputs: the field and its
+#: transpose, gradients and normals in both layouts, sums in both layouts.
+WORKING_PLANES = 16
 
 
 def device_list(devices) -> tuple:
@@ -89,3 +102,67 @@ def run(sweep_share, sweep, outputs: set, devices: tuple, xp=np, progress=None) 
             if progress is not None:
                 progress(done, total)
     return combine(parts, indices, outputs, total, xp)
+
+
+def fits(shape: tuple, names: tuple, directions: int, devices: tuple) -> bool:
+    """Whether a field of `shape` and the outputs `names` fit on every GPU of
+    `devices` at once (then the directions are shared out; else tiles)."""
+    planes = WORKING_PLANES + sum(directions if q == "horizon" else 3 if q == "bent_normals" else 1
+                                  for q in names)  # fmt: skip
+    need = planes * 4 * shape[0] * shape[1]
+    return all(need <= MEMORY_SHARE * _core.cuda_memory(d)[0] for d in set(devices))
+
+
+def tile_side(devices: tuple) -> int:
+    """A tile side whose call fits the GPU with the least free memory."""
+    free = min(_core.cuda_memory(d)[0] for d in set(devices))
+    side = int((MEMORY_SHARE * free / (4 * (WORKING_PLANES + 8))) ** 0.5)
+    return max(256, min(side, 16384) // 256 * 256)
+
+
+@dataclass(frozen=True)
+class DevicePool:
+    """GPUs lent one call at a time (the tiles of `by_tiles`): a call takes a free
+    one and gives it back. Pickles as its device list."""
+
+    devices: tuple
+
+    @contextmanager
+    def lease(self):
+        free = _free_devices(self.devices)
+        device = free.get()
+        try:
+            yield device
+        finally:
+            free.put(device)
+
+
+_POOLS: dict = {}
+_POOLS_LOCK = threading.Lock()
+
+
+def _free_devices(devices: tuple) -> queue.Queue:
+    with _POOLS_LOCK:
+        if devices not in _POOLS:
+            _POOLS[devices] = queue.Queue()
+            for d in devices:
+                _POOLS[devices].put(d)
+        return _POOLS[devices]
+
+
+def by_tiles(z, plan, *, near_distance=None, coarsening=None, chunks=None) -> dict:
+    """`api.compute` of an in-memory numpy field over `plan.devices` in tiles, one
+    GPU per tile at a time: numpy results. `chunks` overrides the tile side."""
+    import dask
+    import dask.array as da
+
+    from . import _dask
+
+    devices = plan.devices
+    side = chunks or tile_side(devices)
+    tiles = replace(plan, devices=DevicePool(devices))
+    lazy = _dask.compute(da.from_array(z, chunks=(side, side)), tiles, near_distance=near_distance,
+                         coarsening=coarsening)  # fmt: skip
+    names = list(lazy)
+    values = dask.compute(*(lazy[n] for n in names), scheduler="threads", num_workers=len(devices))
+    return dict(zip(names, values))

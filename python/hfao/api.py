@@ -164,12 +164,23 @@ def compute(
     field = _validate.height_field(z, plan.z_scale)
     shape = field.shape
     out = _validate.outputs(out, plan.names, shape, plan.directions, _backends.array_module(field))
+    if plan.devices is not None and not _multi_gpu.fits(shape, plan.names, plan.directions,
+                                                        plan.devices):  # fmt: skip
+        if _backends.array_module(field) is not np:
+            raise ValueError(f"a {shape[0]} x {shape[1]} CuPy field is too large to share out "
+                             "over the GPUs whole; pass it as numpy (it then goes in tiles)")  # fmt: skip
+        return _into(out, _multi_gpu.by_tiles(np.asarray(z), plan))
     pad = _boundary.padding(shape, plan.boundary, plan.max_distance, plan.dx, plan.dy)
     field = _boundary.extend(field, plan.boundary, pad, _backends.array_module(field))
     result = run_sweeps(field, plan, placement=_boundary.placement(shape, pad), progress=progress,
                         out=out if pad == (0, 0) else {})  # fmt: skip
-    result = _boundary.centre(result, pad, shape)
-    for name, given in out.items():  # padded fields were swept into their own arrays
+    return _into(out, _boundary.centre(result, pad, shape))
+
+
+def _into(out: dict, result: dict) -> dict:
+    """`result` with the arrays of `out` in place of its own (copied where the sweep
+    did not write into them: padded fields, tiles)."""
+    for name, given in out.items():
         if result[name] is not given:
             given[...] = result[name]
             result[name] = given

@@ -318,6 +318,14 @@ NB_MODULE(_core, m) {
     m.def("cpu_lanes", &hfao::cpu_lanes, "limit"_a = 2,
           "The widest CPU lanes this processor runs: 0 scalar, 1 AVX2, 2 AVX-512");
     m.def("cuda_device_count", &hfao::cuda_device_count, "GPUs usable by hfao's CUDA backend");
+    m.def(
+        "cuda_memory",
+        [](int device) {
+            size_t free_bytes = 0, total_bytes = 0;
+            hfao::cuda_memory(device, &free_bytes, &total_bytes);
+            return nb::make_tuple(free_bytes, total_bytes);
+        },
+        "device"_a, "(free, total) bytes of a GPU");
     m.def("cuda_device_available", &hfao::cuda_device_available,
           "True when this build has the CUDA backend and a GPU is usable");
     m.attr("has_cuda") = HFAO_HAVE_CUDA != 0;

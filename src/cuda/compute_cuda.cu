@@ -241,6 +241,15 @@ void cuda_set_device(int device) {
     check(cudaSetDevice(device), "cudaSetDevice");
 }
 
+void cuda_memory(int device, size_t* free_bytes, size_t* total_bytes) {
+    int current = 0;
+    check(cudaGetDevice(&current), "cudaGetDevice");
+    cuda_set_device(device);
+    const cudaError_t e = cudaMemGetInfo(free_bytes, total_bytes);
+    cudaSetDevice(current);
+    check(e, "cudaMemGetInfo");
+}
+
 void compute_cuda(const HeightField& field, const Direction* directions, int n_directions,
                   const SweepOptions& options, const Outputs& out, void* stream_handle,
                   CudaStats* stats) {

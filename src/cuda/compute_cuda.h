@@ -20,6 +20,8 @@ bool cuda_device_available();
 int cuda_device_count();
 // Makes `device` current on the calling thread: the next calls on it run there.
 void cuda_set_device(int device);
+// Free and total memory of `device`, bytes.
+void cuda_memory(int device, size_t* free_bytes, size_t* total_bytes);
 
 // The sweep on the GPU. `field.z` and every output pointer are device pointers;
 // runs on `stream` (a cudaStream_t; null: the default stream) and returns when done.

@@ -24,6 +24,7 @@ void compute_cuda_host(const HeightField&, const Direction*, int, const SweepOpt
 }
 
 void cuda_set_device(int) { absent(); }
+void cuda_memory(int, size_t*, size_t*) { absent(); }
 
 void* gl_register_buffer(unsigned int) {
     absent();

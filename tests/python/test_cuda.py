@@ -212,3 +212,22 @@ def test_a_missing_gpu_is_named():
     n = _core.cuda_device_count()
     with pytest.raises(ValueError, match=f"GPU {n} does not exist"):
         hfao.compute(np.zeros((8, 8), np.float32), ("svf",), backend="cuda", devices=[n])
+
+
+@pytest.mark.parametrize("max_distance", [30.0, None])
+def test_a_field_too_large_for_each_gpu_goes_in_tiles(monkeypatch, max_distance):
+    pytest.importorskip("dask")
+    from hfao import _multi_gpu
+
+    z, cell = load_crop("slovenia_lidar")
+    kw = dict(cell_size=cell, directions=16, backend="cuda", max_distance=max_distance)
+    one = hfao.compute(z, ("svf", "ao"), **kw)
+    monkeypatch.setattr(_multi_gpu, "fits", lambda *a: False)
+    monkeypatch.setattr(_multi_gpu, "tile_side", lambda devices: 96)
+    tiled = hfao.compute(z, ("svf", "ao"), devices=[0, 0], **kw)
+    for q in one:
+        diff = np.abs(tiled[q] - one[q])
+        if max_distance:  # exact halos
+            assert diff.max() <= TOL, f"{q}: {diff.max():.2e}"
+        else:  # the far-field scheme's bound (issue 7)
+            assert diff.mean() <= 0.002 and np.quantile(diff, 0.99) <= 0.01, q

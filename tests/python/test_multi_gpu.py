@@ -87,3 +87,74 @@ def test_devices_are_refused_for_dask(monkeypatch):
     monkeypatch.setattr(_core, "cuda_device_count", lambda: 1)
     with pytest.raises(ValueError, match="one worker per GPU"):
         hfao.compute(da.zeros((32, 32), chunks=16), ("svf",), devices="all", backend="cuda")
+
+
+# -- fields too large for each GPU: tiles, each on a free GPU ------------------------
+
+
+def test_fits_compares_with_each_gpus_free_memory(monkeypatch):
+    free = {0: 10 * 2**30, 1: 2 * 2**30}
+    monkeypatch.setattr(_core, "cuda_memory", lambda d: (free[d], 80 * 2**30))
+    # 4096^2 with svf + ao: 18 planes of 64 MiB = 1.1 GiB
+    assert _multi_gpu.fits((4096, 4096), ("svf", "ao"), 64, (0, 1))
+    assert not _multi_gpu.fits((8192, 8192), ("svf", "ao"), 64, (0, 1))  # 4.5 GiB > GPU 1
+    assert _multi_gpu.fits((8192, 8192), ("svf", "ao"), 64, (0,))
+    assert not _multi_gpu.fits((4096, 4096), ("horizon",), 64, (0, 1))  # 64 planes more
+    side = _multi_gpu.tile_side((0, 1))
+    assert side % 256 == 0 and _multi_gpu.fits((side, side), ("svf", "ao"), 64, (0, 1))
+
+
+def test_a_device_pool_lends_each_gpu_to_one_call_at_a_time():
+    import threading
+    import time
+
+    pool = _multi_gpu.DevicePool((0, 1))
+    busy, seen, lock = set(), [], threading.Lock()
+
+    def call():
+        with pool.lease() as d:
+            with lock:
+                assert d not in busy
+                busy.add(d)
+                seen.append(d)
+            time.sleep(0.01)
+            with lock:
+                busy.discard(d)
+
+    threads = [threading.Thread(target=call) for _ in range(12)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert sorted(set(seen)) == [0, 1] and len(seen) == 12
+    import pickle
+
+    assert pickle.loads(pickle.dumps(pool)) == pool
+
+
+def test_too_large_fields_go_in_tiles_over_the_pool(crop, monkeypatch):
+    # The routing, with the CPU standing in for the GPUs: each tile leases a device.
+    pytest.importorskip("dask")
+    z, cell = crop("slovenia_lidar")
+    leased = []
+
+    def fake_cuda(z, dx, dy, sweep, outputs, *, devices=None, **options):
+        assert isinstance(devices, _multi_gpu.DevicePool)
+        with devices.lease() as d:
+            leased.append(d)
+            return _backends.cpu(z, dx, dy, sweep, outputs, **options)
+
+    monkeypatch.setattr(_core, "cuda_device_count", lambda: 2)
+    monkeypatch.setattr(_backends, "cuda_available", lambda: True)
+    monkeypatch.setitem(_backends.BACKENDS, "cuda", fake_cuda)
+    monkeypatch.setattr(_multi_gpu, "fits", lambda *a: False)
+    monkeypatch.setattr(_multi_gpu, "tile_side", lambda devices: 96)
+    kw = dict(cell_size=cell, directions=8, max_distance=25.0, sun_azimuth=1.0, sun_elevation=0.3)
+    names = ("svf", "ao", "shadow")
+    got = hfao.compute(z, names, backend="cuda", devices=[0, 1], **kw)
+    want = hfao.compute(z, names, backend="cpu", **kw)
+    for q in names:
+        assert isinstance(got[q], np.ndarray)
+        np.testing.assert_allclose(got[q], want[q], atol=1e-6, rtol=0, err_msg=q)
+    # 200 x 200 in tiles of 96 (the last, narrower than the halo, merged): 2 x 2.
+    assert len(leased) == 4 and set(leased) == {0, 1}
