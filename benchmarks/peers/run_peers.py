@@ -448,6 +448,10 @@ def work(peer: Peer, shape, directions, radius):
     if peer.padded and radius is not None:
         # The padded field is R wider on each side and its rays always take R steps.
         rows, cols, steps = rows + 2 * radius, cols + 2 * radius, radius
+    elif peer.padded:
+        # Unlimited with a mirrored boundary: hfao pads one copy of the field each side.
+        rows, cols = 3 * rows, 3 * cols
+        steps = math.hypot(rows, cols)
     return rows * cols * directions * max(steps, 1.0)
 
 
