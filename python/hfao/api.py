@@ -80,9 +80,9 @@ def compute(
         and CRS, named after the quantity); its cell size comes from its coordinates
         unless `cell_size` is given, in metres per row for geographic grids.
     quantities : str or sequence of str
-        Names from ``hfao.QUANTITIES``. All but ``negative_openness`` and ``shadow``
-        come from one sweep; those two add a sweep each (of ``-z``, and of the sun's
-        azimuths).
+        Names from ``hfao.QUANTITIES``. All but ``negative_openness`` come from one
+        sweep (``shadow`` adds the sun's azimuths to it; beside ``horizon`` they
+        sweep apart); ``negative_openness`` adds a sweep of ``-z``.
     cell_size : float or (dx, dy)
         Texel size in map units (dx east-west, dy north-south).
     directions : int
