@@ -1280,6 +1280,8 @@ def view(input_path, quantity, directions, sun_azimuth_deg, sun_elevation_deg, s
                 shown.release()
         else:
             _viewer.run_window(z, frames=frames, title=f"hfao: {label}", on_close=finish, **options)
+    except (ValueError, TypeError) as err:
+        _fail(f"{label}: {err}")
     except RuntimeError as err:
         _fail(str(err), _EXIT_FAILURE)
     st = result["stats"]

@@ -461,3 +461,17 @@ def test_cli_averages_a_field_larger_than_max_size(gl, tmp_path, capsys):
     assert done.value.code == 0
     assert "averaged 3 x 3" in capsys.readouterr().err
     assert json.loads(stats.read_text())["field"] == [13, 13]
+
+
+@pytest.mark.parametrize(
+    "field, message",
+    [(np.zeros((1, 5), np.float32), "at least 2x2"), (np.full((8, 8), np.nan, np.float32), "all NaN")],
+)
+def test_cli_names_a_bad_field(gl, tmp_path, capsys, field, message):
+    src = tmp_path / "z.npy"
+    np.save(src, field)
+    with pytest.raises(SystemExit) as done:
+        main(["view", str(src), "--offscreen"])
+    assert done.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err

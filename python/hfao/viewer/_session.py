@@ -12,7 +12,7 @@ from contextlib import ExitStack, contextmanager
 
 import numpy as np
 
-from .. import _backends
+from .. import _backends, _validate
 from ._controls import Camera, ViewState, apply_key, help_lines
 from ._lighting import SKY_QUANTITY, Lighter
 from ._render import PLANES, Renderer
@@ -61,6 +61,7 @@ class Viewer:
                  backend: str = "auto", state: ViewState | None = None,
                  size: tuple = (1280, 720), mesh_cells: int = 1024,
                  exaggeration: float | None = None, camera: Camera | None = None):  # fmt: skip
+        _validate.height_field(z, z_scale)  # the same complaints as compute's, up front
         self.ctx = ctx
         self.gl_renderer = ctx.info.get("GL_RENDERER", "")
         self.backend = _backends.resolve(backend)
