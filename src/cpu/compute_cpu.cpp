@@ -5,6 +5,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <memory>
 #include <vector>
@@ -110,6 +111,44 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
             }
     }
     Plane horizon_transposed(out.horizon && any_transposed ? plane : 0);
+
+    // What each direction's bands need, and the number of its bands.
+    auto band_count_here = [&](int64_t n_gaps) {
+        return lanes == 2 ? band_count_avx512(n_gaps)
+               : lanes == 1 ? band_count_avx2(n_gaps)
+                            : band_count<ScalarLanes>(n_gaps);
+    };
+    struct DirectionWork {
+        const float* z;
+        QuantityBuffers q;
+        DirectionTerms terms;
+        int64_t first_gap, n_bands;
+    };
+    std::vector<DirectionWork> work(n_directions);
+    for (int d = 0; d < n_directions; ++d) {
+        const SweepFrame& f = plans[d].frame;
+        const int l = f.major_is_col ? 1 : 0;
+        LayoutPlanes& lp = layout[l];
+        DirectionWork& w = work[d];
+        w.z = l == 1 ? lp.z.data() : z;
+        w.q = sum_buffers(lp.sum_ptrs, lp.grad_east.data(), lp.grad_north.data(),
+                          lp.normal_up.data());
+        if (out.horizon) w.q.horizon = l == 1 ? horizon_transposed.data() : out.horizon + d * plane;
+        w.terms = direction_terms(f, directions[d]);
+        w.first_gap = first_gap(f);
+        w.n_bands = band_count_here(f.n_minor - w.first_gap);
+    }
+    // Waves: a direction of each layout, swept at once. They write different sum
+    // planes, so a wave needs no more memory than one direction; it gives the threads
+    // twice the bands to share before they wait for each other. Each layout's
+    // directions keep their order, so every sum adds up in the same order as one
+    // direction at a time: the result does not depend on the thread count.
+    std::vector<int> of_layout[2];
+    for (int d = 0; d < n_directions; ++d) of_layout[plans[d].frame.major_is_col ? 1 : 0].push_back(d);
+    const size_t n_waves = std::max(of_layout[0].size(), of_layout[1].size());
+    std::vector<std::array<int, 2>> waves(n_waves, {-1, -1});
+    for (int l = 0; l < 2; ++l)
+        for (size_t i = 0; i < of_layout[l].size(); ++i) waves[i][l] = of_layout[l][i];
     bool cancelled = false;
 
 #pragma omp parallel num_threads(threads)
@@ -142,31 +181,35 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
         storage.pos = hull_pos.data();
         storage.height = hull_height.data();
 
-        for (int d = 0; d < n_directions; ++d) {
-            const SweepFrame& f = plans[d].frame;
-            const int l = f.major_is_col ? 1 : 0;
-            LayoutPlanes& lp = layout[l];
-            const float* zl = l == 1 ? lp.z.data() : z;
-            QuantityBuffers q = sum_buffers(lp.sum_ptrs, lp.grad_east.data(), lp.grad_north.data(),
-                                            lp.normal_up.data());
-            if (out.horizon)
-                q.horizon = l == 1 ? horizon_transposed.data() : out.horizon + d * plane;
-            const DirectionTerms terms = direction_terms(f, directions[d]);
-            const int64_t gap0 = first_gap(f), n_gaps = f.n_minor - gap0;
-            const NearField& nf = plans[d].near;
-            const Index w = plans[d].window;
-            if (lanes == 2)
-                sweep_direction_avx512(zl, f, terms, q, nf, w, gap0, n_gaps, storage);
-            else if (lanes == 1)
-                sweep_direction_avx2(zl, f, terms, q, nf, w, gap0, n_gaps, storage);
-            else
-                sweep_direction<ScalarLanes>(zl, f, terms, q, nf, w, gap0, n_gaps, storage);
-            if (out.horizon && l == 1)  // back from the transposed layout
-                transpose(horizon_transposed.data(), cols, rows, out.horizon + d * plane);
+        int swept = 0;
+        for (const std::array<int, 2>& wave : waves) {
+            const int64_t n0 = wave[0] >= 0 ? work[wave[0]].n_bands : 0;
+            const int64_t n1 = wave[1] >= 0 ? work[wave[1]].n_bands : 0;
+#pragma omp for schedule(dynamic, 1)
+            for (int64_t i = 0; i < n0 + n1; ++i) {
+                const int d = i < n0 ? wave[0] : wave[1];
+                const int64_t band = i < n0 ? i : i - n0;
+                const DirectionWork& w = work[d];
+                const SweepFrame& f = plans[d].frame;
+                const NearField& nf = plans[d].near;
+                const Index win = plans[d].window;
+                if (lanes == 2)
+                    sweep_direction_band_avx512(w.z, f, w.terms, w.q, nf, win, w.first_gap, band,
+                                                storage);
+                else if (lanes == 1)
+                    sweep_direction_band_avx2(w.z, f, w.terms, w.q, nf, win, w.first_gap, band,
+                                              storage);
+                else
+                    sweep_direction_band<ScalarLanes>(w.z, f, w.terms, w.q, nf, win, w.first_gap,
+                                                      band, storage);
+            }
+            if (out.horizon && wave[1] >= 0)  // back from the transposed layout
+                transpose(horizon_transposed.data(), cols, rows, out.horizon + wave[1] * plane);
+            swept += (wave[0] >= 0) + (wave[1] >= 0);
             if (options.progress) {
                 // The calling thread reports (a Python callback may check signals there).
 #pragma omp master
-                cancelled = !options.progress(options.progress_context, d + 1, n_directions);
+                cancelled = !options.progress(options.progress_context, swept, n_directions);
 #pragma omp barrier
                 if (cancelled) break;
             }

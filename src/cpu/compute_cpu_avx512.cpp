@@ -9,14 +9,22 @@
 
 namespace hfao {
 
-void sweep_direction_avx512(const float* z, const SweepFrame& f, const DirectionTerms& terms,
-                            const QuantityBuffers& q, const NearField& near, Index window,
-                            int64_t first_gap, int64_t n_gaps, const BandStorage& storage) {
+void sweep_direction_band_avx512(const float* z, const SweepFrame& f, const DirectionTerms& terms,
+                                 const QuantityBuffers& q, const NearField& near, Index window,
+                                 int64_t first_gap, int64_t band, const BandStorage& storage) {
 #if HFAO_HAVE_AVX512
-    sweep_direction<Avx512Lanes>(z, f, terms, q, near, window, first_gap, n_gaps, storage);
+    sweep_direction_band<Avx512Lanes>(z, f, terms, q, near, window, first_gap, band, storage);
 #else
-    (void)z, (void)f, (void)terms, (void)q, (void)near, (void)window, (void)first_gap, (void)n_gaps,
+    (void)z, (void)f, (void)terms, (void)q, (void)near, (void)window, (void)first_gap, (void)band,
         (void)storage;
+#endif
+}
+
+int64_t band_count_avx512(int64_t n_gaps) {
+#if HFAO_HAVE_AVX512
+    return band_count<Avx512Lanes>(n_gaps);
+#else
+    return n_gaps;
 #endif
 }
 

@@ -109,22 +109,24 @@ void sweep_band(const float* z, const SweepFrame& f, const DirectionTerms& terms
     }
 }
 
-// All bands of one direction, shared out over the threads of the enclosing OpenMP
-// parallel region (an orphaned work-sharing loop; it ends with a barrier).
+// The bands that cover a direction's n_gaps gaps (neighbouring bands share a line).
 template <class L>
-void sweep_direction(const float* z, const SweepFrame& f, const DirectionTerms& terms,
-                     const QuantityBuffers& q, const NearField& near, Index window,
-                     int64_t first_gap, int64_t n_gaps, const BandStorage& storage) {
-    const int64_t step = lines_per_band<L>() - 1;  // bands share their edge lines
-    const int64_t n_bands = (n_gaps + step - 1) / step;
-#pragma omp for schedule(dynamic, 1)
-    for (int64_t band = 0; band < n_bands; ++band) {
-        const int64_t begin = first_gap + band * step;
-        if (window == kUnlimited)
-            sweep_band<L, HullStack<L>>(z, f, terms, q, near, window, begin, storage);
-        else
-            sweep_band<L, WindowedHull<L>>(z, f, terms, q, near, window, begin, storage);
-    }
+int64_t band_count(int64_t n_gaps) {
+    const int64_t step = lines_per_band<L>() - 1;
+    return (n_gaps + step - 1) / step;
+}
+
+// Band `band` of one direction, whose gaps start at first_gap. compute_cpu.cpp
+// shares the bands of a wave of directions out over the threads.
+template <class L>
+void sweep_direction_band(const float* z, const SweepFrame& f, const DirectionTerms& terms,
+                          const QuantityBuffers& q, const NearField& near, Index window,
+                          int64_t first_gap, int64_t band, const BandStorage& storage) {
+    const int64_t begin = first_gap + band * (lines_per_band<L>() - 1);
+    if (window == kUnlimited)
+        sweep_band<L, HullStack<L>>(z, f, terms, q, near, window, begin, storage);
+    else
+        sweep_band<L, WindowedHull<L>>(z, f, terms, q, near, window, begin, storage);
 }
 
 }  // namespace hfao

@@ -18,8 +18,12 @@ def test_progress_counts_every_direction_of_every_sweep():
         sun_elevation=0.3,
         progress=lambda done, total: calls.append((done, total)),
     )
-    # 8 + 8 directions and one point-sun azimuth, in order, once each.
-    assert calls == [(d, 17) for d in range(1, 18)]
+    # 8 + 1 (the sky's and the point sun's azimuths, one sweep) and 8 (of -z):
+    # reported as they finish, a wave of up to two directions at a time (one of each
+    # storage layout), ending at the total.
+    done = [d for d, _ in calls]
+    assert all(t == 17 for _, t in calls) and done[-1] == 17
+    assert all(1 <= b - a <= 2 for a, b in zip([0, *done], done))
 
 
 @pytest.mark.parametrize("threads", [1, 2])
@@ -30,12 +34,12 @@ def test_an_exception_in_the_callback_stops_and_propagates(threads):
 
     def stop_at_three(done, total):
         seen.append(done)
-        if done == 3:
+        if done >= 3:
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
         hfao.compute(z, "svf", directions=16, threads=threads, progress=stop_at_three)
-    assert seen == [1, 2, 3]  # nothing ran after the stop
+    assert seen[-1] in (3, 4) and len(seen) <= 3  # nothing ran after the stop
     # The core is usable afterwards and gives the same answer as before.
     a = hfao.compute(z, "svf", directions=16, threads=threads)["svf"]
     b = hfao.compute(z, "svf", directions=16, threads=threads)["svf"]
