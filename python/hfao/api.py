@@ -111,8 +111,8 @@ def compute(
         tiling), at up to 9x the cost of an open field; with one, only the copies
         within reach.
     progress : callable(done, total), optional
-        Called between directions (summed over this call's sweeps) on the calling
-        thread. An exception it raises stops the computation and propagates; so
+        Called as directions finish (summed over this call's sweeps; one or two at
+        a time on the CPU, a batch at a time on a GPU) on the calling thread. An exception it raises stops the computation and propagates; so
         does Ctrl-C, with or without a callable. Not called for Dask arrays (use
         Dask's own progress bars or dashboard).
     near_distance : float, optional
