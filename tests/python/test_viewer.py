@@ -475,3 +475,19 @@ def test_cli_names_a_bad_field(gl, tmp_path, capsys, field, message):
     assert done.value.code == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
+
+
+def test_cli_shows_a_geographic_geotiff_with_voids(gl, tmp_path):
+    # Degrees in, metres per cell from the latitude (their mean, for showing); voids
+    # are holes.
+    from pathlib import Path
+
+    pytest.importorskip("rasterio")
+    src = Path(__file__).resolve().parents[1] / "data" / "srtm_rainier_4326.tif"
+    stats, shot = tmp_path / "stats.json", tmp_path / "shot.png"
+    with pytest.raises(SystemExit) as done:
+        main(["view", str(src), "--offscreen", "--size", "160x100", "--directions", "4",
+              "--backend", "cpu", "--stats", str(stats), "--screenshot", str(shot)])  # fmt: skip
+    assert done.value.code == 0
+    assert json.loads(stats.read_text())["field"] == [340, 240]
+    assert shot.stat().st_size > 0
