@@ -66,7 +66,9 @@ def main(argv=None) -> int:
                 times.append(time.perf_counter() - t)
             t = statistics.median(times)
             base = base or t
-            print(f"| {n}² | {gpus} | {t:.3f} | {base / t:.2f}× | {100 * base / (gpus * t):.0f} % |")
+            print(
+                f"| {n}² | {gpus} | {t:.3f} | {base / t:.2f}× | {100 * base / (gpus * t):.0f} % |"
+            )
     return 0
 
 

@@ -52,8 +52,10 @@ def main(argv=None) -> int:
         stats = viewer.stats()
         viewer.release()
         rows.append(stats)
-    print(f"GL renderer: {rows[0]['gl_renderer']}; {args.quantity} + soft sun shadow, "
-          f"{args.directions} directions, {width}x{height}, field changing every frame\n")  # fmt: skip
+    print(
+        f"GL renderer: {rows[0]['gl_renderer']}; {args.quantity} + soft sun shadow, "
+        f"{args.directions} directions, {width}x{height}, field changing every frame\n"
+    )
     print("| field | backend | interop | frames | frames/s | heights ms | lighting ms "
           "| upload ms | draw ms | frame ms |")  # fmt: skip
     print("|---|---|---|---|---|---|---|---|---|---|")

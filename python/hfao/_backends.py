@@ -170,8 +170,19 @@ def _on_devices(z, dx, dy, sweep, outputs, devices, xp, *, progress=None, out=No
         with xp.cuda.Device(device):
             stream = xp.cuda.Stream(non_blocking=True)
             with stream:
-                part = _sweep(_core.sweep_cuda, local, dx, dy, sub, outputs, xp,
-                              stream=stream.ptr, device=device, bent_sums=True, **options)  # fmt: skip
+                part = _sweep(
+                    _core.sweep_cuda,
+                    local,
+                    dx,
+                    dy,
+                    sub,
+                    outputs,
+                    xp,
+                    stream=stream.ptr,
+                    device=device,
+                    bent_sums=True,
+                    **options,
+                )
             stream.synchronize()
         return part if device == home else {k: _to_device(v, home, xp) for k, v in part.items()}
 

@@ -35,7 +35,9 @@ def device_list(devices) -> tuple:
     count = _core.cuda_device_count()
     if isinstance(devices, str):
         if devices != "all":
-            raise ValueError(f"devices must be 'all', an index or a list of indices, got {devices!r}")
+            raise ValueError(
+                f"devices must be 'all', an index or a list of indices, got {devices!r}"
+            )
         if count == 0:
             raise ValueError("devices='all': no usable CUDA GPU")
         return tuple(range(count))
@@ -44,7 +46,9 @@ def device_list(devices) -> tuple:
     try:
         chosen = tuple(devices)
     except TypeError:
-        raise TypeError(f"devices must be 'all', an index or a list of indices, got {devices!r}") from None
+        raise TypeError(
+            f"devices must be 'all', an index or a list of indices, got {devices!r}"
+        ) from None
     if not chosen:
         raise ValueError("devices is empty")
     for d in chosen:

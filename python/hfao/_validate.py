@@ -98,7 +98,9 @@ def outputs(out, names: tuple, shape: tuple, directions: int, xp) -> dict:
             raise TypeError(f"out[{name!r}]: a {module} array for a {xp.__name__} field; "
                             "no silent copies")  # fmt: skip
         if array.dtype != xp.float32 or tuple(array.shape) != want:
-            raise ValueError(f"out[{name!r}]: needs float32 {want}, got {array.dtype} {tuple(array.shape)}")
+            raise ValueError(
+                f"out[{name!r}]: needs float32 {want}, got {array.dtype} {tuple(array.shape)}"
+            )
         if not array.flags.c_contiguous:
             raise ValueError(f"out[{name!r}]: must be C-contiguous")
         checked[name] = array

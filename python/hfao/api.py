@@ -112,9 +112,10 @@ def compute(
         within reach.
     progress : callable(done, total), optional
         Called as directions finish (summed over this call's sweeps; one or two at
-        a time on the CPU, a batch at a time on a GPU) on the calling thread. An exception it raises stops the computation and propagates; so
-        does Ctrl-C, with or without a callable. Not called for Dask arrays (use
-        Dask's own progress bars or dashboard).
+        a time on the CPU, a batch at a time on a GPU) on the calling thread. An
+        exception it raises stops the computation and propagates; so does Ctrl-C,
+        with or without a callable. Not called for Dask arrays (use Dask's own
+        progress bars or dashboard).
     near_distance : float, optional
         Dask arrays without a radius only: the distance (map units) within which the
         horizons are exact (from each tile's halo); beyond it they come from a
@@ -148,8 +149,21 @@ def compute(
     >>> float(out["svf"].min()), float(out["ao"].min())
     (1.0, 1.0)
     """
-    plan = _plan(quantities, cell_size, directions, z_scale, backend, threads, near_field,
-                 max_distance, boundary, sun_azimuth, sun_elevation, sun_radius, devices)  # fmt: skip
+    plan = _plan(
+        quantities,
+        cell_size,
+        directions,
+        z_scale,
+        backend,
+        threads,
+        near_field,
+        max_distance,
+        boundary,
+        sun_azimuth,
+        sun_elevation,
+        sun_radius,
+        devices,
+    )
     if progress is not None and not callable(progress):
         raise TypeError(f"progress must be callable(done, total), got {progress!r}")
     if _dask_tiling.is_dask_array(z):
@@ -167,8 +181,10 @@ def compute(
     if plan.devices is not None and not _multi_gpu.fits(shape, plan.names, plan.directions,
                                                         plan.devices):  # fmt: skip
         if _backends.array_module(field) is not np:
-            raise ValueError(f"a {shape[0]} x {shape[1]} CuPy field is too large to share out "
-                             "over the GPUs whole; pass it as numpy (it then goes in tiles)")  # fmt: skip
+            raise ValueError(
+                f"a {shape[0]} x {shape[1]} CuPy field is too large to share out "
+                "over the GPUs whole; pass it as numpy (it then goes in tiles)"
+            )
         return _into(out, _multi_gpu.by_tiles(np.asarray(z), plan))
     pad = _boundary.padding(shape, plan.boundary, plan.max_distance, plan.dx, plan.dy)
     field = _boundary.extend(field, plan.boundary, pad, _backends.array_module(field))

@@ -1177,10 +1177,17 @@ def _view_field(input_path, cell_size, max_size: int):
     factor = -(-max(z.shape) // max_size)
     if factor > 1:
         rows, cols = (z.shape[0] // factor) * factor, (z.shape[1] // factor) * factor
-        blocks = z[:rows, :cols].astype(_np.float32).reshape(rows // factor, factor, cols // factor, factor)
+        blocks = (
+            z[:rows, :cols]
+            .astype(_np.float32)
+            .reshape(rows // factor, factor, cols // factor, factor)
+        )
         z = blocks.mean(axis=(1, 3))  # a block with nodata stays nodata
         cell = (cell[0] * factor, cell[1] * factor)
-        click.echo(f"hfao: {input_path}: shown averaged {factor} x {factor} (--max-size {max_size})", err=True)
+        click.echo(
+            f"hfao: {input_path}: shown averaged {factor} x {factor} (--max-size {max_size})",
+            err=True,
+        )
     return z, cell, str(input_path)
 
 
@@ -1205,20 +1212,34 @@ def _write_view_outputs(viewer, screenshot, stats_path, overwrite) -> None:
 @cli.command(short_help="Show a height field lit by hfao, live (or headless).")
 @click.argument("input_path", metavar="[INPUT]", required=False,
                 type=click.Path(dir_okay=False, path_type=Path))  # fmt: skip
-@click.option("--quantity", type=click.Choice(("ao", "svf", "openness", "shadow", "bent_normals")),
-              default="ao", show_default=True, help="The sky light shown (keys 1-5 switch).")  # fmt: skip
+@click.option(
+    "--quantity",
+    type=click.Choice(("ao", "svf", "openness", "shadow", "bent_normals")),
+    default="ao",
+    show_default=True,
+    help="The sky light shown (keys 1-5 switch).",
+)
 @click.option("--directions", type=click.IntRange(4, 256), default=64, show_default=True,
               help="Azimuths of the sky light ([ and ] halve and double).")  # fmt: skip
 @click.option("--sun-azimuth-deg", type=float, default=315.0, show_default=True,
               help="Sun direction, degrees clockwise from north (arrow keys move it).")  # fmt: skip
 @click.option("--sun-elevation-deg", type=click.FloatRange(0.0, 90.0), default=30.0,
               show_default=True, help="Sun elevation, degrees.")  # fmt: skip
-@click.option("--sun-radius-deg", type=click.FloatRange(0.0, 10.0), default=0.5,
-              show_default=True, help="Angular radius of the sun disk (0: hard shadows).")  # fmt: skip
+@click.option(
+    "--sun-radius-deg",
+    type=click.FloatRange(0.0, 10.0),
+    default=0.5,
+    show_default=True,
+    help="Angular radius of the sun disk (0: hard shadows).",
+)
 @click.option("--animate", is_flag=True, help="Deform the field every frame (travelling waves).")
 @click.option("--offscreen", is_flag=True, help="Headless (EGL): no window.")
-@click.option("--frames", type=click.IntRange(min=1), default=None,
-              help="Stop after N frames [default: 1 offscreen; a window runs until closed].")  # fmt: skip
+@click.option(
+    "--frames",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Stop after N frames [default: 1 offscreen; a window runs until closed].",
+)
 @click.option("--size", type=_Size(), default="1280x720", show_default=True,
               help="Drawing size in pixels.")  # fmt: skip
 @click.option("--screenshot", type=click.Path(dir_okay=False, path_type=Path), default=None,
@@ -1254,7 +1275,9 @@ def view(input_path, quantity, directions, sun_azimuth_deg, sun_elevation_deg, s
         if path is not None and path.exists() and not overwrite:
             _fail(f"{path}: already exists (use --overwrite to replace it)")
     if screenshot is not None and screenshot.suffix.lower() != ".png":
-        raise click.BadParameter(f"{screenshot}: a screenshot is a .png", param_hint="'--screenshot'")
+        raise click.BadParameter(
+            f"{screenshot}: a screenshot is a .png", param_hint="'--screenshot'"
+        )
     _backend_name(backend)
     from . import viewer as _viewer
 

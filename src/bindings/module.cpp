@@ -294,7 +294,9 @@ NB_MODULE(_core, m) {
     // CUDA–OpenGL interop for the viewer; handles and pointers as integers.
     m.def(
         "gl_register_buffer",
-        [](unsigned int buffer) { return reinterpret_cast<uintptr_t>(hfao::gl_register_buffer(buffer)); },
+        [](unsigned int buffer) {
+            return reinterpret_cast<uintptr_t>(hfao::gl_register_buffer(buffer));
+        },
         "gl_buffer"_a, "Register a GL buffer object with CUDA (its context current); a handle");
     m.def(
         "gl_map_buffer",

@@ -114,7 +114,7 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
 
     // What each direction's bands need, and the number of its bands.
     auto band_count_here = [&](int64_t n_gaps) {
-        return lanes == 2 ? band_count_avx512(n_gaps)
+        return lanes == 2   ? band_count_avx512(n_gaps)
                : lanes == 1 ? band_count_avx2(n_gaps)
                             : band_count<ScalarLanes>(n_gaps);
     };
@@ -144,7 +144,8 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
     // directions keep their order, so every sum adds up in the same order as one
     // direction at a time: the result does not depend on the thread count.
     std::vector<int> of_layout[2];
-    for (int d = 0; d < n_directions; ++d) of_layout[plans[d].frame.major_is_col ? 1 : 0].push_back(d);
+    for (int d = 0; d < n_directions; ++d)
+        of_layout[plans[d].frame.major_is_col ? 1 : 0].push_back(d);
     const size_t n_waves = std::max(of_layout[0].size(), of_layout[1].size());
     std::vector<std::array<int, 2>> waves(n_waves, {-1, -1});
     for (int l = 0; l < 2; ++l)

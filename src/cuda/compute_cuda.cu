@@ -214,7 +214,8 @@ Workspace& workspace() {
     static std::mutex creating;
     int device = 0;
     check(cudaGetDevice(&device), "cudaGetDevice");
-    if (device < 0 || device >= kMaxDevices) throw std::runtime_error("CUDA device index too large");
+    if (device < 0 || device >= kMaxDevices)
+        throw std::runtime_error("CUDA device index too large");
     std::lock_guard<std::mutex> hold(creating);
     if (!w[device]) w[device] = new Workspace;  // never destroyed: the driver may be gone at exit
     return *w[device];
@@ -402,9 +403,8 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
         given.p[s] = lay[0].sums[s];
         transposed.p[s] = any_transposed ? lay[1].sums[s] : nullptr;
     }
-    assemble_kernel<<<blocks_for(plane, 256), 256, 0, stream>>>(field.z, rows, cols, given,
-                                                                transposed, out, n_directions,
-                                                                options.bent_sums);
+    assemble_kernel<<<blocks_for(plane, 256), 256, 0, stream>>>(
+        field.z, rows, cols, given, transposed, out, n_directions, options.bent_sums);
     check(cudaGetLastError(), "assemble_kernel launch");
     check(cudaStreamSynchronize(stream), "assemble");
     if (stats) {

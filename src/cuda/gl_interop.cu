@@ -34,8 +34,7 @@ cudaGraphicsResource* as_resource(void* handle) {
 void* gl_register_buffer(unsigned int gl_buffer) {
     cudaGraphicsResource* resource = nullptr;
     // Write-discard: CUDA overwrites the whole buffer each frame and never reads it.
-    check(cudaGraphicsGLRegisterBuffer(&resource, gl_buffer,
-                                       cudaGraphicsRegisterFlagsWriteDiscard),
+    check(cudaGraphicsGLRegisterBuffer(&resource, gl_buffer, cudaGraphicsRegisterFlagsWriteDiscard),
           "cudaGraphicsGLRegisterBuffer (is the GL context current, and on this GPU?)");
     return resource;
 }

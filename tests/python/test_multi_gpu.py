@@ -31,8 +31,13 @@ def test_shares_add_up_to_the_whole_sweep(crop, n_shares, max_distance):
                               for f in _backends.Sweep.__dataclass_fields__))  # fmt: skip
     whole = _backends.cpu(z, *cell, sweep, ALL, threads=1, near_field=4, max_distance=max_distance)
     calls = []
-    combined = _multi_gpu.run(cpu_share(z, cell, max_distance=max_distance), sweep, ALL,
-                              tuple(range(n_shares)), progress=lambda d, t: calls.append((d, t)))  # fmt: skip
+    combined = _multi_gpu.run(
+        cpu_share(z, cell, max_distance=max_distance),
+        sweep,
+        ALL,
+        tuple(range(n_shares)),
+        progress=lambda d, t: calls.append((d, t)),
+    )
     for q in ALL:
         np.testing.assert_array_equal(np.isnan(combined[q]), np.isnan(whole[q]), err_msg=q)
         np.testing.assert_allclose(np.nan_to_num(combined[q]), np.nan_to_num(whole[q]),

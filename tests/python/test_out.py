@@ -61,4 +61,6 @@ def test_bad_out_is_refused(out, error, message):
 def test_out_with_dask_is_refused():
     da = pytest.importorskip("dask.array")
     with pytest.raises(ValueError, match="Dask"):
-        hfao.compute(da.zeros((32, 32), chunks=16), ("svf",), out={"svf": np.zeros((32, 32), np.float32)})
+        hfao.compute(
+            da.zeros((32, 32), chunks=16), ("svf",), out={"svf": np.zeros((32, 32), np.float32)}
+        )

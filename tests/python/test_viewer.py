@@ -42,7 +42,9 @@ def gl():
 def waves_field(rows=96, cols=160, amplitude=20.0):
     """Ridges along the rows at columns 20 and 100, valleys at 60 and 140."""
     col = np.arange(cols)
-    return np.repeat((amplitude * np.sin(2 * np.pi * col / 80))[None, :], rows, 0).astype(np.float32)
+    return np.repeat((amplitude * np.sin(2 * np.pi * col / 80))[None, :], rows, 0).astype(
+        np.float32
+    )
 
 
 def render(z, state=None, camera=None, frames=1, **kw):
@@ -94,7 +96,9 @@ def test_ao_shading_follows_hfao(gl):
     viewer.release()
     ao = light["sky"]
     for col in (60, 140):  # valley floors: flat, lit alike by the sun
-        ratio = patch(image, pixel_of(viewer, z, 48, col)) / patch(image, pixel_of(viewer, z, 48, 20))
+        ratio = patch(image, pixel_of(viewer, z, 48, col)) / patch(
+            image, pixel_of(viewer, z, 48, 20)
+        )
         expected = (0.62 * ao[48, col] + 0.5 * math.sin(math.radians(60))) / (
             0.62 * ao[48, 20] + 0.5 * math.sin(math.radians(60))
         )
@@ -287,7 +291,12 @@ def test_glfw_key_codes_map_to_bound_keys():
 
 @pytest.mark.parametrize(
     "kwargs",
-    [dict(quantity="hillshade"), dict(directions=2), dict(sun_elevation=91.0), dict(sun_radius=-1.0)],
+    [
+        dict(quantity="hillshade"),
+        dict(directions=2),
+        dict(sun_elevation=91.0),
+        dict(sun_radius=-1.0),
+    ],
 )
 def test_bad_states_are_refused(kwargs):
     with pytest.raises(ValueError):
@@ -351,7 +360,9 @@ def test_lighting_quantities_per_mode():
 def test_grid_mesh_spans_texel_centres():
     vertices, triangles = grid_mesh(10, 20, 1024)
     assert vertices.shape == (200, 2) and len(triangles) == 9 * 19 * 6
-    assert vertices[:, 0].min() == pytest.approx(0.5 / 20) and vertices[:, 1].max() == pytest.approx(9.5 / 10)
+    assert vertices[:, 0].min() == pytest.approx(0.5 / 20) and vertices[
+        :, 1
+    ].max() == pytest.approx(9.5 / 10)
     coarse, _ = grid_mesh(1000, 500, 100)
     assert len(coarse) <= 101 * 101
 
@@ -405,7 +416,9 @@ def x_display(monkeypatch):
             pytest.fail("Xvfb is missing (CI installs it)")
         pytest.skip("no Xvfb")
     for number in range(90, 110):
-        if not os.path.exists(f"/tmp/.X11-unix/X{number}") and not os.path.exists(f"/tmp/.X{number}-lock"):
+        if not os.path.exists(f"/tmp/.X11-unix/X{number}") and not os.path.exists(
+            f"/tmp/.X{number}-lock"
+        ):
             break
     proc = subprocess.Popen(["Xvfb", f":{number}", "-screen", "0", "800x600x24"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
@@ -465,7 +478,10 @@ def test_cli_averages_a_field_larger_than_max_size(gl, tmp_path, capsys):
 
 @pytest.mark.parametrize(
     "field, message",
-    [(np.zeros((1, 5), np.float32), "at least 2x2"), (np.full((8, 8), np.nan, np.float32), "all NaN")],
+    [
+        (np.zeros((1, 5), np.float32), "at least 2x2"),
+        (np.full((8, 8), np.nan, np.float32), "all NaN"),
+    ],
 )
 def test_cli_names_a_bad_field(gl, tmp_path, capsys, field, message):
     src = tmp_path / "z.npy"

@@ -131,7 +131,11 @@ class Camera:
         yaw, pitch = math.radians(self.yaw), math.radians(self.pitch)
         horizontal = self.distance * math.cos(pitch)
         return np.array(
-            [horizontal * math.sin(yaw), self.distance * math.sin(pitch), -horizontal * math.cos(yaw)]
+            [
+                horizontal * math.sin(yaw),
+                self.distance * math.sin(pitch),
+                -horizontal * math.cos(yaw),
+            ]
         )
 
     def view(self) -> np.ndarray:

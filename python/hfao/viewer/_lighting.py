@@ -21,7 +21,9 @@ SKY_QUANTITY = {
 
 def quantities(mode: str) -> tuple:
     sky = SKY_QUANTITY[mode]
-    return tuple(q for q in (sky, "shadow", "bent_normals" if mode == "bent_normals" else None) if q)
+    return tuple(
+        q for q in (sky, "shadow", "bent_normals" if mode == "bent_normals" else None) if q
+    )
 
 
 class Lighter:

@@ -28,7 +28,8 @@ void main() {
     v_valid = isnan(h) ? 0.0 : 1.0;  // nodata: the fragment shader cuts a hole
     if (isnan(h)) h = height_mid;
     v_uv = uv;
-    vec3 p = vec3((uv.x - 0.5) * extent.x, (h - height_mid) * height_scale, (uv.y - 0.5) * extent.y);
+    vec3 p = vec3((uv.x - 0.5) * extent.x, (h - height_mid) * height_scale,
+                  (uv.y - 0.5) * extent.y);
     gl_Position = clip_from_world * vec4(p, 1.0);
 }
 """
@@ -275,7 +276,9 @@ class Overlay:
         self.ctx, self.font = ctx, preview._font(14)
         self.program = ctx.program(vertex_shader=OVERLAY_VERTEX, fragment_shader=OVERLAY_FRAGMENT)
         corners = np.array([0, 0, 1, 0, 0, 1, 1, 1], np.float32)
-        self.quad = ctx.vertex_array(self.program, [(ctx.buffer(corners.tobytes()), "2f", "corner")])
+        self.quad = ctx.vertex_array(
+            self.program, [(ctx.buffer(corners.tobytes()), "2f", "corner")]
+        )
         self.texture, self.text = None, None
 
     def _rasterise(self, text: str) -> None:

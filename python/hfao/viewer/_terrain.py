@@ -39,7 +39,9 @@ class Terrain:
             return
         waves = 0.0
         for east, south, speed, share in WAVES:
-            waves = waves + share * self.xp.sin(east * self._east + south * self._south - speed * seconds)
+            waves = waves + share * self.xp.sin(
+                east * self._east + south * self._south - speed * seconds
+            )
         self.heights = self.base + (WAVE_HEIGHT * self.relief) * waves
 
     def brush(self, row: float, col: float, radius: float, amount: float) -> None:
