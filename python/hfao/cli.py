@@ -1256,10 +1256,11 @@ def _write_view_outputs(viewer, screenshot, stats_path, overwrite) -> None:
 @_cell_size_option
 @_z_scale_option
 @_backend_option
+@_threads_option
 @_overwrite_option
 def view(input_path, quantity, directions, sun_azimuth_deg, sun_elevation_deg, sun_radius_deg,
          animate, offscreen, frames, size, screenshot, stats_path, exaggeration, mesh_cells,
-         max_size, cell_size, z_scale, backend, overwrite):  # fmt: skip
+         max_size, cell_size, z_scale, backend, threads, overwrite):  # fmt: skip
     """Show INPUT (default: the shipped demo tile) as a terrain lit by hfao's sky
     light and soft sun shadows, recomputed every frame. Drag to orbit, scroll to
     zoom, right-drag to raise the terrain (shift: lower); keys: 1-5 quantity, [ ]
@@ -1286,8 +1287,8 @@ def view(input_path, quantity, directions, sun_azimuth_deg, sun_elevation_deg, s
         quantity=quantity, directions=directions, sun_azimuth=sun_azimuth_deg % 360.0,
         sun_elevation=sun_elevation_deg, sun_radius=sun_radius_deg, animate=animate,
     )  # fmt: skip
-    options = dict(cell_size=cell, z_scale=z_scale, backend=backend, state=state, size=size,
-                   mesh_cells=mesh_cells, exaggeration=exaggeration)  # fmt: skip
+    options = dict(cell_size=cell, z_scale=z_scale, backend=backend, threads=threads, state=state,
+                   size=size, mesh_cells=mesh_cells, exaggeration=exaggeration)  # fmt: skip
     result = {}
 
     def finish(shown):  # while its GL context lives

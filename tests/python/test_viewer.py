@@ -206,7 +206,8 @@ def test_cli_offscreen_writes_screenshot_and_stats(gl, tmp_path, capsys):
     shot, stats = tmp_path / "shot.png", tmp_path / "stats.json"
     args = [
         "view", str(src), "--offscreen", "--frames", "2", "--size", "200x120", "--directions", "8",
-        "--backend", "cpu", "--screenshot", str(shot), "--stats", str(stats), "--animate",
+        "--backend", "cpu", "--threads", "1", "--screenshot", str(shot), "--stats", str(stats),
+        "--animate",
     ]  # fmt: skip
     with pytest.raises(SystemExit) as done:
         main(args)

@@ -29,8 +29,9 @@ def quantities(mode: str) -> tuple:
 class Lighter:
     """Computes a frame's lighting for `Terrain.heights` with hfao."""
 
-    def __init__(self, backend: str, cell_size: tuple, z_scale: float):
+    def __init__(self, backend: str, cell_size: tuple, z_scale: float, threads: int | None = None):
         self.backend, self.cell_size, self.z_scale = backend, cell_size, z_scale
+        self.threads = threads
 
     def __call__(self, heights, state: ViewState, out: dict | None = None) -> dict:
         """{"sky", "sun"} planes and, when shown, "bent" (rows, cols, 3), written into
@@ -47,6 +48,7 @@ class Lighter:
             z_scale=self.z_scale,
             directions=state.directions,
             backend=self.backend,
+            threads=self.threads,
             sun_azimuth=math.radians(state.sun_azimuth),
             sun_elevation=math.radians(state.sun_elevation),
             sun_radius=math.radians(state.sun_radius),

@@ -60,7 +60,8 @@ class Viewer:
     def __init__(self, ctx, z, *, cell_size=(1.0, 1.0), z_scale: float = 1.0,
                  backend: str = "auto", state: ViewState | None = None,
                  size: tuple = (1280, 720), mesh_cells: int = 1024,
-                 exaggeration: float | None = None, camera: Camera | None = None):  # fmt: skip
+                 exaggeration: float | None = None, camera: Camera | None = None,
+                 threads: int | None = None):  # fmt: skip
         _validate.height_field(z, z_scale)  # the same complaints as compute's, up front
         self.ctx = ctx
         self.gl_renderer = ctx.info.get("GL_RENDERER", "")
@@ -71,7 +72,7 @@ class Viewer:
 
             self.xp = cupy
         self.terrain = Terrain(z, self.xp)
-        self.lighter = Lighter(self.backend, cell_size, z_scale)
+        self.lighter = Lighter(self.backend, cell_size, z_scale, threads)
         if exaggeration is None:
             exaggeration = auto_exaggeration(self.terrain, cell_size, z_scale)
         self.renderer = Renderer(
