@@ -1165,13 +1165,13 @@ class _Size(click.ParamType):
         return w, h
 
 
-def _view_field(input_path, cell_size, max_size: int):
+def _view_field(input_path, cell_size, max_size: int, nodata=None):
     """Heights, cell size and a label for `hfao view`: the demo tile without INPUT;
     a field over `max_size` cells a side is averaged down (only for showing)."""
     if input_path is None:
         z, meta = io.load_demo()
         return z, meta["cell_size"], "demo terrain"
-    z, meta = _read(input_path)
+    z, meta = _read(input_path, nodata)
     _, _, _, dx, dy = _grid_of(input_path, z, meta, cell_size)
     cell = (float(dx.mean()), float(dy.mean()))
     factor = -(-max(z.shape) // max_size)
@@ -1257,10 +1257,11 @@ def _write_view_outputs(viewer, screenshot, stats_path, overwrite) -> None:
 @_z_scale_option
 @_backend_option
 @_threads_option
+@_nodata_option
 @_overwrite_option
 def view(input_path, quantity, directions, sun_azimuth_deg, sun_elevation_deg, sun_radius_deg,
          animate, offscreen, frames, size, screenshot, stats_path, exaggeration, mesh_cells,
-         max_size, cell_size, z_scale, backend, threads, overwrite):  # fmt: skip
+         max_size, cell_size, z_scale, backend, threads, nodata, overwrite):  # fmt: skip
     """Show INPUT (default: the shipped demo tile) as a terrain lit by hfao's sky
     light and soft sun shadows, recomputed every frame. Drag to orbit, scroll to
     zoom, right-drag to raise the terrain (shift: lower); keys: 1-5 quantity, [ ]
@@ -1282,7 +1283,7 @@ def view(input_path, quantity, directions, sun_azimuth_deg, sun_elevation_deg, s
     _backend_name(backend)
     from . import viewer as _viewer
 
-    z, cell, label = _view_field(input_path, cell_size, max_size)
+    z, cell, label = _view_field(input_path, cell_size, max_size, nodata)
     state = _viewer.ViewState(
         quantity=quantity, directions=directions, sun_azimuth=sun_azimuth_deg % 360.0,
         sun_elevation=sun_elevation_deg, sun_radius=sun_radius_deg, animate=animate,

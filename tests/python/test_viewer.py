@@ -508,3 +508,22 @@ def test_cli_shows_a_geographic_geotiff_with_voids(gl, tmp_path):
     assert done.value.code == 0
     assert json.loads(stats.read_text())["field"] == [340, 240]
     assert shot.stat().st_size > 0
+
+
+def test_cli_nodata_cuts_holes(gl, tmp_path):
+    z = waves_field(64, 64)
+    z[20:40, 20:40] = -9999.0
+    src = tmp_path / "z.npy"
+    np.save(src, z)
+    shots = {}
+    for extra in ([], ["--nodata", "-9999"]):
+        shot = tmp_path / f"shot{len(extra)}.png"
+        with pytest.raises(SystemExit) as done:
+            main(["view", str(src), "--offscreen", "--size", "96x96", "--directions", "4",
+                  "--backend", "cpu", "--exaggeration", "1", "--screenshot", str(shot),
+                  *extra])  # fmt: skip
+        assert done.value.code == 0
+        from PIL import Image
+
+        shots[len(extra)] = np.asarray(Image.open(shot).convert("RGB")).astype(int)
+    assert np.abs(shots[0] - shots[2]).max() > 20  # the pit became a hole
