@@ -15,8 +15,7 @@ import argparse
 import statistics
 import sys
 import time
-
-import numpy as np
+from pathlib import Path
 
 try:
     import cupy as cp
@@ -24,15 +23,10 @@ except ImportError:
     sys.exit("bench_multi_gpu.py needs CuPy and CUDA GPUs")
 
 import hfao
-import hfao.io
 from hfao import _core
 
-
-def field(size: int) -> np.ndarray:
-    z, _ = hfao.io.load_demo()
-    tile = np.block([[z, z[:, ::-1]], [z[::-1], z[::-1, ::-1]]])
-    reps = -(-size // tile.shape[0])
-    return np.tile(tile, (reps, reps))[:size, :size].astype(np.float32)
+sys.path.insert(0, str(Path(__file__).parent))
+from bench_cpu import lidar  # noqa: E402  (the shipped tile, mirror-tiled)
 
 
 def main(argv=None) -> int:
@@ -47,7 +41,7 @@ def main(argv=None) -> int:
     print("| field | GPUs | seconds | speed-up | efficiency |")
     print("|---|---|---|---|---|")
     for n in args.sizes:
-        z = cp.asarray(field(n))
+        z = cp.asarray(lidar(n))
         base = None
         for gpus in args.gpus:
             if gpus > present:

@@ -18,17 +18,10 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
-
-import hfao.io
 from hfao.viewer import ViewState, render_offscreen
 
-
-def field(size: int) -> np.ndarray:
-    z, _ = hfao.io.load_demo()
-    reps = -(-size // z.shape[0])
-    tile = np.block([[z, z[:, ::-1]], [z[::-1], z[::-1, ::-1]]])  # mirrored: no seams
-    return np.tile(tile, (reps, reps))[:size, :size].astype(np.float32)
+sys.path.insert(0, str(Path(__file__).parent))
+from bench_cpu import lidar  # noqa: E402  (the shipped tile, mirror-tiled)
 
 
 def main(argv=None) -> int:
@@ -47,7 +40,7 @@ def main(argv=None) -> int:
         state = ViewState(quantity=args.quantity, directions=args.directions, animate=True,
                           overlay=False)  # fmt: skip
         frames = args.frames if n <= 2048 else max(args.frames // 4, 10)
-        viewer = render_offscreen(field(n), frames=frames, size=(width, height),
+        viewer = render_offscreen(lidar(n), frames=frames, size=(width, height),
                                   backend=args.backend, state=state)  # fmt: skip
         stats = viewer.stats()
         viewer.release()

@@ -40,6 +40,10 @@ class Sweep:
         zeros = np.zeros(count, np.float32)
         return Sweep(az, np.full(count, 1.0 / count, np.float32), zeros, zeros, zeros)
 
+    def take(self, index) -> Sweep:
+        """The directions at `index` (a slice or an index array), as one sweep."""
+        return Sweep(*(getattr(self, f)[index] for f in Sweep.__dataclass_fields__))
+
     def then(self, other: Sweep) -> Sweep:
         """This sweep's directions followed by `other`'s, as one sweep."""
         return Sweep(*(np.concatenate([getattr(self, f), getattr(other, f)])
@@ -75,17 +79,17 @@ def array_module(z):
     return np
 
 
+def output_shape(name: str, shape: tuple, n_dirs: int) -> tuple:
+    """The array shape of output or quantity `name` of a (rows, cols) field."""
+    if name == "horizon":
+        return (n_dirs, *shape)
+    if name == "bent_normals":
+        return (*shape, 3)
+    return tuple(shape)
+
+
 def _allocate(shape: tuple, outputs: set, n_dirs: int, xp=np) -> dict:
-    rows, cols = shape
-    buffers = {}
-    for name in outputs:
-        if name == "horizon":
-            buffers[name] = xp.empty((n_dirs, rows, cols), xp.float32)
-        elif name == "bent_normals":
-            buffers[name] = xp.empty((rows, cols, 3), xp.float32)
-        else:
-            buffers[name] = xp.empty((rows, cols), xp.float32)
-    return buffers
+    return {name: xp.empty(output_shape(name, shape, n_dirs), xp.float32) for name in outputs}
 
 
 def _sweep(kernel, z, dx, dy, sweep: Sweep, outputs: set, xp=np, *, out=None, **options) -> dict:
@@ -159,7 +163,9 @@ def cuda(z, dx, dy, sweep: Sweep, outputs: set, *, threads=0, devices=None, **op
 
 def _on_devices(z, dx, dy, sweep, outputs, devices, xp, *, progress=None, out=None, **options):
     """One call over several GPUs (_multi_gpu): shares on their own GPU and stream,
-    combined where `z` lives (the host, or z's GPU)."""
+    combined where `z` lives (the host, or z's GPU). Results come in new arrays:
+    compute copies them into its out= ones."""
+    del out
     home = None if xp is np else z.device.id
 
     def share(device, sub):
@@ -194,9 +200,6 @@ def _on_devices(z, dx, dy, sweep, outputs, devices, xp, *, progress=None, out=No
         xp.cuda.get_current_stream().synchronize()  # z complete before other streams read it
         with xp.cuda.Device(home):
             result = _multi_gpu.run(share, sweep, outputs, devices, xp, progress)
-    for name, given in (out or {}).items():
-        given[...] = result[name]
-        result[name] = given
     return result
 
 

@@ -349,7 +349,7 @@ def _near_far_tile(window, far_block, block_index, *, plan, layout: Layout,
         heights = window if sign > 0 else -window
         sums = HorizonSums(heights, (rows, cols), plan.dx, plan.dy, outputs, sweep, xp)
         for k0 in range(0, len(sweep.azimuths), batch):
-            part = _sweep_part(sweep, k0, k0 + batch)
+            part = sweep.take(slice(k0, k0 + batch))
             near = _backends.run(
                 plan.backend, heights, plan.dx, plan.dy, part, {"horizon"}, threads=threads,
                 near_field=plan.near_field, max_distance=far.near_distance,
@@ -362,10 +362,6 @@ def _near_far_tile(window, far_block, block_index, *, plan, layout: Layout,
         out = sums.result()
         result.update({names[core]: value for core, value in out.items()})
     return _stacked(result, plan, xp)
-
-
-def _sweep_part(sweep, start: int, stop: int):
-    return _backends.Sweep(*(getattr(sweep, f)[start:stop] for f in sweep.__dataclass_fields__))
 
 
 def _near_and_far_tiles(field, plan, origin, raster, near_distance, coarsening):

@@ -92,10 +92,8 @@ def combine(parts: list, indices: list, outputs: set, n_directions: int, xp=np) 
 def run(sweep_share, sweep, outputs: set, devices: tuple, xp=np, progress=None) -> dict:
     """`sweep_share(device, sub_sweep)` on every device at once (one host thread
     each), combined. `progress(done, total)` is called here as shares finish."""
-    from ._backends import Sweep
-
     indices = shares(len(sweep.azimuths), len(devices))
-    subs = [Sweep(*(getattr(sweep, f)[idx] for f in Sweep.__dataclass_fields__)) for idx in indices]
+    subs = [sweep.take(idx) for idx in indices]
     total, done = len(sweep.azimuths), 0
     with ThreadPoolExecutor(len(subs)) as pool:
         futures = [pool.submit(sweep_share, d, s) for d, s in zip(devices, subs)]

@@ -80,9 +80,9 @@ def angle(value, name: str, low: float, high: float) -> float:
     return value
 
 
-def outputs(out, names: tuple, shape: tuple, directions: int, xp) -> dict:
+def outputs(out, names: tuple, shapes: dict, xp) -> dict:
     """`compute`'s ``out=``: a dict of some of `names` to float32 C-contiguous arrays
-    of each quantity's shape, of module `xp`; {} for None."""
+    of the shape `shapes` gives each, of module `xp`; {} for None."""
     if out is None:
         return {}
     if not isinstance(out, dict):
@@ -91,8 +91,7 @@ def outputs(out, names: tuple, shape: tuple, directions: int, xp) -> dict:
     for name, array in out.items():
         if name not in names:
             raise ValueError(f"out[{name!r}]: not a quantity of this call ({', '.join(names)})")
-        want = (directions, *shape) if name == "horizon" else (
-            (*shape, 3) if name == "bent_normals" else tuple(shape))  # fmt: skip
+        want = shapes[name]
         module = type(array).__module__.split(".")[0]
         if module != xp.__name__:
             raise TypeError(f"out[{name!r}]: a {module} array for a {xp.__name__} field; "

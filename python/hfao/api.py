@@ -176,18 +176,19 @@ def compute(
     if near_distance is not None or coarsening is not None:
         raise ValueError("near_distance and coarsening apply only to Dask arrays")
     field = _validate.height_field(z, plan.z_scale)
-    shape = field.shape
-    out = _validate.outputs(out, plan.names, shape, plan.directions, _backends.array_module(field))
+    shape, xp = field.shape, _backends.array_module(field)
+    shapes = {q: _backends.output_shape(q, shape, plan.directions) for q in plan.names}
+    out = _validate.outputs(out, plan.names, shapes, xp)
     if plan.devices is not None and not _multi_gpu.fits(shape, plan.names, plan.directions,
                                                         plan.devices):  # fmt: skip
-        if _backends.array_module(field) is not np:
+        if xp is not np:
             raise ValueError(
                 f"a {shape[0]} x {shape[1]} CuPy field is too large to share out "
                 "over the GPUs whole; pass it as numpy (it then goes in tiles)"
             )
         return _into(out, _multi_gpu.by_tiles(np.asarray(z), plan))
     pad = _boundary.padding(shape, plan.boundary, plan.max_distance, plan.dx, plan.dy)
-    field = _boundary.extend(field, plan.boundary, pad, _backends.array_module(field))
+    field = _boundary.extend(field, plan.boundary, pad, xp)
     result = run_sweeps(field, plan, placement=_boundary.placement(shape, pad), progress=progress,
                         out=out if pad == (0, 0) else {})  # fmt: skip
     return _into(out, _boundary.centre(result, pad, shape))

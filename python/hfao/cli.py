@@ -365,14 +365,6 @@ def _units(crs, transform) -> str:
     return "degree" if crs.is_geographic else (crs.linear_units or "map units")
 
 
-def _output_shape(name: str, shape: tuple, directions: int) -> tuple:
-    if name == "horizon":
-        return (directions, *shape)
-    if name == "bent_normals":
-        return (*shape, 3)
-    return shape
-
-
 def _output_paths(output: Path, names: tuple) -> dict:
     """One file per quantity: OUTPUT itself for one, OUTPUT_<name>.ext for several;
     a store (.zarr) holds them all."""
@@ -834,7 +826,9 @@ def compute(
             like, quantity=name, creation_options=dict(creation_options)
         )
         try:
-            io.check_output(path, _output_shape(name, z.shape, directions), write_metas[name])
+            io.check_output(
+                path, _backends.output_shape(name, z.shape, directions), write_metas[name]
+            )
         except (ValueError, ImportError) as err:
             _fail(str(err))
 

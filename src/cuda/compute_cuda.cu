@@ -16,6 +16,7 @@
 #include "../core/sweep_column.h"
 #include "../core/sweep_frame.h"
 #include "compute_cuda.h"
+#include "cuda_check.h"
 #include "lanes_cuda.h"
 
 namespace hfao {
@@ -25,12 +26,6 @@ using L = CudaLanes;
 constexpr int kWarp = CudaLanes::kWarp;
 constexpr int kGapsPerWarp = kWarp - 1;
 constexpr int kWarpsPerBlock = 4;
-
-void check(cudaError_t e, const char* what) {
-    if (e != cudaSuccess)
-        throw std::runtime_error(std::string("CUDA error in ") + what + ": " +
-                                 cudaGetErrorString(e));
-}
 
 // The planes of one storage layout, on the device.
 struct DeviceLayout {

@@ -7,9 +7,9 @@
 #include <cuda_runtime_api.h>
 
 #include <stdexcept>
-#include <string>
 
 #include "compute_cuda.h"
+#include "cuda_check.h"
 
 extern "C" cudaError_t CUDARTAPI cudaGraphicsGLRegisterBuffer(cudaGraphicsResource** resource,
                                                               unsigned int buffer,
@@ -17,12 +17,6 @@ extern "C" cudaError_t CUDARTAPI cudaGraphicsGLRegisterBuffer(cudaGraphicsResour
 
 namespace hfao {
 namespace {
-
-void check(cudaError_t e, const char* what) {
-    if (e != cudaSuccess)
-        throw std::runtime_error(std::string("CUDA error in ") + what + ": " +
-                                 cudaGetErrorString(e));
-}
 
 cudaGraphicsResource* as_resource(void* handle) {
     if (!handle) throw std::invalid_argument("GL buffer is not registered (null handle)");

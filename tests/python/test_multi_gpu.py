@@ -27,8 +27,7 @@ def test_shares_add_up_to_the_whole_sweep(crop, n_shares, max_distance):
     z = z[:90, :70].copy()
     sweep = _backends.Sweep.uniform(12)
     sun = _backends.Sweep.sun_disk(1.0, 0.3, 0.02)
-    sweep = _backends.Sweep(*(np.concatenate([getattr(sweep, f), getattr(sun, f)])
-                              for f in _backends.Sweep.__dataclass_fields__))  # fmt: skip
+    sweep = sweep.then(sun)
     whole = _backends.cpu(z, *cell, sweep, ALL, threads=1, near_field=4, max_distance=max_distance)
     calls = []
     combined = _multi_gpu.run(

@@ -37,8 +37,8 @@ void main() {
 FRAGMENT_SHADER = """
 #version 330
 uniform sampler2D heights;
-uniform sampler2D sky_light; // the mode's hfao quantity
-uniform sampler2D sun_light; // visible fraction of the sun disk
+uniform sampler2D sky;       // the mode's hfao quantity
+uniform sampler2D sun;       // visible fraction of the sun disk
 uniform sampler2D bent;      // bent normal (east, north, up)
 uniform vec2 texel;          // one texel in uv
 uniform vec2 slope_scale;    // z_scale / (2 * cell size), east and south
@@ -57,12 +57,13 @@ void main() {
     vec3 n = normalize(vec3(-(height(vec2(1, 0)) - height(vec2(-1, 0))) * slope_scale.x, 1.0,
                             -(height(vec2(0, 1)) - height(vec2(0, -1))) * slope_scale.y));
     if (any(isnan(n))) n = vec3(0.0, 1.0, 0.0);
-    float sky = texture(sky_light, v_uv).r;
-    if (mode == 2) sky = clamp((sky - 0.785398) / 1.570796, 0.0, 1.0);  // openness pi/4..3pi/4
-    sky = isnan(sky) ? 0.0 : sky;
-    float sun = texture(sun_light, v_uv).r;
-    sun = isnan(sun) ? 0.0 : sun;
-    float direct = max(dot(n, sun_dir), 0.0) * sun;
+    float sky_light = texture(sky, v_uv).r;
+    if (mode == 2)  // openness pi/4..3pi/4 onto 0..1
+        sky_light = clamp((sky_light - 0.785398) / 1.570796, 0.0, 1.0);
+    sky_light = isnan(sky_light) ? 0.0 : sky_light;
+    float sun_seen = texture(sun, v_uv).r;
+    sun_seen = isnan(sun_seen) ? 0.0 : sun_seen;
+    float direct = max(dot(n, sun_dir), 0.0) * sun_seen;
     vec3 albedo = vec3(0.80, 0.78, 0.72);
     vec3 c;
     if (mode == 3) {            // shadow: the sun alone
@@ -72,10 +73,10 @@ void main() {
         vec3 b = any(isnan(e_n_u)) ? vec3(0.0, 1.0, 0.0) : vec3(e_n_u.x, e_n_u.z, -e_n_u.y);
         vec3 sky_colour = mix(vec3(0.42, 0.36, 0.30), vec3(0.60, 0.72, 0.95), 0.5 + 0.5 * b.y);
         float bent_sun = max(dot(b, sun_dir), 0.0);
-        c = albedo * (0.9 * sky * sky_colour + vec3(0.55, 0.50, 0.42) * direct
-                      + 0.15 * sky * bent_sun);
+        c = albedo * (0.9 * sky_light * sky_colour + vec3(0.55, 0.50, 0.42) * direct
+                      + 0.15 * sky_light * bent_sun);
     } else {                    // ao, svf, openness: sky light times the quantity
-        c = albedo * (0.62 * sky + 0.5 * direct);
+        c = albedo * (0.62 * sky_light + 0.5 * direct);
     }
     if (wire) c = mix(c, vec3(0.1, 0.2, 0.4), 0.6);
     colour = vec4(clamp(c, 0.0, 1.0), 1.0);
@@ -149,9 +150,8 @@ class Renderer:
             tex.write(np.zeros((rows, cols, components), np.float32))
             self.textures[name] = (tex, unit)
         self.program = ctx.program(vertex_shader=VERTEX_SHADER, fragment_shader=FRAGMENT_SHADER)
-        for name, sampler in (("heights", "heights"), ("sky", "sky_light"), ("sun", "sun_light"),
-                              ("bent", "bent")):  # fmt: skip
-            self.program[sampler].value = self.textures[name][1]
+        for name, (_, unit) in self.textures.items():  # samplers are named as the planes
+            self.program[name].value = unit
         self.program["extent"].value = self.extent
         self.program["height_mid"].value = self.height_mid
         self.program["height_scale"].value = self.height_scale

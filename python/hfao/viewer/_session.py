@@ -85,9 +85,10 @@ class Viewer:
         self.interop, self.interop_error, self.uses_interop = None, None, False
         if self.backend == "cuda":
             self._link_buffers()
-        if self.interop is None:  # the planes hfao writes, allocated once
+        if self.interop is None:  # the planes hfao writes, allocated once (heights are
+            # the terrain's own)
             self.planes = {n: self.xp.zeros(self.renderer.plane_shape(n), self.xp.float32)
-                           for n in PLANES}  # fmt: skip
+                           for n in PLANES if n != "heights"}  # fmt: skip
         self._text, self._text_time = None, -1e9
 
     def _link_buffers(self) -> None:
@@ -119,9 +120,9 @@ class Viewer:
     @contextmanager
     def _writable_planes(self):
         """The arrays hfao writes this frame: OpenGL's own buffers, mapped into CUDA
-        (interop), or the viewer's arrays."""
+        (interop), or the viewer's arrays (the frame adds the terrain's heights)."""
         if self.interop is None:
-            yield self.planes
+            yield dict(self.planes)
             return
         with ExitStack() as stack:
             yield {n: stack.enter_context(link.mapped(self.renderer.plane_shape(n)))
@@ -140,7 +141,10 @@ class Viewer:
         with self._writable_planes() as planes:
             t0 = time.perf_counter()
             self.terrain.update(seconds if state.animate else None)
-            planes["heights"][...] = self.terrain.heights
+            if self.interop is not None:  # into OpenGL's buffer
+                planes["heights"][...] = self.terrain.heights
+            else:
+                planes["heights"] = self.terrain.heights
             self._sync()
             t1 = time.perf_counter()
             self.lighter(planes["heights"], state, out={n: planes[n] for n in written[1:]})
@@ -149,9 +153,9 @@ class Viewer:
         if self.interop is not None:  # unmapped: OpenGL copies buffer -> texture on the GPU
             self.renderer.upload_from_buffers({n: self.interop[n].buffer for n in written})
         elif self.xp is not np:  # CUDA without interop: through the host (said in stats)
-            self.renderer.upload({n: self.planes[n].get() for n in written})
+            self.renderer.upload({n: planes[n].get() for n in written})
         else:
-            self.renderer.upload({n: self.planes[n] for n in written})
+            self.renderer.upload({n: planes[n] for n in written})
         self.ctx.finish()
         t3 = time.perf_counter()
         self.renderer.draw(self.camera, state, self._overlay_text() if state.overlay else None)
