@@ -1,0 +1,55 @@
+"""CPU probe: one thread against two on small and mid-sized fields, optionally with
+a busy process beside them (the waits between directions, NOTES.md "Waves").
+
+    python benchmarks/probe_threads.py [--sides 256 1024] [--busy]
+
+`hfao.compute(z, ("ao",), directions=64, backend="cpu", threads=T)` on a uniform
+random field, best and median of 5. --busy runs a pure-Python busy loop in another
+process meanwhile (one core taken). Prints one line per side and thread count.
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing
+import sys
+import time
+
+import numpy as np
+
+import hfao
+
+
+def spin() -> None:
+    while True:
+        pass
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--sides", type=int, nargs="+", default=[256, 1024])
+    p.add_argument("--busy", action="store_true")
+    args = p.parse_args(argv)
+    busy = multiprocessing.Process(target=spin, daemon=True) if args.busy else None
+    if busy:
+        busy.start()
+        time.sleep(1.0)
+    try:
+        for n in args.sides:
+            z = np.random.default_rng(0).random((n, n)).astype(np.float32)
+            for threads in (1, 2):
+                times = []
+                for _ in range(5):
+                    start = time.perf_counter()
+                    hfao.compute(z, ("ao",), directions=64, backend="cpu", threads=threads)
+                    times.append(time.perf_counter() - start)
+                times.sort()
+                print(f"{n}^2 threads={threads}: best {times[0]:.4f} s, median {times[2]:.4f} s")
+    finally:
+        if busy:
+            busy.terminate()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
