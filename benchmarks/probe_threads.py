@@ -2,10 +2,13 @@
 a busy process beside them (the waits between directions, NOTES.md "Waves").
 
     python benchmarks/probe_threads.py [--sides 256 1024] [--busy]
+                                       [--threads T --calls N]
 
 `hfao.compute(z, ("ao",), directions=64, backend="cpu", threads=T)` on a uniform
-random field, best and median of 5. --busy runs a pure-Python busy loop in another
-process meanwhile (one core taken). Prints one line per side and thread count.
+random field, best and median of 5, for T = 1 and 2. --busy runs a pure-Python busy
+loop in another process meanwhile (one core taken). Prints one line per side and
+thread count. With --threads and --calls it only makes N calls at T threads, for
+timing the whole process from outside (e.g. /usr/bin/time, two builds in turn).
 """
 
 from __future__ import annotations
@@ -29,7 +32,14 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--sides", type=int, nargs="+", default=[256, 1024])
     p.add_argument("--busy", action="store_true")
+    p.add_argument("--threads", type=int)
+    p.add_argument("--calls", type=int)
     args = p.parse_args(argv)
+    if args.calls:
+        z = np.random.default_rng(0).random((args.sides[0],) * 2).astype(np.float32)
+        for _ in range(args.calls):
+            hfao.compute(z, ("ao",), directions=64, backend="cpu", threads=args.threads)
+        return 0
     busy = multiprocessing.Process(target=spin, daemon=True) if args.busy else None
     if busy:
         busy.start()
