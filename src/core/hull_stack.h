@@ -76,9 +76,11 @@ struct HullStack {
 
     // Steepest rise per major step seen from (p, z), p nearer than every vertex;
     // kNoHorizon where the hull is empty or outside `valid`. Slopes along an upper
-    // hull seen from outside are unimodal, so each lane gallops from the nearest
-    // vertex (the horizon is usually close) and then bisects: O(log d) for d
-    // vertices skipped.
+    // hull seen from outside are unimodal, and the horizon is usually within a few
+    // vertices of the nearest: each lane walks from the top one vertex at a time
+    // (one new vertex read a step) for kWalk steps, then gallops and bisects:
+    // O(log d) for d vertices skipped.
+    static constexpr int kWalk = 3;
     HFAO_HD F horizon_slope(float p, F z, M valid) const {
         const F P = L::splat(p);
         const I zero = L::splat_int(0), one = L::splat_int(1), two = L::splat_int(2);
@@ -90,31 +92,51 @@ struct HullStack {
         if (!L::any(beyond_top))
             return L::select(any_vertex, (top_height - z) / (top_pos - P), L::splat(kNoHorizon));
 
-        // Gallop: farther_is_higher(known) holds; probe known-1, known-3, known-7, ...
-        I known = size - one, step = one, lo = zero;
-        M gallop = beyond_top;
-        while (L::any(gallop)) {
-            const I probe = known - step;
-            const M inside = L::mask_and(gallop, probe > zero);
-            const M higher = farther_is_higher(probe, p, z, inside);
-            lo = L::select_int(L::mask_and(inside, L::mask_not(higher)), probe, lo);
-            known = L::select_int(higher, probe, known);
-            step = L::select_int(higher, step + step, step);
-            gallop = higher;
+        // Walk: `known` is the best vertex so far, (known_pos, known_height); in the
+        // lanes `deeper`, vertex known-1 may still beat it (not tested yet).
+        I known = L::select_int(beyond_top, size - two, size - one);
+        F known_pos = L::select(beyond_top, next_pos, top_pos);
+        F known_height = L::select(beyond_top, next_height, top_height);
+        M deeper = beyond_top;
+        for (int i = 0; i < kWalk && L::any(deeper); ++i) {
+            const M inside = L::mask_and(deeper, known > zero);
+            F pp = L::splat(0.0f), hp = pp;
+            L::read_vertex(store, known - one, inside, &pp, &hp);
+            const M higher =
+                L::mask_and(inside, (hp - z) * (known_pos - P) > (known_height - z) * (pp - P));
+            known = L::select_int(higher, known - one, known);
+            known_pos = L::select(higher, pp, known_pos);
+            known_height = L::select(higher, hp, known_height);
+            deeper = higher;
         }
-        // Bisect [lo, known-1] for the last vertex that no farther one beats.
-        I hi = known - one;
-        M bisect = L::mask_and(beyond_top, lo < hi);
-        while (L::any(bisect)) {
-            const I mid = L::half(lo + hi + one);
-            const M higher = farther_is_higher(mid, p, z, bisect);
-            hi = L::select_int(higher, mid - one, hi);
-            lo = L::select_int(L::mask_and(bisect, L::mask_not(higher)), mid, lo);
-            bisect = L::mask_and(bisect, lo < hi);
+        if (L::any(deeper)) {
+            // Gallop from the last vertex passed, for which farther_is_higher holds;
+            // probe known-1, known-3, known-7, ...
+            known = L::select_int(deeper, known + one, known);
+            I step = one, lo = zero;
+            M gallop = deeper;
+            while (L::any(gallop)) {
+                const I probe = known - step;
+                const M inside = L::mask_and(gallop, probe > zero);
+                const M higher = farther_is_higher(probe, p, z, inside);
+                lo = L::select_int(L::mask_and(inside, L::mask_not(higher)), probe, lo);
+                known = L::select_int(higher, probe, known);
+                step = L::select_int(higher, step + step, step);
+                gallop = higher;
+            }
+            // Bisect [lo, known-1] for the last vertex that no farther one beats.
+            I hi = known - one;
+            M bisect = L::mask_and(deeper, lo < hi);
+            while (L::any(bisect)) {
+                const I mid = L::half(lo + hi + one);
+                const M higher = farther_is_higher(mid, p, z, bisect);
+                hi = L::select_int(higher, mid - one, hi);
+                lo = L::select_int(L::mask_and(bisect, L::mask_not(higher)), mid, lo);
+                bisect = L::mask_and(bisect, lo < hi);
+            }
+            L::read_vertex(store, lo, deeper, &known_pos, &known_height);
         }
-        F best_pos = top_pos, best_height = top_height;
-        L::read_vertex(store, lo, beyond_top, &best_pos, &best_height);
-        return L::select(any_vertex, (best_height - z) / (best_pos - P), L::splat(kNoHorizon));
+        return L::select(any_vertex, (known_height - z) / (known_pos - P), L::splat(kNoHorizon));
     }
 };
 
