@@ -22,7 +22,7 @@ namespace hfao {
 // no slower than 512 (benchmarks/NOTES.md).
 template <class L>
 constexpr int64_t lines_per_band() {
-    return L::kWidth == 1 ? 65 : 16 * L::kWidth;
+    return L::kWidth == 1 ? 65 : (16 * L::kWidth < 256 ? 16 * L::kWidth : 256);
 }
 
 // Per-thread hull storage for one band: room for every sample of every line.
@@ -39,11 +39,28 @@ inline int64_t hull_slots(int64_t n_major, Index window) {
     return window == kUnlimited ? n_major + 1 : 4 * window;
 }
 
-// Lane group g's hull in the band's storage (slot j of lane l at j * W + l).
+// One part of a lane group's hull: `slots` slots of its `width` lanes at pos and
+// height (slot j of lane l at j * width + l).
+template <class Store>
+auto place_store(Store* st, float* pos, float* height, int64_t, int64_t)
+    -> decltype(st->pos, void()) {
+    st->pos = pos;
+    st->height = height;
+}
+// Paired lanes (lanes_pair.h): each half in a region of its own, one after the other.
+template <class Store>
+auto place_store(Store* st, float* pos, float* height, int64_t slots, int64_t width)
+    -> decltype(st->lo, void()) {
+    const int64_t half = slots * (width / 2);
+    place_store(&st->lo, pos, height, slots, width / 2);
+    place_store(&st->hi, pos + half, height + half, slots, width / 2);
+}
+
+// Lane group g's hull in the band's storage.
 template <class L>
 void place_hull(HullStack<L>* h, const BandStorage& s, int64_t g, Index /*window*/) {
-    h->store.pos = s.pos + g * s.capacity * L::kWidth;
-    h->store.height = s.height + g * s.capacity * L::kWidth;
+    const int64_t at = g * s.capacity * L::kWidth;
+    place_store(&h->store, s.pos + at, s.height + at, s.capacity, L::kWidth);
     h->clear();
 }
 template <class L>
@@ -51,8 +68,7 @@ void place_hull(WindowedHull<L>* h, const BandStorage& s, int64_t g, Index windo
     typename L::HullStore* parts[4] = {&h->near.store, &h->far.store, &h->samples, &h->popped};
     for (int i = 0; i < 4; ++i) {
         const int64_t at = (g * s.capacity + i * window) * L::kWidth;
-        parts[i]->pos = s.pos + at;
-        parts[i]->height = s.height + at;
+        place_store(parts[i], s.pos + at, s.height + at, window, L::kWidth);
     }
     h->length = window;
     h->clear();
