@@ -62,6 +62,8 @@ struct Avx512Lanes {
         return _mm512_setr_epi32(15, 14, 13, 12, 11, 10, 9, 8, 7, 6, 5, 4, 3, 2, 1, 0);
     }
     static M reverse_mask(M m) {
+        // Most masks of a band are full (inside the grid, no NaN): their own reverse.
+        if (m == 0xFFFF) return m;
         uint32_t x = m;  // bit l -> bit 15-l
         x = ((x & 0x5555u) << 1) | ((x >> 1) & 0x5555u);
         x = ((x & 0x3333u) << 2) | ((x >> 2) & 0x3333u);
