@@ -29,6 +29,12 @@ struct HullStack {
     F top_pos, top_height;    // vertex size-1, when size >= 1
     F next_pos, next_height;  // vertex size-2, when size >= 2
 
+    // Is (p_far, h_far) above the ray from (P, z) through (p_near, h_near)?
+    // Cross-multiplied: no division.
+    static HFAO_HD M above_ray(F P, F z, F p_near, F h_near, F p_far, F h_far) {
+        return (h_far - z) * (p_near - P) > (h_near - z) * (p_far - P);
+    }
+
     HFAO_HD void clear() {
         size = L::splat_int(0);
         top_pos = top_height = next_pos = next_height = L::splat(0.0f);
@@ -47,7 +53,7 @@ struct HullStack {
         const F P = L::splat(p);
         const I two = L::splat_int(2), one = L::splat_int(1);
         for (;;) {
-            const M keep = (top_height - z) * (next_pos - P) > (next_height - z) * (top_pos - P);
+            const M keep = above_ray(P, z, next_pos, next_height, top_pos, top_height);
             const M pop = L::mask_and(L::mask_and(valid, size >= two), L::mask_not(keep));
             if (!L::any(pop)) break;
             on_popped(pop, top_pos, top_height);
@@ -71,7 +77,7 @@ struct HullStack {
         F pi = L::splat(0.0f), zi = pi, pj = pi, zj = pi;
         L::read_vertex(store, i, m, &pi, &zi);
         L::read_vertex(store, i - L::splat_int(1), m, &pj, &zj);
-        return L::mask_and(m, (zj - z) * (pi - P) > (zi - z) * (pj - P));
+        return L::mask_and(m, above_ray(P, z, pi, zi, pj, zj));
     }
 
     // Steepest rise per major step seen from (p, z), p nearer than every vertex;
@@ -87,7 +93,7 @@ struct HullStack {
         // Vertex size-2 beats the top: the lanes that must search deeper.
         const M beyond_top =
             L::mask_and(L::mask_and(valid, size >= two),
-                        (next_height - z) * (top_pos - P) > (top_height - z) * (next_pos - P));
+                        above_ray(P, z, top_pos, top_height, next_pos, next_height));
         const M any_vertex = L::mask_and(valid, size >= one);
         if (!L::any(beyond_top))
             return L::select(any_vertex, (top_height - z) / (top_pos - P), L::splat(kNoHorizon));
@@ -102,8 +108,7 @@ struct HullStack {
             const M inside = L::mask_and(deeper, known > zero);
             F pp = L::splat(0.0f), hp = pp;
             L::read_vertex(store, known - one, inside, &pp, &hp);
-            const M higher =
-                L::mask_and(inside, (hp - z) * (known_pos - P) > (known_height - z) * (pp - P));
+            const M higher = L::mask_and(inside, above_ray(P, z, known_pos, known_height, pp, hp));
             known = L::select_int(higher, known - one, known);
             known_pos = L::select(higher, pp, known_pos);
             known_height = L::select(higher, hp, known_height);

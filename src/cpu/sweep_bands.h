@@ -22,7 +22,7 @@ namespace hfao {
 // no slower than 512 (benchmarks/NOTES.md).
 template <class L>
 constexpr int64_t lines_per_band() {
-    return L::kWidth == 1 ? 65 : (16 * L::kWidth < 256 ? 16 * L::kWidth : 256);
+    return L::kWidth == 1 ? 65 : std::min<int64_t>(16 * L::kWidth, 256);
 }
 
 // Per-thread hull storage for one band: room for every sample of every line.
