@@ -68,8 +68,12 @@ def write_blocks(arrays: dict, targets: dict, *, client=None, threads=None, prog
     futures = client.compute(pieces)
     position = {f.key: k for k, f in enumerate(futures)}
     del pieces
-    for future, value in as_completed(futures, with_results=True):
+    # Each result is fetched here, one at a time, once its future is done. Letting
+    # as_completed fetch them (`with_results=True`, batched on the event loop) while
+    # written blocks were released hung about one run in two of the test suite: the
+    # last block computed and held in memory, never delivered.
+    for future in as_completed(futures):
         name, key = where[position[future.key]]
-        targets[name][key] = value
+        targets[name][key] = future.result()
         future.release()
         report()
