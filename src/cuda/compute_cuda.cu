@@ -50,24 +50,22 @@ struct DirectionLaunch {
 };
 
 // A line's hull: its first slots in shared memory, the rest in its warp's slab of
-// the pool (pos, then heights `capacity` slots later).
-__device__ void place_hull(HullStack<L>* h, float* shared, float* slab, int64_t capacity,
+// the pool (one float2 a vertex).
+__device__ void place_hull(HullStack<L>* h, float2* shared, float2* slab, int64_t /*capacity*/,
                            Index /*window*/) {
     h->store.shared = shared;
     h->store.shared_stride = kWarp * kWarpsPerBlock;
     h->store.global = slab;
-    h->store.global_height = capacity * kWarp;
     h->clear();
 }
-// A windowed hull: its near part as above, the others in four windows of the slab.
-__device__ void place_hull(WindowedHull<L>* h, float* shared, float* slab, int64_t capacity,
+// A windowed hull: its near part as above, the others in the next three quarters of
+// the slab (capacity >= 4 windows).
+__device__ void place_hull(WindowedHull<L>* h, float2* shared, float2* slab, int64_t capacity,
                            Index window) {
     place_hull(&h->near, shared, slab, capacity, window);
     CudaLanes::PoolStore* parts[3] = {&h->far.store, &h->samples, &h->popped};
-    for (int i = 0; i < 3; ++i) {
+    for (int i = 0; i < 3; ++i)
         parts[i]->global = slab + static_cast<int64_t>(i + 1) * window * kWarp;
-        parts[i]->height_offset = capacity * kWarp;
-    }
     h->length = window;
     h->clear();
 }
@@ -93,11 +91,12 @@ __global__ void __launch_bounds__(kWarp* kWarpsPerBlock, 8)
     const Index k0 = static_cast<Index>(dl.first_gap + warp * kGapsPerWarp);  // lane 0's line
     const Index k = k0 + lane;
     // The hull's two tiers: shared memory for its first slots, then the pool.
-    __shared__ float shared_hulls[2 * CudaLanes::kSharedSlots * kWarp * kWarpsPerBlock];
+    __shared__ float2 shared_hulls[CudaLanes::kSharedSlots * kWarp * kWarpsPerBlock];
     Hull hull;
     const int64_t slab =
         (static_cast<int64_t>(blockIdx.y) * warps_per_launch + local) * capacity * kWarp;
-    place_hull(&hull, shared_hulls + threadIdx.x, hull_pool + 2 * slab + lane, capacity, dl.window);
+    place_hull(&hull, shared_hulls + threadIdx.x,
+               reinterpret_cast<float2*>(hull_pool) + slab + lane, capacity, dl.window);
 
     // The columns any line of the warp visits.
     Index first, last;
@@ -300,9 +299,11 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
     int n_sums = 0;
     for (bool w : want) n_sums += w;
     const size_t plane_floats = static_cast<size_t>(plane);
-    const size_t fixed_floats = (any_transposed ? plane_floats : 0) +
-                                (normals ? 3 * n_layouts * plane_floats : 0) +
-                                static_cast<size_t>(n_sums) * n_layouts * plane_floats;
+    // The hull pool follows the planes, 256-byte aligned (it holds float2 vertices).
+    const size_t fixed_floats =
+        ((any_transposed ? plane_floats : 0) + (normals ? 3 * n_layouts * plane_floats : 0) +
+         static_cast<size_t>(n_sums) * n_layouts * plane_floats + 63) /
+        64 * 64;
     const size_t horizon_floats = out.horizon && any_transposed ? plane_floats : 0;
     std::lock_guard<std::mutex> hold(workspace().mutex());
     size_t free_bytes = 0, total_bytes = 0;

@@ -1,8 +1,8 @@
 // CUDA lanes: one line per thread, as ScalarLanes, but sums are added atomically
 // (directions run concurrently) and each hull lives in two tiers: its first
-// kSharedSlots vertices in shared memory, the rest in
-// global memory, where a warp's stacks are interleaved so that threads reading the
-// same depth share a transaction. No vertex is ever dropped.
+// kSharedSlots vertices in shared memory, the rest in global memory, where a warp's
+// stacks are interleaved so that threads reading the same depth share a
+// transaction. No vertex is ever dropped.
 #pragma once
 
 #include "../core/lanes.h"
@@ -17,56 +17,45 @@ struct CudaLanes : ScalarLanes {
         if (m) atomicAdd(base, v);
     }
 
+    // A vertex is one float2 (pos, height): one 8-byte access a vertex.
     struct HullStore {
-        float* shared = nullptr;    // this thread's slot 0 (pos); slot j at j * shared_stride
-        int shared_stride = 0;      // threads of the block (height follows pos a tier later)
-        float* global = nullptr;    // this thread's slot kSharedSlots (pos), a warp interleaved
-        int64_t global_height = 0;  // offset from a pos to its height in global memory
+        float2* shared = nullptr;  // this thread's slot 0; slot j at j * shared_stride
+        int shared_stride = 0;     // threads of the block
+        float2* global = nullptr;  // this thread's slot kSharedSlots, a warp interleaved
     };
-    static __device__ __forceinline__ float* vertex(const HullStore& s, I slot) {
-        return slot < kSharedSlots ? s.shared + slot * s.shared_stride
-                                   : s.global + static_cast<int64_t>(slot - kSharedSlots) * kWarp;
-    }
-    static __device__ __forceinline__ int64_t height_offset(const HullStore& s, I slot) {
-        return slot < kSharedSlots ? static_cast<int64_t>(kSharedSlots) * s.shared_stride
-                                   : s.global_height;
-    }
+    // A branch, not a select of pointers: each tier keeps its own address space
+    // (shared loads, not generic ones).
     static __device__ __forceinline__ void read_vertex(const HullStore& s, I slot, M m, F* p,
                                                        F* h) {
-        if (m) {
-            const float* v = vertex(s, slot);
-            *p = v[0];
-            *h = v[height_offset(s, slot)];
-        }
+        if (!m) return;
+        const float2 v = slot < kSharedSlots
+                             ? s.shared[slot * s.shared_stride]
+                             : s.global[static_cast<int64_t>(slot - kSharedSlots) * kWarp];
+        *p = v.x;
+        *h = v.y;
     }
     static __device__ __forceinline__ void write_vertex(const HullStore& s, I slot, M m, F p, F h) {
-        if (m) {
-            float* v = vertex(s, slot);
-            v[0] = p;
-            v[height_offset(s, slot)] = h;
-        }
+        if (!m) return;
+        if (slot < kSharedSlots)
+            s.shared[slot * s.shared_stride] = make_float2(p, h);
+        else
+            s.global[static_cast<int64_t>(slot - kSharedSlots) * kWarp] = make_float2(p, h);
     }
 
     // The windowed hull's other parts (hull_window.h) live in global memory alone,
     // a warp interleaved: slot j at global + j * kWarp.
     struct PoolStore {
-        float* global = nullptr;
-        int64_t height_offset = 0;
+        float2* global = nullptr;
     };
     static __device__ __forceinline__ void read_vertex(const PoolStore& s, I slot, M m, F* p,
                                                        F* h) {
-        if (m) {
-            const float* v = s.global + static_cast<int64_t>(slot) * kWarp;
-            *p = v[0];
-            *h = v[s.height_offset];
-        }
+        if (!m) return;
+        const float2 v = s.global[static_cast<int64_t>(slot) * kWarp];
+        *p = v.x;
+        *h = v.y;
     }
     static __device__ __forceinline__ void write_vertex(const PoolStore& s, I slot, M m, F p, F h) {
-        if (m) {
-            float* v = s.global + static_cast<int64_t>(slot) * kWarp;
-            v[0] = p;
-            v[s.height_offset] = h;
-        }
+        if (m) s.global[static_cast<int64_t>(slot) * kWarp] = make_float2(p, h);
     }
     static __device__ __forceinline__ void read_slot(const PoolStore& s, Index slot, M m, F* p,
                                                      F* h) {
