@@ -58,6 +58,9 @@ struct SweepOptions {
     // Device memory the CUDA backend may use for scratch, bytes; 0: half the free
     // memory. Less runs fewer directions at a time, then bands of lines.
     size_t device_memory = 0;
+    // CUDA: pieces each line is cut into, swept at once (same result); 0: enough to
+    // fill the GPU.
+    int line_segments = 0;
     // Bent normals as the unnormalised sum of their directions' vectors: partial
     // sweeps over subsets of the directions (one per GPU) then add up exactly.
     bool bent_sums = false;

@@ -176,7 +176,7 @@ nb::dict sweep_cuda(const AnyField& z, double dx, double dy, const F64& azimuths
                     std::optional<AnyPlane> bent_normals, std::optional<AnyPlane> sun_visibility,
                     int near_field, uintptr_t stream, double max_distance, double min_distance,
                     const Placement& placement, size_t device_memory, bool bent_sums, int device,
-                    nb::object progress) {
+                    nb::object progress, int line_segments) {
     const hfao::HeightField field = make_field(z, dx, dy);
     const bool on_device = z.device_type() == nb::device::cuda::value;
     const std::vector<hfao::Direction> dirs =
@@ -191,6 +191,10 @@ nb::dict sweep_cuda(const AnyField& z, double dx, double dy, const F64& azimuths
     options.placement = make_placement(placement);
     options.device_memory = device_memory;
     options.bent_sums = bent_sums;
+    if (line_segments < 0 || line_segments > 1024)
+        throw std::invalid_argument("line_segments must be 0 (automatic) to 1024, got " +
+                                    std::to_string(line_segments));
+    options.line_segments = line_segments;
     hfao::CudaStats stats;
     ProgressHook hook{std::move(progress)};
     hook.attach(&options);
@@ -205,6 +209,7 @@ nb::dict sweep_cuda(const AnyField& z, double dx, double dy, const F64& azimuths
     nb::dict info;
     info["direction_batch"] = stats.direction_batch;
     info["line_bands"] = stats.line_bands;
+    info["line_segments"] = stats.line_segments;
     info["scratch_bytes"] = stats.scratch_bytes;
     return info;
 }
@@ -290,7 +295,7 @@ NB_MODULE(_core, m) {
           "ambient_occlusion"_a.none(), "openness"_a.none(), "bent_normals"_a.none(),
           "sun_visibility"_a.none(), "near_field"_a, "stream"_a = 0, "max_distance"_a = INFINITY,
           "min_distance"_a = 0.0, "placement"_a = Placement{0, 0, 0, 0}, "device_memory"_a = 0,
-          "bent_sums"_a = false, "device"_a = -1, "progress"_a = nb::none());
+          "bent_sums"_a = false, "device"_a = -1, "progress"_a = nb::none(), "line_segments"_a = 0);
     // CUDA–OpenGL interop for the viewer; handles and pointers as integers.
     m.def(
         "gl_register_buffer",

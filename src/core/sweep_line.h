@@ -104,10 +104,11 @@ HFAO_HD void push_samples(const float* z, const SweepFrame& f, Index k0, Index a
 // every texel of the direction, so it is planned once (make_near_field).
 constexpr int kMaxNearField = 32;  // near_field steps at most
 
+// What the loop over a texel's samples reads, in the order it reads it: the bounds
+// are folded into two integers, so the loop tests each with one compare.
 struct NearSample {
-    int32_t major = 0;          // columns from the texel to the sample's first texel
-    int32_t minor = 0;          // minor texels from the texel to it
-    bool along_major = false;   // the second texel is one column on (else one minor step up)
+    int32_t last_major = 0;     // columns from the texel to the farthest texel read
+    int32_t top_minor = 0;      // minor texels from the texel to the highest texel read
     float weight = 0.0f;        // weight of the second texel (0: the first alone)
     float inv_distance = 0.0f;  // 1 / major steps from the texel centre to the sample
     Index first = 0;            // element offset of the first texel from the centre
@@ -152,12 +153,11 @@ HFAO_HD NearField make_near_field(const SweepFrame& f, int steps, double max_dis
             if (t_cross > reach) return nf;
             if (t_cross < from) continue;
             NearSample& r = nf.samples[nf.count++];
-            r.major = j - 1;
-            r.minor = static_cast<int32_t>(m);
-            r.along_major = true;
             r.weight = static_cast<float>(t_cross - (j - 1));
+            r.last_major = j - 1 + (r.weight != 0.0f ? 1 : 0);
+            r.top_minor = static_cast<int32_t>(m);
             r.inv_distance = static_cast<float>(1.0 / t_cross);
-            r.first = r.major * f.stride_major + r.minor * f.stride_minor;
+            r.first = (j - 1) * f.stride_major + static_cast<Index>(m) * f.stride_minor;
             r.second = f.stride_major;
         }
         if (j > reach) return nf;
@@ -167,12 +167,12 @@ HFAO_HD NearField make_near_field(const SweepFrame& f, int steps, double max_dis
         const double on = floor(sj + 0.5);
         if (fabs(sj - on) < kOnTexel) sj = on;
         NearSample& c = nf.samples[nf.count++];
-        c.major = j;
-        c.minor = static_cast<int32_t>(floor(sj));
-        c.along_major = false;
+        const Index minor = static_cast<Index>(floor(sj));
         c.weight = static_cast<float>(sj - floor(sj));
+        c.last_major = j;
+        c.top_minor = static_cast<int32_t>(minor) + (c.weight != 0.0f ? 1 : 0);
         c.inv_distance = 1.0f / static_cast<float>(j);
-        c.first = c.major * f.stride_major + c.minor * f.stride_minor;
+        c.first = j * f.stride_major + minor * f.stride_minor;
         c.second = f.stride_minor;
     }
     return nf;
@@ -221,17 +221,19 @@ HFAO_HD typename L::F near_field_slope(const float* z, const SweepFrame& f, Inde
         }
         best = L::select(L::mask_and(ok, L::is_valid(derivative)), derivative, best);
     }
+    // Samples come in order of distance, so last_major never decreases: the first one
+    // off the end ends the loop. Minor offsets are >= 0 (0 <= s <= 1) and texel lanes
+    // lie on the grid, so only the top needs a test.
+    const Index columns_left = f.n_major - a;
+    const Index room = f.n_minor - 1 - b0;  // minor texels above lane 0's texel
     for (int i = 0; i < near.count; ++i) {
         const NearSample& r = near.samples[i];
-        const bool two = r.weight != 0.0f;
-        if (a + r.major + (two && r.along_major ? 1 : 0) >= f.n_major) break;  // off the end
-        const M ok = L::mask_and(
-            texels,
-            minor_range<L>(b0 + r.minor, 0, f.n_minor - 1 - (two && !r.along_major ? 1 : 0)));
+        if (r.last_major >= columns_left) break;  // off the end
+        const M ok = L::mask_and(texels, L::lane_range(0, room - r.top_minor));
         const float* p = centre + r.first;
         const F v0 = L::load(p, f.stride_minor, ok, 0.0f);
         F v = v0;
-        if (two) {
+        if (r.weight != 0.0f) {
             const F v1 = L::load(p + r.second, f.stride_minor, ok, 0.0f);
             v = v0 + L::splat(r.weight) * (v1 - v0);
         }

@@ -45,7 +45,8 @@ struct DirectionLaunch {
     DeviceLayout planes;
     int layout = 0;            // 0: as given, 1: transposed
     int64_t first_gap = 0;     // first gap of the sweep
-    int64_t n_warps = 0;       // warps that cover its gaps
+    int segments = 1;          // pieces each warp's lines are cut into (one warp each)
+    int64_t n_warps = 0;       // warps that cover its gaps, times `segments`
     float* horizon = nullptr;  // its horizon plane (in its layout), or null
 };
 
@@ -88,7 +89,9 @@ __global__ void __launch_bounds__(kWarp* kWarpsPerBlock, 8)
     q.horizon = dl.horizon;
     const float* z = lay.z;
 
-    const Index k0 = static_cast<Index>(dl.first_gap + warp * kGapsPerWarp);  // lane 0's line
+    const int64_t line_warp = warp / dl.segments;
+    const int segment = static_cast<int>(warp % dl.segments);
+    const Index k0 = static_cast<Index>(dl.first_gap + line_warp * kGapsPerWarp);  // lane 0's line
     const Index k = k0 + lane;
     // The hull's two tiers: shared memory for its first slots, then the pool.
     __shared__ float2 shared_hulls[CudaLanes::kSharedSlots * kWarp * kWarpsPerBlock];
@@ -106,15 +109,23 @@ __global__ void __launch_bounds__(kWarp* kWarpsPerBlock, 8)
         last = max(last, static_cast<Index>(__shfl_xor_sync(0xffffffffu, last, o)));
     }
     if (first > last) return;
+    // Segment s finishes the s-th run of columns from the far end, [seg_first,
+    // seg_last]; before it, its hull takes every sample beyond them (pushes alone), so
+    // it holds what one warp sweeping the whole line would, bit for bit. Shorter
+    // serial chains for fields too small to fill the GPU.
+    const Index per_segment = (last - first + dl.segments) / dl.segments;
+    const Index seg_last = last - segment * per_segment;
+    const Index seg_first = max(first, seg_last - per_segment + 1);
+    if (seg_last < first) return;
     const float per_step_to_slope = static_cast<float>(1.0 / f.step_length);
     const bool owner = lane > 0;  // lane 0's gap belongs to the warp below
     auto from_lane_below = [](float v) { return __shfl_up_sync(0xffffffffu, v, 1); };
     // A line has samples only in columns where it also has gap texels (<= last), so
     // the sweep starts where the last visited column's far field begins.
-    for (Index a = last + start; a >= first + start; --a) {
+    for (Index a = last + start; a >= seg_first + start; --a) {
         if (a <= f.n_major - 1) push_samples<L>(z, f, k, a, column_step(f, a), hull);
         const Index ap = a - start;
-        if (ap > last) continue;
+        if (ap > seg_last) continue;
         finish_column<L>(z, f, dl.terms, q, dl.near, ap, column_step(f, ap), k, owner, hull,
                          per_step_to_slope, from_lane_below);
     }
@@ -215,6 +226,23 @@ Workspace& workspace() {
     return *w[device];
 }
 
+// Pieces to cut lines into: at 1024^2 a direction has ~40 warps, and all 64 together
+// fill the SMs only half, so each warp's column loop (hundreds of dependent
+// instructions a column) bounds the time. Segments trade pushes (each repeats the
+// samples beyond it, the cheap part of a column) for more, shorter chains: doubled
+// while the warps would still fit the SMs at once. On an H100 this picks 4 at 512^2,
+// 2 at 1024^2 and 1 from 2048^2 on, the fastest of 1, 2, 3, 4 and 8 at each size
+// (benchmarks/probe_segments.py).
+int auto_line_segments(int64_t line_warps) {
+    int device = 0, sms = 0;
+    check(cudaGetDevice(&device), "cudaGetDevice");
+    check(cudaDeviceGetAttribute(&sms, cudaDevAttrMultiProcessorCount, device), "SM count");
+    const int64_t resident = static_cast<int64_t>(sms) * kWarpsPerBlock * 8;  // 8 blocks an SM
+    int segments = 1;
+    while (segments < 8 && line_warps * segments <= resident) segments *= 2;
+    return segments;
+}
+
 unsigned blocks_for(int64_t n, int threads) {
     return static_cast<unsigned>((n + threads - 1) / threads);
 }
@@ -262,7 +290,7 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
 
     std::vector<DirectionLaunch> launches(n_directions);
     bool any_transposed = false;
-    int64_t max_warps = 1;
+    int64_t max_warps = 1, line_warps = 0;
     for (int d = 0; d < n_directions; ++d) {
         SweepFrame f = make_sweep_frame(directions[d].azimuth, rows, cols, field.dx, field.dy);
         place(&f, options.placement, rows, cols);
@@ -278,6 +306,13 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
         dl.window = far_window(f, dl.near, options.max_distance);
         dl.first_gap = first_gap(f);
         dl.n_warps = (f.n_minor - dl.first_gap + kGapsPerWarp - 1) / kGapsPerWarp;
+        line_warps += dl.n_warps;
+    }
+    const int segments =
+        options.line_segments > 0 ? options.line_segments : auto_line_segments(line_warps);
+    for (DirectionLaunch& dl : launches) {
+        dl.segments = segments;
+        dl.n_warps *= segments;
         max_warps = std::max(max_warps, dl.n_warps);
     }
     const int n_layouts = any_transposed ? 2 : 1;
@@ -406,6 +441,7 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
     if (stats) {
         stats->direction_batch = batch;
         stats->line_bands = static_cast<int>((max_warps + warps_per_launch - 1) / warps_per_launch);
+        stats->line_segments = segments;
         stats->scratch_bytes = (fixed_floats + batch * per_direction_floats) * sizeof(float);
     }
 }

@@ -141,6 +141,34 @@ def test_short_device_memory_runs_in_bands_with_the_same_result(max_distance):
             np.testing.assert_allclose(got, want, atol=1e-6, rtol=0)
 
 
+@pytest.mark.parametrize("max_distance", [np.inf, 25.0])
+def test_lines_cut_into_segments_give_the_same_horizons(max_distance):
+    # Each segment's hull first takes every sample beyond it, so it is the hull one
+    # warp sweeping the whole line would hold: the same horizons, bit for bit.
+    from hfao import _backends, _core
+
+    z, cell = load_crop("slovenia_lidar")
+    z = z.copy()
+    z[40:60, 70:75] = np.nan
+    sweep = _backends.Sweep.uniform(12)
+    args = (sweep.azimuths, sweep.weights, sweep.sun_low, sweep.sun_high, sweep.sun_weight)
+    results = []
+    for segments in (1, 3, 8, 0):
+        svf, ao = np.empty_like(z), np.empty_like(z)
+        horizon = np.empty((12, *z.shape), np.float32)
+        info = _core.sweep_cuda(z, *cell, *args, horizon, svf, ao, None, None, None, 4,
+                                max_distance=max_distance, line_segments=segments)  # fmt: skip
+        assert info["line_segments"] == segments or segments == 0, info
+        results.append((horizon, svf, ao))
+    for horizon, svf, ao in results[1:]:
+        np.testing.assert_array_equal(horizon, results[0][0])
+        np.testing.assert_allclose(svf, results[0][1], atol=1e-6, rtol=0)
+        np.testing.assert_allclose(ao, results[0][2], atol=1e-6, rtol=0)
+    with pytest.raises(ValueError, match="line_segments"):
+        _core.sweep_cuda(z, *cell, *args, None, np.empty_like(z), None, None, None, None, 4,
+                         line_segments=-1)  # fmt: skip
+
+
 @needs_cupy
 @pytest.mark.parametrize("chunks", [(100, 100), (64, 150)])
 def test_dask_with_cupy_chunks_runs_on_the_gpu_and_equals_in_memory(chunks):
