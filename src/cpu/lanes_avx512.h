@@ -86,31 +86,72 @@ struct Avx512Lanes {
     static void add(float* base, int64_t step, M m, F v) {
         store(base, step, m, load(base, step, m, 0.0f) + v);
     }
-    // Hull storage: one array per coordinate, slot j of lane l at 16 j + l.
+    // Hull storage: (pos, height) pairs, so that a vertex is one 64-bit gather or
+    // scatter element. Slot j of lane l is pair 8j + l % 8 of the low lanes' array
+    // (l < 8) or of the high lanes' (l >= 8): each half of a group one qword gather.
     struct HullStore {
-        float* pos = nullptr;
-        float* height = nullptr;
+        float* low_lanes = nullptr;
+        float* high_lanes = nullptr;
     };
     // Storage for the windowed hull's other parts (hull_window.h): the same here.
     using PoolStore = HullStore;
-    // The same slot in every lane: 16 consecutive floats, no gather or scatter.
+    // Pairs of lanes 0-7 in `low`, 8-15 in `high` -> the lanes' positions and heights.
+    static void split_pairs(__m512 low, __m512 high, __m512* pos, __m512* height) {
+        const __m512i even =
+            _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
+        *pos = _mm512_permutex2var_ps(low, even, high);
+        *height = _mm512_permutex2var_ps(low, _mm512_add_epi32(even, _mm512_set1_epi32(1)), high);
+    }
+    static void join_pairs(__m512 pos, __m512 height, __m512* low, __m512* high) {
+        const __m512i first =
+            _mm512_setr_epi32(0, 16, 1, 17, 2, 18, 3, 19, 4, 20, 5, 21, 6, 22, 7, 23);
+        *low = _mm512_permutex2var_ps(pos, first, height);
+        *high = _mm512_permutex2var_ps(pos, _mm512_add_epi32(first, _mm512_set1_epi32(8)), height);
+    }
+    static __mmask8 low_half(M m) { return static_cast<__mmask8>(m); }
+    static __mmask8 high_half(M m) { return static_cast<__mmask8>(m >> 8); }
+    // The same slot in every lane: two runs of 16 consecutive floats, no gather.
     static void read_slot(const HullStore& s, int64_t slot, M m, F* p, F* h) {
-        p->v = _mm512_mask_loadu_ps(p->v, m, s.pos + slot * 16);
-        h->v = _mm512_mask_loadu_ps(h->v, m, s.height + slot * 16);
+        const __m512 low =
+            _mm512_castsi512_ps(_mm512_maskz_loadu_epi64(low_half(m), s.low_lanes + slot * 16));
+        const __m512 high =
+            _mm512_castsi512_ps(_mm512_maskz_loadu_epi64(high_half(m), s.high_lanes + slot * 16));
+        __m512 pos, height;
+        split_pairs(low, high, &pos, &height);
+        p->v = _mm512_mask_mov_ps(p->v, m, pos);
+        h->v = _mm512_mask_mov_ps(h->v, m, height);
     }
     static void write_slot(const HullStore& s, int64_t slot, M m, F p, F h) {
-        _mm512_mask_storeu_ps(s.pos + slot * 16, m, p.v);
-        _mm512_mask_storeu_ps(s.height + slot * 16, m, h.v);
+        __m512 low, high;
+        join_pairs(p.v, h.v, &low, &high);
+        _mm512_mask_storeu_epi64(s.low_lanes + slot * 16, low_half(m), _mm512_castps_si512(low));
+        _mm512_mask_storeu_epi64(s.high_lanes + slot * 16, high_half(m), _mm512_castps_si512(high));
+    }
+    // Pair index of each lane's slot within its half.
+    static __m512i pair_index(I slot) {
+        return _mm512_add_epi32(_mm512_slli_epi32(slot.v, 3),
+                                _mm512_and_si512(lane_index().v, _mm512_set1_epi32(7)));
     }
     static void read_vertex(const HullStore& s, I slot, M m, F* p, F* h) {
-        const __m512i at = _mm512_add_epi32(_mm512_slli_epi32(slot.v, 4), lane_index().v);
-        p->v = _mm512_mask_i32gather_ps(p->v, m, at, s.pos, 4);
-        h->v = _mm512_mask_i32gather_ps(h->v, m, at, s.height, 4);
+        const __m512i at = pair_index(slot);
+        const __m512i zero = _mm512_setzero_si512();
+        const __m512 low = _mm512_castsi512_ps(_mm512_mask_i32gather_epi64(
+            zero, low_half(m), _mm512_castsi512_si256(at), s.low_lanes, 8));
+        const __m512 high = _mm512_castsi512_ps(_mm512_mask_i32gather_epi64(
+            zero, high_half(m), _mm512_extracti64x4_epi64(at, 1), s.high_lanes, 8));
+        __m512 pos, height;
+        split_pairs(low, high, &pos, &height);
+        p->v = _mm512_mask_mov_ps(p->v, m, pos);
+        h->v = _mm512_mask_mov_ps(h->v, m, height);
     }
     static void write_vertex(const HullStore& s, I slot, M m, F p, F h) {
-        const __m512i at = _mm512_add_epi32(_mm512_slli_epi32(slot.v, 4), lane_index().v);
-        _mm512_mask_i32scatter_ps(s.pos, m, at, p.v, 4);
-        _mm512_mask_i32scatter_ps(s.height, m, at, h.v, 4);
+        const __m512i at = pair_index(slot);
+        __m512 low, high;
+        join_pairs(p.v, h.v, &low, &high);
+        _mm512_mask_i32scatter_epi64(s.low_lanes, low_half(m), _mm512_castsi512_si256(at),
+                                     _mm512_castps_si512(low), 8);
+        _mm512_mask_i32scatter_epi64(s.high_lanes, high_half(m), _mm512_extracti64x4_epi64(at, 1),
+                                     _mm512_castps_si512(high), 8);
     }
     static F shift_in(F v, float first) {
         // [first, v0, ..., v14]: take lane 15 of `first` then lanes 0..14 of v.

@@ -47,6 +47,14 @@ auto place_store(Store* st, float* pos, float* height, int64_t, int64_t)
     st->pos = pos;
     st->height = height;
 }
+// (pos, height) pairs (lanes_avx512.h): the low lanes' pairs where the positions
+// would go, the high lanes' where the heights would (the same room).
+template <class Store>
+auto place_store(Store* st, float* pos, float* height, int64_t, int64_t)
+    -> decltype(st->low_lanes, void()) {
+    st->low_lanes = pos;
+    st->high_lanes = height;
+}
 // Paired lanes (lanes_pair.h): each half in a region of its own, one after the other.
 template <class Store>
 auto place_store(Store* st, float* pos, float* height, int64_t slots, int64_t width)
