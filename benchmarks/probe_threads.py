@@ -40,6 +40,10 @@ def field(kind: str, n: int) -> np.ndarray:
     return np.random.default_rng(0).random((n, n)).astype(np.float32)
 
 
+def sweep(z: np.ndarray, quantities, threads) -> None:
+    hfao.compute(z, tuple(quantities), directions=64, backend="cpu", threads=threads)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--sides", type=int, nargs="+", default=[256, 1024])
@@ -52,9 +56,7 @@ def main(argv=None) -> int:
     if args.calls:
         z = field(args.field, args.sides[0])
         for _ in range(args.calls):
-            hfao.compute(
-                z, tuple(args.quantities), directions=64, backend="cpu", threads=args.threads
-            )
+            sweep(z, args.quantities, args.threads)
         return 0
     busy = multiprocessing.Process(target=spin, daemon=True) if args.busy else None
     if busy:
@@ -67,9 +69,7 @@ def main(argv=None) -> int:
                 times = []
                 for _ in range(5):
                     start = time.perf_counter()
-                    hfao.compute(
-                        z, tuple(args.quantities), directions=64, backend="cpu", threads=threads
-                    )
+                    sweep(z, args.quantities, threads)
                     times.append(time.perf_counter() - start)
                 times.sort()
                 print(f"{n}^2 threads={threads}: best {times[0]:.4f} s, median {times[2]:.4f} s")

@@ -108,6 +108,13 @@ struct Avx512Lanes {
         *low = _mm512_permutex2var_ps(pos, first, height);
         *high = _mm512_permutex2var_ps(pos, _mm512_add_epi32(first, _mm512_set1_epi32(8)), height);
     }
+    // The lanes of m take the positions and heights of the pairs in low and high.
+    static void merge_pairs(__m512 low, __m512 high, M m, F* p, F* h) {
+        __m512 pos, height;
+        split_pairs(low, high, &pos, &height);
+        p->v = _mm512_mask_mov_ps(p->v, m, pos);
+        h->v = _mm512_mask_mov_ps(h->v, m, height);
+    }
     static __mmask8 low_half(M m) { return static_cast<__mmask8>(m); }
     static __mmask8 high_half(M m) { return static_cast<__mmask8>(m >> 8); }
     // The same slot in every lane: two runs of 16 consecutive floats, no gather.
@@ -116,10 +123,7 @@ struct Avx512Lanes {
             _mm512_castsi512_ps(_mm512_maskz_loadu_epi64(low_half(m), s.low_lanes + slot * 16));
         const __m512 high =
             _mm512_castsi512_ps(_mm512_maskz_loadu_epi64(high_half(m), s.high_lanes + slot * 16));
-        __m512 pos, height;
-        split_pairs(low, high, &pos, &height);
-        p->v = _mm512_mask_mov_ps(p->v, m, pos);
-        h->v = _mm512_mask_mov_ps(h->v, m, height);
+        merge_pairs(low, high, m, p, h);
     }
     static void write_slot(const HullStore& s, int64_t slot, M m, F p, F h) {
         __m512 low, high;
@@ -139,10 +143,7 @@ struct Avx512Lanes {
             zero, low_half(m), _mm512_castsi512_si256(at), s.low_lanes, 8));
         const __m512 high = _mm512_castsi512_ps(_mm512_mask_i32gather_epi64(
             zero, high_half(m), _mm512_extracti64x4_epi64(at, 1), s.high_lanes, 8));
-        __m512 pos, height;
-        split_pairs(low, high, &pos, &height);
-        p->v = _mm512_mask_mov_ps(p->v, m, pos);
-        h->v = _mm512_mask_mov_ps(h->v, m, height);
+        merge_pairs(low, high, m, p, h);
     }
     static void write_vertex(const HullStore& s, I slot, M m, F p, F h) {
         const __m512i at = pair_index(slot);

@@ -52,8 +52,7 @@ struct DirectionLaunch {
 
 // A line's hull: its first slots in shared memory, the rest in its warp's slab of
 // the pool (one float2 a vertex).
-__device__ void place_hull(HullStack<L>* h, float2* shared, float2* slab, int64_t /*capacity*/,
-                           Index /*window*/) {
+__device__ void place_hull(HullStack<L>* h, float2* shared, float2* slab, Index /*window*/) {
     h->store.shared = shared;
     h->store.shared_stride = kWarp * kWarpsPerBlock;
     h->store.global = slab;
@@ -61,9 +60,8 @@ __device__ void place_hull(HullStack<L>* h, float2* shared, float2* slab, int64_
 }
 // A windowed hull: its near part as above, the others in the next three quarters of
 // the slab (capacity >= 4 windows).
-__device__ void place_hull(WindowedHull<L>* h, float2* shared, float2* slab, int64_t capacity,
-                           Index window) {
-    place_hull(&h->near, shared, slab, capacity, window);
+__device__ void place_hull(WindowedHull<L>* h, float2* shared, float2* slab, Index window) {
+    place_hull(&h->near, shared, slab, window);
     CudaLanes::PoolStore* parts[3] = {&h->far.store, &h->samples, &h->popped};
     for (int i = 0; i < 3; ++i)
         parts[i]->global = slab + static_cast<int64_t>(i + 1) * window * kWarp;
@@ -99,7 +97,7 @@ __global__ void __launch_bounds__(kWarp* kWarpsPerBlock, 8)
     const int64_t slab =
         (static_cast<int64_t>(blockIdx.y) * warps_per_launch + local) * capacity * kWarp;
     place_hull(&hull, shared_hulls + threadIdx.x,
-               reinterpret_cast<float2*>(hull_pool) + slab + lane, capacity, dl.window);
+               reinterpret_cast<float2*>(hull_pool) + slab + lane, dl.window);
 
     // The columns any line of the warp visits.
     Index first, last;
