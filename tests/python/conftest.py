@@ -24,7 +24,7 @@ CROPS = (
 REFERENCE_DIRECTIONS = 32
 
 #: Quantities the reference comparisons look at (one reference sweep gives all).
-REFERENCE_QUANTITIES = ("svf", "ao", "openness", "bent_normals")
+REFERENCE_QUANTITIES = ("svf", "ao", "openness", "bent_normals", "horizon")
 
 
 @pytest.fixture

@@ -29,8 +29,8 @@ def test_wrap_equals_the_centre_tile_of_a_3x3_tiling(max_distance):
     kw = dict(directions=16, max_distance=max_distance, cell_size=(1.0, 1.5))
     wrapped = hfao.compute(z, ("ao", "svf", "horizon"), boundary="wrap", **kw)
     tiled = hfao.compute(np.tile(z, (3, 3)), ("ao", "svf", "horizon"), **kw)
-    for q in ("ao", "svf", "horizon"):
-        np.testing.assert_allclose(wrapped[q], centre_tile(tiled[q], 36, 44), atol=1e-4, err_msg=q)
+    for q in ("ao", "svf", "horizon"):  # the same lines through the same samples: bit for bit
+        np.testing.assert_array_equal(wrapped[q], centre_tile(tiled[q], 36, 44), err_msg=q)
 
 
 @pytest.mark.parametrize("boundary", ["wrap", "open"])
@@ -66,7 +66,9 @@ def test_wrap_agrees_with_the_reference_on_the_tiled_field():
     got = hfao.sky_view_factor(z, boundary="wrap", **kw)
     want = centre_tile(hfao.sky_view_factor(np.tile(z, (3, 3)), backend="reference", **kw), 30, 30)
     diff = np.abs(got - want)
-    assert diff.mean() < 3e-3 and np.percentile(diff, 99) < 2e-2
+    # About twice what was measured (2026-12): mean 1.1e-3, p99 4.7e-3.
+    mean, p99 = diff.mean(), np.percentile(diff, 99)
+    assert mean < 3e-3 and p99 < 1e-2, (mean, p99)
 
 
 @pytest.mark.parametrize("max_distance", [None, 6.0])

@@ -43,8 +43,8 @@ def test_cuda_equals_cpu_on_the_real_crops(name):
 
 
 @pytest.mark.parametrize("seed", range(3))
-def test_cuda_equals_cpu_on_fresh_random_fields(seed):
-    rng = np.random.default_rng()  # fresh inputs every run
+def test_cuda_equals_cpu_on_random_fields(seed):
+    rng = np.random.default_rng(100 + seed)  # the same inputs every run
     rows, cols = rng.integers(40, 300, size=2)
     z = np.cumsum(np.cumsum(rng.normal(size=(rows, cols)), 0), 1).astype(np.float32)
     z[rng.random(z.shape) < 0.01] = np.nan
@@ -55,7 +55,7 @@ def test_cuda_equals_cpu_on_fresh_random_fields(seed):
 @pytest.mark.parametrize("shape", [(2, 2), (2, 50), (50, 2), (3, 3), (1000, 2)])
 @pytest.mark.parametrize("directions", [1, 2, 5])
 def test_cuda_equals_cpu_on_tiny_and_thin_fields(shape, directions):
-    rng = np.random.default_rng()
+    rng = np.random.default_rng([*shape, directions])
     z = rng.normal(size=shape).astype(np.float32)
     assert_backends_agree(z, (1.0, 2.0), directions)
 

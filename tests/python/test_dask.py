@@ -17,6 +17,11 @@ import hfao  # noqa: E402
 
 #: The near/far scheme's bound (issue 7): |diff| mean and 99th percentile.
 MEAN_BOUND, P99_BOUND = 0.002, 0.01
+#: Regression limits (mean, p99) beside it, about twice what was measured (2026-12):
+#: the 2048^2 fBm in 512 chunks (svf 8.5e-5 / 4.6e-4, ao 2.9e-5 / 1.6e-4) and the
+#: streamed 700^2 fBm in 256 chunks (svf 1.8e-4 / 1.0e-3).
+CLUSTER_LIMITS = {"svf": (2e-4, 1e-3), "ao": (6e-5, 4e-4)}
+STREAMED_LIMITS = (4e-4, 2e-3)
 #: Radius-limited tiles reproduce the in-memory result to float rounding.
 EXACT = 1e-6
 
@@ -156,6 +161,8 @@ def test_unlimited_radius_on_a_cluster_is_within_the_bound(field, in_memory, cli
         diff = np.abs(got[q] - want[q])[valid]
         mean, p99 = diff.mean(), np.percentile(diff, 99)
         assert mean <= MEAN_BOUND and p99 <= P99_BOUND, f"{q}: mean {mean:.2e} p99 {p99:.2e}"
+        limit_mean, limit_p99 = CLUSTER_LIMITS[q]
+        assert mean <= limit_mean and p99 <= limit_p99, f"{q}: mean {mean:.2e} p99 {p99:.2e}"
         # The far field matters here: without it the bound fails (the test can tell).
         assert np.percentile(np.abs(near_only[q] - want[q])[valid], 99) > P99_BOUND
         np.testing.assert_array_equal(np.isnan(got[q]), ~valid)
@@ -284,7 +291,10 @@ def test_a_streamed_run_on_local_workers_is_within_the_bound(run, tmp_path):
     assert len(summary["peak_rss_bytes"]["workers"]) == 2
     got, *_ = _read_bands(tmp_path / "svf.tif")
     diff = np.abs(got[0] - hfao.sky_view_factor(z, directions=8))
-    assert diff.mean() <= MEAN_BOUND and np.percentile(diff, 99) <= P99_BOUND
+    mean, p99 = diff.mean(), np.percentile(diff, 99)
+    assert mean <= MEAN_BOUND and p99 <= P99_BOUND, f"mean {mean:.2e} p99 {p99:.2e}"
+    limit_mean, limit_p99 = STREAMED_LIMITS
+    assert mean <= limit_mean and p99 <= limit_p99, f"mean {mean:.2e} p99 {p99:.2e}"
 
 
 def test_streamed_runs_refuse_what_they_cannot_do(run):

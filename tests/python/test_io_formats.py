@@ -136,8 +136,37 @@ def test_integer_outputs_map_the_fixed_range_not_the_data_range(tmp_path, ext, b
     assert codes.max() == round(0.75 * top) and codes[1:].min() == round(float(svf[1, 0]) * top)
 
 
-def test_openness_maps_zero_to_pi():
-    assert io.VALUE_RANGES["openness"] == (0.0, math.pi)
+@pytest.mark.parametrize("ext", [".png", ".r16"])
+@pytest.mark.parametrize("quantity", ["openness", "negative_openness"])
+def test_openness_maps_zero_to_pi(tmp_path, ext, quantity):
+    assert io.VALUE_RANGES[quantity] == (0.0, math.pi)
+    # 0, flat ground (pi/2: mid-grey, 32767.5 rounds to even) and pi, in float32 as
+    # hfao returns them (float32 pi is above pi: clipped to the top).
+    openness = np.tile(np.array([0.0, np.pi / 2, np.pi], np.float32), (3, 1))
+    path = tmp_path / f"open{ext}"
+    io.write_array(path, openness, meta=io.write_meta(quantity=quantity))
+    codes, meta = io.read_height_field(path)
+    assert codes.dtype == np.uint16 and meta["bits"] == 16
+    np.testing.assert_array_equal(codes, np.tile([0, 32768, 65535], (3, 1)))
+
+
+def test_bent_normals_go_to_an_8_bit_rgb_normal_map(tmp_path):
+    from PIL import Image
+
+    # -1..1 per component onto 0..255: "up" (0, 0, 1) is (128, 128, 255) as (R, G, B).
+    bent = np.zeros((4, 5, 3), np.float32)
+    bent[..., 2] = 1.0
+    bent[0, 0] = (1.0, 0.0, 0.0)  # east
+    bent[0, 1] = (0.0, -1.0, 0.0)  # south
+    path = tmp_path / "bent.png"
+    meta = io.write_meta(quantity="bent_normals", creation_options={"NBITS": "8"})
+    io.write_array(path, bent, meta=meta)
+    with Image.open(path) as image:
+        assert image.mode == "RGB"
+        rgb = np.asarray(image)
+    assert rgb.shape == (4, 5, 3)
+    np.testing.assert_array_equal(rgb[1:], np.broadcast_to([128, 128, 255], (3, 5, 3)))
+    assert tuple(rgb[0, 0]) == (255, 128, 128) and tuple(rgb[0, 1]) == (128, 0, 128)
 
 
 def test_raw_is_little_endian_row_major(tmp_path):

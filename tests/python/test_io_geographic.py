@@ -101,9 +101,12 @@ def test_geographic_srtm_matches_the_same_terrain_in_utm():
     assert abs_square > 2 * abs_geo and abs(bias_square) > 10 * abs(bias_geo)
 
 
-@pytest.mark.skipif(not SHARED.is_dir(), reason="needs /work/shared/data (the full SRTM tile)")
+FULL_SRTM = SHARED / "srtm3_N46W122_mt_rainier_voids.tif"
+
+
+@pytest.mark.skipif(not FULL_SRTM.is_file(), reason=f"needs {FULL_SRTM} (the full SRTM tile)")
 def test_full_srtm_tile_matches_utm():
-    path = SHARED / "srtm3_N46W122_mt_rainier_voids.tif"
+    path = FULL_SRTM
     (abs_geo, bias_geo), (_, bias_square) = _utm_agreement(path, 60.0, directions=16)
     # Measured (60 m UTM, 16 directions): 0.0071, bias -0.0027; square cells +0.021.
     assert abs_geo < 0.015 and abs(bias_geo) < 0.004 and abs(bias_square) > 0.01

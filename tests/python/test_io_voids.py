@@ -15,6 +15,15 @@ from hfao import _geo, io  # noqa: E402
 
 QUANTITIES = ("svf", "ao", "openness")
 
+#: (max, mean) of |voids - voids dug 1000 m below| away from the rims: about twice
+#: what was measured (2026-12; in the comments). Filled above instead: max 0.69 svf,
+#: 0.85 ao, 1.06 rad, means 0.17 to 0.23.
+VOID_LIMITS = {
+    "svf": (0.015, 1e-5),  # max 6.5e-3, mean 4.5e-6
+    "ao": (0.015, 8e-6),  # max 7.2e-3, mean 3.5e-6
+    "openness": (0.03, 1.5e-5),  # max 0.0127 rad, mean 7.3e-6
+}
+
 
 def _dilate(mask, steps):
     out = mask.copy()
@@ -56,6 +65,6 @@ def test_voids_act_like_terrain_that_blocks_nothing(srtm, fill, blocks):
     filled = hfao.compute(np.where(void, level, z), QUANTITIES, cell_size=cell, directions=32)
     for q in QUANTITIES:
         diff = np.abs(out[q] - filled[q])[far]
-        # Measured (below): max 0.0065 svf, 0.0072 ao, 0.0127 rad; mean under 1e-5.
-        ok = diff.max() < 0.03 and diff.mean() < 1e-4
+        most, mean = VOID_LIMITS[q]
+        ok = diff.max() < most and diff.mean() < mean
         assert ok != blocks, (q, float(diff.max()), float(diff.mean()))

@@ -37,13 +37,13 @@ def test_an_exception_in_the_callback_stops_and_propagates(threads):
         if done >= 3:
             raise KeyboardInterrupt
 
+    before = hfao.compute(z, "svf", directions=16, threads=threads)["svf"]
     with pytest.raises(KeyboardInterrupt):
         hfao.compute(z, "svf", directions=16, threads=threads, progress=stop_at_three)
     assert seen[-1] in (3, 4) and len(seen) <= 3  # nothing ran after the stop
     # The core is usable afterwards and gives the same answer as before.
-    a = hfao.compute(z, "svf", directions=16, threads=threads)["svf"]
-    b = hfao.compute(z, "svf", directions=16, threads=threads)["svf"]
-    np.testing.assert_array_equal(a, b)
+    after = hfao.compute(z, "svf", directions=16, threads=threads)["svf"]
+    np.testing.assert_array_equal(after, before)
 
 
 def test_progress_must_be_callable():

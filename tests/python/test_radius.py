@@ -5,12 +5,46 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_reference import MEAN_LIMIT, P99_LIMIT, difference
+from test_reference import assert_within, difference
 
 import hfao
 
 #: Radii of the issue, in cells.
 RADII = (10, 100, 1000)
+
+#: Regression limits (mean, p99) of |CPU - reference| per (crop, quantity, radius in
+#: cells), D = 16: about twice what was measured (2026-12), rounded up; measured in
+#: the comments. The issue's bound (test_reference.SPEC_MEAN, SPEC_P99) is checked
+#: beside them.
+LIMITS = {
+    ("slovenia_lidar", "svf", 10): (5e-4, 4e-3),  # 2.1e-4, 1.6e-3
+    ("slovenia_lidar", "openness", 10): (7e-4, 5e-3),  # 3.1e-4, 2.1e-3
+    ("slovenia_lidar", "ao", 10): (1e-4, 1.5e-3),  # 4.9e-5, 6.3e-4
+    ("slovenia_lidar", "svf", 100): (4e-4, 3e-3),  # 1.8e-4, 1.4e-3
+    ("slovenia_lidar", "openness", 100): (5e-4, 4e-3),  # 2.3e-4, 1.6e-3
+    ("slovenia_lidar", "ao", 100): (9e-5, 1.5e-3),  # 4.3e-5, 5.3e-4
+    ("slovenia_lidar", "svf", 1000): (4e-4, 3e-3),  # 1.7e-4, 1.4e-3
+    ("slovenia_lidar", "openness", 1000): (5e-4, 4e-3),  # 2.2e-4, 1.6e-3
+    ("slovenia_lidar", "ao", 1000): (9e-5, 1.5e-3),  # 4.2e-5, 5.2e-4
+    ("minnesota_lidar", "svf", 10): (4e-4, 3e-3),  # 1.7e-4, 1.0e-3
+    ("minnesota_lidar", "openness", 10): (6e-4, 3e-3),  # 2.7e-4, 1.4e-3
+    ("minnesota_lidar", "ao", 10): (8e-5, 7e-4),  # 3.8e-5, 3.2e-4
+    ("minnesota_lidar", "svf", 100): (4e-4, 2e-3),  # 1.6e-4, 8.8e-4
+    ("minnesota_lidar", "openness", 100): (5e-4, 3e-3),  # 2.3e-4, 1.2e-3
+    ("minnesota_lidar", "ao", 100): (1e-4, 7e-4),  # 4.7e-5, 3.3e-4
+    ("minnesota_lidar", "svf", 1000): (4e-4, 2e-3),  # 1.6e-4, 8.8e-4
+    ("minnesota_lidar", "openness", 1000): (5e-4, 3e-3),  # 2.2e-4, 1.2e-3
+    ("minnesota_lidar", "ao", 1000): (1e-4, 7e-4),  # 4.6e-5, 3.3e-4
+    ("srtm_rainier_voids", "svf", 10): (3e-3, 0.02),  # 1.2e-3, 8.3e-3
+    ("srtm_rainier_voids", "openness", 10): (5e-3, 0.03),  # 2.3e-3, 0.012
+    ("srtm_rainier_voids", "ao", 10): (2e-3, 0.015),  # 8.3e-4, 7.1e-3
+    ("srtm_rainier_voids", "svf", 100): (2e-3, 0.015),  # 9.1e-4, 5.4e-3
+    ("srtm_rainier_voids", "openness", 100): (3e-3, 0.015),  # 1.3e-3, 6.6e-3
+    ("srtm_rainier_voids", "ao", 100): (1.5e-3, 9e-3),  # 6.1e-4, 4.3e-3
+    ("srtm_rainier_voids", "svf", 1000): (2e-3, 0.015),  # 9.0e-4, 5.4e-3
+    ("srtm_rainier_voids", "openness", 1000): (3e-3, 0.015),  # 1.3e-3, 6.6e-3
+    ("srtm_rainier_voids", "ao", 1000): (1.5e-3, 9e-3),  # 6.0e-4, 4.3e-3
+}
 
 
 @pytest.fixture(scope="module")
@@ -41,11 +75,7 @@ def test_radius_limited_quantities_agree_with_reference(
     z, _ = crop(name)
     got, want = radius_results(name, cells)
     diff = difference(quantity, got[quantity], want[quantity], ~np.isnan(z))
-    assert np.isfinite(diff).all()
-    mean, p99 = diff.mean(), np.percentile(diff, 99)
-    assert mean <= MEAN_LIMIT and p99 <= P99_LIMIT, (
-        f"{name} R={cells} {quantity}: mean {mean:.2e}, p99 {p99:.2e}, max {diff.max():.2e}"
-    )
+    assert_within(diff, LIMITS[name, quantity, cells], f"{name} R={cells} {quantity}", spec=True)
 
 
 def test_a_small_radius_changes_the_answer(crop, radius_results):
@@ -92,20 +122,23 @@ def test_a_wall_is_seen_exactly_from_within_reach(near_field, azimuth):
         np.testing.assert_allclose(g[d, 30, 30], expected, atol=1e-6, err_msg=f"R={radius}")
 
 
-def test_cpu_simd_levels_agree_under_a_radius(crop):
-    # Every lane width runs the same windowed hull: bit for bit.
+@pytest.mark.parametrize("lanes", [1, 2])
+def test_cpu_simd_levels_agree_under_a_radius(crop, lanes):
+    # Every lane width runs the same windowed hull: bit for bit. The core lowers a
+    # level this processor lacks to one it has, which would compare scalar with itself.
     from hfao import _backends, _core
 
+    if _core.cpu_lanes(lanes) != lanes:
+        pytest.skip(f"this processor has no lanes of level {lanes}")
     z, cell = crop("slovenia_lidar")
     sweep = _backends.Sweep.uniform(12)
     outs = []
-    for simd in (0, 1, 2):
+    for simd in (0, lanes):
         svf = np.empty_like(z)
         args = (sweep.azimuths, sweep.weights, sweep.sun_low, sweep.sun_high, sweep.sun_weight)
         _core.sweep_cpu(z, *cell, *args, None, svf, None, None, None, None, 4, 0, simd, 37.0)
         outs.append(svf)
-    np.testing.assert_array_equal(outs[0], outs[1])
-    np.testing.assert_array_equal(outs[0], outs[2])
+    np.testing.assert_array_equal(outs[1], outs[0])
 
 
 @pytest.mark.parametrize("bad", [0, -3.0, float("nan"), "10"])
@@ -143,9 +176,18 @@ def test_a_tile_with_its_halo_reproduces_the_whole_field(crop, cell):
     assert np.abs(alone["svf"][inner] - whole["svf"][r0:r1, c0:c1]).max() > 1e-4
 
 
-@pytest.mark.parametrize(
-    "window", [(0.0, None), (3.0, None), (7.5, None), (20.0, 60.0), (2.0, 9.0)]
-)
+#: Annulus windows (min_distance, max_distance) and their (mean, p99) openness limits,
+#: about twice what was measured (2026-12), measured in the comments.
+WINDOWS = {
+    (0.0, None): (5e-4, 3e-3),  # 2.2e-4, 1.2e-3
+    (3.0, None): (2e-3, 8e-3),  # 7.8e-4, 3.5e-3
+    (7.5, None): (1.5e-3, 5e-3),  # 6.4e-4, 2.4e-3
+    (20.0, 60.0): (2e-3, 6e-3),  # 9.4e-4, 2.6e-3
+    (2.0, 9.0): (3e-3, 7e-3),  # 1.1e-3, 3.4e-3
+}
+
+
+@pytest.mark.parametrize("window", list(WINDOWS))
 def test_an_annulus_of_distances_agrees_with_the_reference(crop, window):
     # min_distance (private to the backends): the far part of an out-of-core run.
     from hfao import _backends
@@ -162,8 +204,8 @@ def test_an_annulus_of_distances_agrees_with_the_reference(crop, window):
     )
     got = _backends.cpu(z, *cell, sweep, {"openness", "horizon"}, **options)
     want = _backends.reference(z, *cell, sweep, {"openness"}, **options)
-    diff = np.abs(got["openness"] - want["openness"])
-    assert diff.mean() <= MEAN_LIMIT and np.percentile(diff, 99) <= P99_LIMIT, window
+    diff = difference("openness", got["openness"], want["openness"], ~np.isnan(z))
+    assert_within(diff, WINDOWS[window], f"window {window}", spec=True)
     if lo > 0:  # the nearer terrain is ignored: horizons drop where it rose highest
         full = _backends.cpu(z, *cell, sweep, {"horizon"}, **{**options, "min_distance": 0.0})
         assert np.mean(got["horizon"] < full["horizon"] - 0.01) > 0.05

@@ -115,8 +115,10 @@ def test_soft_shadow_is_zero_in_the_umbra_one_in_the_open_and_a_disk_segment_bet
     assert ((line[penumbra] > 0) & (line[penumbra] < 1)).sum() >= 3
     # The visible share shrinks monotonically towards the wall...
     assert (np.diff(line) <= 1e-6).all()
-    # ... and is the disk's segment above the wall top (16 strips: within 0.01).
-    np.testing.assert_allclose(line, disk_fraction_above(horizon, elevation, radius), atol=0.01)
+    # ... and is the disk's segment above the wall top: 16 strips of the disk, 3.4e-3
+    # off the segment where the edge crosses it (measured 2026-12, CPU and reference).
+    want = disk_fraction_above(horizon, elevation, radius)
+    np.testing.assert_allclose(line, want, rtol=0, atol=7e-3)
     # East of the wall nothing blocks an eastern sun.
     np.testing.assert_array_equal(soft[:, WALL_COL + 1 : -1], 1.0)
 

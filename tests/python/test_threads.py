@@ -19,10 +19,10 @@ def test_one_and_several_threads_give_the_same_result(name, crop):
     one = hfao.compute(z, QUANTITIES, threads=1, **options)
     for threads in (2, 3):
         many = hfao.compute(z, QUANTITIES, threads=threads, **options)
+        # Threads share out the bands of one direction (disjoint texels) and every texel
+        # sums its directions in one fixed order: bit for bit.
         for q in QUANTITIES:
-            np.testing.assert_allclose(
-                many[q], one[q], rtol=0, atol=1e-6, err_msg=f"{q}, threads={threads}"
-            )
+            np.testing.assert_array_equal(many[q], one[q], err_msg=f"{q}, threads={threads}")
 
 
 def sweep(z, cell, directions, simd):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -79,6 +81,11 @@ BAD_OPTIONS = [
     pytest.param(dict(threads=0), ValueError, "threads", id="threads=0"),
     pytest.param(dict(threads=1.5), TypeError, "threads", id="threads-float"),
     pytest.param(dict(near_field=-1), ValueError, "near_field", id="near_field<0"),
+    pytest.param(
+        dict(near_field=hfao.api.MAX_NEAR_FIELD + 1), ValueError, "near_field", id="near_field>max"
+    ),
+    pytest.param(dict(near_field=4.0), TypeError, "near_field", id="near_field-float"),
+    pytest.param(dict(max_distance=-math.inf), ValueError, "max_distance", id="max_distance=-inf"),
 ]
 
 
@@ -126,6 +133,15 @@ def test_non_sequence_quantities_are_refused():
             "sun_radius",
         ),
         (dict(sun_azimuth=float("nan"), sun_elevation=0.5), ValueError, "sun_azimuth"),
+        (dict(sun_azimuth=4 * np.pi + 0.01, sun_elevation=0.5), ValueError, "sun_azimuth"),
+        (dict(sun_azimuth=-4 * np.pi - 0.01, sun_elevation=0.5), ValueError, "sun_azimuth"),
+        (dict(sun_azimuth=math.inf, sun_elevation=0.5), ValueError, "sun_azimuth"),
+        (
+            dict(sun_azimuth=1.0, sun_elevation=0.5, sun_radius=np.pi / 4 + 1e-6),
+            ValueError,
+            "sun_radius",
+        ),
+        (dict(sun_azimuth=1.0, sun_elevation=-np.pi / 2 - 1e-6), ValueError, "sun_elevation"),
         (dict(sun_azimuth="east", sun_elevation=0.5), TypeError, "sun_azimuth"),
     ],
 )
@@ -199,6 +215,44 @@ def test_z_scale_multiplies_the_heights():
         hfao.sky_view_factor(z * 4, directions=8),
         atol=1e-6,
     )
+
+
+def test_the_limits_of_the_options_are_accepted():
+    # The ends of the ranges refused above are themselves allowed (and mean what they say).
+    out = hfao.compute(GOOD, ("svf",), directions=4, near_field=hfao.api.MAX_NEAR_FIELD)
+    assert out["svf"].shape == GOOD.shape
+    sun = dict(sun_elevation=0.3, sun_radius=np.pi / 4)
+    at_4pi = hfao.compute(GOOD, ("shadow",), sun_azimuth=4 * np.pi, **sun)["shadow"]
+    at_0 = hfao.compute(GOOD, ("shadow",), sun_azimuth=0.0, **sun)["shadow"]
+    np.testing.assert_array_equal(at_4pi, at_0)
+
+
+def test_an_infinite_max_distance_is_no_limit():
+    rng = np.random.default_rng(8)
+    z = (rng.random((30, 26)) * 20).astype(np.float32)
+    names = ("svf", "horizon")
+    unlimited = hfao.compute(z, names, directions=8)
+    for inf in (math.inf, np.float64(np.inf)):
+        got = hfao.compute(z, names, directions=8, max_distance=inf)
+        for q in names:
+            np.testing.assert_array_equal(got[q], unlimited[q], err_msg=f"{q}, {inf!r}")
+    # ... and a finite one does limit here (the comparison can tell).
+    near = hfao.compute(z, names, directions=8, max_distance=3.0)
+    assert not np.array_equal(near["horizon"], unlimited["horizon"])
+
+
+def test_a_cell_size_array_equals_the_tuple():
+    rng = np.random.default_rng(9)
+    z = (rng.random((20, 24)) * 10).astype(np.float32)
+    names = ("svf", "ao", "bent_normals")
+    want = hfao.compute(z, names, directions=8, cell_size=(1.0, 2.0))
+    for cell in (np.array([1, 2]), np.array([1.0, 2.0], np.float32), [1, 2]):
+        got = hfao.compute(z, names, directions=8, cell_size=cell)
+        for q in names:
+            np.testing.assert_array_equal(got[q], want[q], err_msg=f"{q}, {cell!r}")
+    # The order matters: (dx, dy) = (2, 1) is another answer.
+    swapped = hfao.compute(z, ("svf",), directions=8, cell_size=np.array([2, 1]))["svf"]
+    assert not np.array_equal(swapped, want["svf"])
 
 
 def test_numpy_integer_options_are_accepted():

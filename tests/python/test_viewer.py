@@ -16,7 +16,7 @@ import pytest
 from hfao.cli import main
 from hfao.viewer import MODES, Camera, ViewState, apply_key, render_offscreen
 from hfao.viewer._lighting import quantities
-from hfao.viewer._render import BACKGROUND, grid_mesh
+from hfao.viewer._render import BACKGROUND, SKY_WEIGHT, SUN_WEIGHT, grid_mesh
 from hfao.viewer._terrain import Terrain
 
 moderngl = pytest.importorskip("moderngl")
@@ -99,9 +99,8 @@ def test_ao_shading_follows_hfao(gl):
         ratio = patch(image, pixel_of(viewer, z, 48, col)) / patch(
             image, pixel_of(viewer, z, 48, 20)
         )
-        expected = (0.62 * ao[48, col] + 0.5 * math.sin(math.radians(60))) / (
-            0.62 * ao[48, 20] + 0.5 * math.sin(math.radians(60))
-        )
+        direct = SUN_WEIGHT * math.sin(math.radians(60))
+        expected = (SKY_WEIGHT * ao[48, col] + direct) / (SKY_WEIGHT * ao[48, 20] + direct)
         assert ratio == pytest.approx(expected, abs=0.03)
 
 
@@ -175,8 +174,12 @@ def test_stats_report_the_phases(gl):
     assert stats["frames"] == 3 and stats["warmup_frames"] == 1
     assert stats["backend"] == "cpu" and stats["interop"] is False
     assert set(stats["ms_median"]) == {"heights", "lighting", "upload", "draw", "frame"}
-    phases = sum(stats["ms_median"][p] for p in ("heights", "lighting", "upload", "draw"))
-    assert stats["ms_median"]["frame"] == pytest.approx(phases, rel=0.2)
+    # A frame is its four phases end to end (t4 - t0 of the same clock readings), so
+    # the means add up to rounding; so do the medians of the 2 frames after warm-up
+    # (a median of two is their mean).
+    for stat in ("ms_mean", "ms_median"):
+        phases = sum(stats[stat][p] for p in ("heights", "lighting", "upload", "draw"))
+        assert stats[stat]["frame"] == pytest.approx(phases, rel=1e-9, abs=0), stat
     assert stats["fps"] > 0
 
 

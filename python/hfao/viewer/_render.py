@@ -13,6 +13,11 @@ import numpy as np
 
 from ._controls import MODES, Camera, ViewState
 
+#: The ao, svf and openness modes' colour: albedo * (SKY_WEIGHT * the quantity +
+#: SUN_WEIGHT * direct sun), direct = max(n . sun, 0) * the visible share of the disk.
+SKY_WEIGHT = 0.62
+SUN_WEIGHT = 0.5
+
 VERTEX_SHADER = """
 #version 330
 uniform sampler2D heights;
@@ -76,12 +81,12 @@ void main() {
         c = albedo * (0.9 * sky_light * sky_colour + vec3(0.55, 0.50, 0.42) * direct
                       + 0.15 * sky_light * bent_sun);
     } else {                    // ao, svf, openness: sky light times the quantity
-        c = albedo * (0.62 * sky_light + 0.5 * direct);
+        c = albedo * (SKY_WEIGHT * sky_light + SUN_WEIGHT * direct);
     }
     if (wire) c = mix(c, vec3(0.1, 0.2, 0.4), 0.6);
     colour = vec4(clamp(c, 0.0, 1.0), 1.0);
 }
-"""
+""".replace("SKY_WEIGHT", repr(float(SKY_WEIGHT))).replace("SUN_WEIGHT", repr(float(SUN_WEIGHT)))
 
 OVERLAY_VERTEX = """
 #version 330
