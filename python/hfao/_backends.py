@@ -237,7 +237,7 @@ def resolve(name: str) -> str:
             f"backend='cuda' is not available: {why} (hfao builds it when nvcc is found)"
         )
     if name not in BACKENDS:
-        raise ValueError(f"unknown backend {name!r}; choose from auto, {', '.join(BACKENDS)}, cuda")
+        raise ValueError(f"unknown backend {name!r}; choose from auto, {', '.join(BACKENDS)}")
     return name
 
 

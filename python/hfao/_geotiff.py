@@ -214,13 +214,63 @@ def band_names(quantity: str | None, count: int, meta: dict) -> list:
     return [f"{quantity or 'band'}_{k + 1}" for k in range(count)]
 
 
+@contextlib.contextmanager
+def _refused_options(path: Path, driver: str):
+    """Raise ValueError after the block where GDAL warned about a creation option: it
+    ignores an unknown option or value with a warning, and the file would silently not
+    be what was asked for."""
+    import logging
+
+    refusals = []
+
+    class Collect(logging.Handler):
+        def emit(self, record):
+            text = record.getMessage()
+            if text.startswith(("CPLE_NotSupported", "CPLE_IllegalArg")):
+                reason = text.split(" in ", 1)[-1].rstrip(". ")
+                if reason not in refusals:
+                    refusals.append(reason)
+
+    logger = logging.getLogger("rasterio._env")
+    handler = Collect(logging.WARNING)
+    logger.addHandler(handler)
+    try:
+        yield
+    finally:
+        logger.removeHandler(handler)
+    if refusals:
+        raise ValueError(
+            f"{path}: creation options GDAL's {driver} driver does not take: {'; '.join(refusals)}"
+        )
+
+
 def check(path: Path, shape: tuple, meta: dict) -> None:
+    import rasterio.shutil
+    from rasterio.errors import NotGeoreferencedWarning
+    from rasterio.io import MemoryFile
+
     band_count(shape, meta.get("quantity"))
     if 0 in shape:
         raise ValueError(f"{path}: cannot write an empty raster of shape {shape}")
-    for key in meta.get("creation_options", {}):
+    user = meta.get("creation_options") or {}
+    for key in user:
         if not key.replace("_", "").isalnum():
             raise ValueError(f"{path}: {key!r} is not a GDAL creation option name")
+    if not user:
+        return
+    # The options on a 2 x 2 raster first, before any cell is computed.
+    driver, options = _creation_options(user)
+    with _env(), warnings.catch_warnings(), MemoryFile() as mem, MemoryFile() as trial:
+        warnings.simplefilter("ignore", NotGeoreferencedWarning)
+        with mem.open(driver="GTiff", width=2, height=2, count=1, dtype="float32") as src:
+            src.write(np.zeros((1, 2, 2), np.float32))
+        with _refused_options(path, driver), mem.open() as src:
+            try:
+                rasterio.shutil.copy(src, trial.name, driver=driver, **options)
+            except Exception as err:  # rasterio's errors and GDAL's own (CPLE_*)
+                raise ValueError(
+                    f"{path}: creation options GDAL's {driver} driver does not take: {_reason(err)}"
+                ) from None
 
 
 def write(path: Path, array: np.ndarray, meta: dict) -> None:
@@ -266,6 +316,36 @@ def write(path: Path, array: np.ndarray, meta: dict) -> None:
             rasterio.shutil.copy(src, str(path), driver=driver, **options)
 
 
+_LEVEL_KEYS = {
+    "DEFLATE": "ZLEVEL",
+    "ZSTD": "ZSTD_LEVEL",
+    "LZMA": "LZMA_PRESET",
+    "LERC_ZSTD": "ZSTD_LEVEL",
+    "LERC_DEFLATE": "ZLEVEL",
+    "WEBP": "WEBP_LEVEL",
+    "JPEG": "JPEG_QUALITY",
+}
+_PREDICTORS = {"YES": 3, "FLOATING_POINT": 3, "STANDARD": 2, "NO": 1}
+
+
+def _gtiff_options(user: dict, compress: str) -> dict:
+    """The COG driver's creation options (those `check` accepts) as GTiff's own, for
+    outputs written a window at a time."""
+    out = {}
+    for key, value in user.items():
+        name = key.upper()
+        if name == "BLOCKSIZE":
+            out["BLOCKXSIZE"] = out["BLOCKYSIZE"] = value
+        elif name == "PREDICTOR" and str(value).upper() in _PREDICTORS:
+            out["PREDICTOR"] = _PREDICTORS[str(value).upper()]
+        elif name == "LEVEL":
+            method = str(user.get("COMPRESS", user.get("compress", compress))).upper()
+            out[_LEVEL_KEYS.get(method, "ZLEVEL")] = value
+        else:
+            out[key] = value
+    return out
+
+
 class ChunkWriter:
     """A float32 tiled GeoTIFF written a window at a time (``dataset[key] = block``,
     as ``dask.array.store`` does), with overviews added when it is closed. Not a
@@ -281,9 +361,10 @@ class ChunkWriter:
         count = band_count(self.shape, self.quantity)
         band_first = len(self.shape) == 3 and self.quantity != "bent_normals"
         height, width = self.shape[1:] if band_first else self.shape[:2]
+        compress = _default_compression()
         options = {"TILED": "YES", "BLOCKXSIZE": _BLOCK, "BLOCKYSIZE": _BLOCK, "PREDICTOR": 3,
-                   "COMPRESS": _default_compression(), "BIGTIFF": "IF_SAFER"}  # fmt: skip
-        options.update(meta.get("creation_options", {}))
+                   "COMPRESS": compress, "BIGTIFF": "IF_SAFER"}  # fmt: skip
+        options.update(_gtiff_options(meta.get("creation_options", {}), compress))
         profile = dict(driver="GTiff", width=width, height=height, count=count, dtype="float32",
                        nodata=float("nan"), **options)  # fmt: skip
         for key in ("crs", "transform"):
@@ -292,7 +373,14 @@ class ChunkWriter:
         self.lock = threading.Lock()  # one GDAL dataset: one writer at a time
         self.env = _env()
         self.env.__enter__()
-        self.ds = rasterio.open(path, "w", **profile)
+        try:
+            with _refused_options(path, "GTiff"):
+                self.ds = rasterio.open(path, "w", **profile)
+        except BaseException:
+            if getattr(self, "ds", None) is not None:
+                self.ds.close()
+            self.env.__exit__(None, None, None)
+            raise
         for k, name in enumerate(band_names(self.quantity, count, meta), start=1):
             self.ds.set_band_description(k, name)
             if self.quantity in _UNITS:

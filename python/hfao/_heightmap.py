@@ -20,7 +20,7 @@ _GRAY_MODES = {"L": 8, "I;16": 16, "I;16L": 16, "I;16B": 16, "I": 16}
 _MODE_NAMES = {
     "RGB": "a 3-band RGB",
     "RGBA": "a 4-band RGBA",
-    "LA": "a grayscale image with alpha (2 bands)",
+    "LA": "a grayscale-with-alpha (2-band)",
     "P": "a palette (colour-indexed)",
     "1": "a 1-bit",
     "CMYK": "a CMYK",
@@ -104,7 +104,8 @@ def _quantise(array: np.ndarray, value_range, bits: int, path: Path) -> np.ndarr
 
 def _png_bits(path: Path, meta: dict) -> int:
     options = dict(meta.get("creation_options") or {})
-    bits = options.pop("NBITS", "16")
+    # Bent normals are an 8-bit RGB normal map unless asked otherwise (and refused then).
+    bits = options.pop("NBITS", "8" if meta.get("quantity") == "bent_normals" else "16")
     if options:
         raise ValueError(f"{path}: PNG takes only the creation option NBITS=8|16, not {options}")
     if bits not in ("8", "16"):
@@ -117,7 +118,10 @@ def check_png(path: Path, shape: tuple, meta: dict) -> None:
     count = band_count(shape, meta.get("quantity"))
     if count == 3 and meta.get("quantity") == "bent_normals":
         if bits != 8:
-            raise ValueError(f"{path}: bent normals go into an 8-bit RGB PNG (NBITS=8)")
+            raise ValueError(
+                f"{path}: bent normals go into an 8-bit RGB PNG (drop the creation option "
+                f"NBITS={bits}, or write .tif or .npy for full precision)"
+            )
     elif count != 1:
         raise ValueError(f"{path}: a PNG holds one band, this has {count}; write .tif or .npy")
     if 0 in shape:
@@ -128,7 +132,7 @@ def write_png(path: Path, array: np.ndarray, meta: dict) -> None:
     from PIL import Image
 
     quantity = meta.get("quantity")
-    bits = _png_bits(path, meta) if quantity != "bent_normals" else 8
+    bits = _png_bits(path, meta)
     codes = _quantise(as_bands(array, quantity), meta.get("value_range"), bits, path)
     # Bent normals as an RGB normal map (east, north, up); else one gray band.
     image = Image.fromarray(np.moveaxis(codes, 0, -1) if len(codes) == 3 else codes[0])

@@ -99,6 +99,8 @@ class HorizonSums:
         xp, out = self.xp, dict(self.sums)
         if "svf" in out:
             out["svf"] = 1 - out["svf"]
+        for name in {"svf", "ao", "shadow"} & out.keys():  # as the core clamps (rounding)
+            out[name] = xp.clip(out[name], 0, 1)
         if "bent_normals" in out:
             v = out["bent_normals"]
             out["bent_normals"] = v / xp.linalg.norm(v, axis=-1, keepdims=True)

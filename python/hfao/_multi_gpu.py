@@ -65,6 +65,9 @@ def shares(n_directions: int, n_devices: int) -> list:
     return [np.arange(i, n_directions, n_devices) for i in range(min(n_devices, n_directions))]
 
 
+_FRACTIONS = {"svf", "ao", "shadow"}
+
+
 def combine(parts: list, indices: list, outputs: set, n_directions: int, xp=np) -> dict:
     """One result from the shares' (`parts`, swept with ``bent_sums``), all on one
     device; `indices` are each share's direction indices."""
@@ -82,6 +85,8 @@ def combine(parts: list, indices: list, outputs: set, n_directions: int, xp=np) 
             total += part[name]
         if name == "svf":  # each share gives 1 - its sum
             total -= xp.float32(len(parts) - 1)
+        if name in _FRACTIONS:  # as the core clamps a whole sweep's (rounding)
+            total = xp.clip(total, 0, 1)
         elif name == "bent_normals":
             length = xp.sqrt((total * total).sum(axis=-1, keepdims=True))
             total = xp.where(length > 0, total / xp.where(length > 0, length, 1), total)

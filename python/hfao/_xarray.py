@@ -19,6 +19,10 @@ from . import _geo
 
 _LAT_NAMES = {"lat", "latitude"}
 _LON_NAMES = {"lon", "long", "longitude"}
+# Dimension names that say which axis runs east-west: a DataArray with them in
+# (x, y) order is computed as its (y, x) transpose and given back in its own order.
+_X_NAMES = {"x", "easting", "east", *_LON_NAMES}
+_Y_NAMES = {"y", "northing", "north", *_LAT_NAMES}
 _DEGREE_UNITS = {"degrees_north", "degrees_east", "degree_north", "degree_east", "degrees"}
 #: Attributes that describe the input's values, not the grid: not carried over.
 _VALUE_ATTRS = {"_FillValue", "missing_value", "scale_factor", "add_offset", "units",
@@ -134,6 +138,15 @@ def _rows_reversed(out: dict) -> dict:
     return {k: v if hasattr(v, "dask") else np.ascontiguousarray(v) for k, v in flipped.items()}
 
 
+def _result_dims(dims, name: str) -> tuple:
+    """The dims of quantity `name` computed on a field with `dims`."""
+    if name == "horizon":
+        return ("azimuth", *dims)
+    if name == "bent_normals":
+        return (*dims, "component")
+    return tuple(dims)
+
+
 def wrap(value, da, name: str):
     """`value` (a result of `da`'s heights) as a DataArray named `name`, on `da`'s grid."""
     import xarray as xr
@@ -145,12 +158,10 @@ def wrap(value, da, name: str):
         attrs["long_name"] = QUANTITIES[name]
     attrs["units"] = _UNITS.get(name, "1")
     coords = {k: c for k, c in da.coords.items()}
-    dims = da.dims
+    dims = _result_dims(da.dims, name)
     if name == "horizon":
-        dims = ("azimuth", *dims)
         coords["azimuth"] = ("azimuth", 2 * np.pi * np.arange(value.shape[0]) / value.shape[0])
     elif name == "bent_normals":
-        dims = (*dims, "component")
         coords["component"] = ("component", ["east", "north", "up"])
     out = xr.DataArray(value, dims=dims, coords=coords, attrs=attrs, name=name)
     rio = _rio(da)
@@ -173,6 +184,11 @@ def compute_dataarray(compute, da, *args, **kwargs) -> dict:
         quantities = kwargs.pop("quantities", default)
     if args:
         raise TypeError("compute takes the height field and the quantities as positional arguments")
+    first, second = (str(d).lower() for d in da.dims)
+    if first in _X_NAMES and second in _Y_NAMES:
+        # Rows must run north-south: compute the (y, x) transpose, give back (x, y).
+        out = compute_dataarray(compute, da.transpose(), quantities, **kwargs)
+        return {name: value.transpose(*_result_dims(da.dims, name)) for name, value in out.items()}
     where = grid(da, cell_size_given="cell_size" in kwargs)
     z = heights(da)
     if where.south_up:

@@ -465,10 +465,19 @@ _nodata_option = click.option(
     help="A height value that marks missing cells, for files that declare none (or "
     "declare another): those cells become NaN, block nothing and stay NaN.",
 )
+
+
+def _not_nan(ctx, param, value):
+    if value is not None and math.isnan(value):
+        raise click.BadParameter("nan is not a distance (leave it out for unlimited)")
+    return value
+
+
 _max_distance_option = click.option(
     "--max-distance",
     type=click.FloatRange(min=0.0, min_open=True),
     default=None,
+    callback=_not_nan,
     help="Search radius along each ray, in map units (metres for geographic inputs), as "
     "RVT's radius or SAGA's maximum distance [default: unlimited]. The time does not "
     "grow with it.",
@@ -624,7 +633,9 @@ def _write_streamed(source, out, outputs, write_metas, overwrite, quiet, threads
     type=click.Path(path_type=Path),
     required=True,
     help="Result file: .tif (float32 Cloud-Optimized GeoTIFF, the input's CRS and "
-    "transform, NaN nodata), .npy (float32), .png (16-bit gray, 8 with --co NBITS=8), "
+    "transform, NaN nodata; --co takes GDAL COG creation options), .npy (float32)"
+    + (", .exr (float32, one band)" if ".exr" in io.WRITERS else "")
+    + ", .png (16-bit gray, 8 with --co NBITS=8; bent normals an 8-bit RGB normal map), "
     ".r16/.raw (16-bit); 8/16-bit files map fixed ranges (svf, ao, shadow 0..1, "
     "openness 0..pi). With several quantities: OUTPUT_<quantity>.ext each. A .zarr "
     "store holds every quantity as a float32 variable of that name, on x/y coordinates "
@@ -647,7 +658,7 @@ def _write_streamed(source, out, outputs, write_metas, overwrite, quiet, threads
 @_threads_option
 @click.option(
     "--near-field",
-    type=click.IntRange(min=0),
+    type=click.IntRange(0, api.MAX_NEAR_FIELD),
     default=api.DEFAULT_NEAR_FIELD,
     show_default=True,
     help="Cells marched exactly from each cell before the line hulls take over "
@@ -1095,6 +1106,8 @@ def preview_command(
         raise click.BadParameter(f"{output}: a preview is a .png", param_hint="'-o' / '--output'")
     if output.exists() and not overwrite:
         _fail(f"{output}: already exists (use --overwrite to replace it)")
+    if not output.absolute().parent.is_dir():
+        _fail(f"{output}: output directory {output.absolute().parent} does not exist")
     _backend_name(backend)
     z, meta = _read(source, nodata, variable)
     grid = _grid_of(source, z, meta, cell_size)
@@ -1159,13 +1172,21 @@ class _Size(click.ParamType):
         return w, h
 
 
-def _view_field(input_path, cell_size, max_size: int, nodata=None):
+def _view_field(input_path, cell_size, max_size: int, nodata=None, variable=None, z_scale=1.0):
     """Heights, cell size and a label for `hfao view`: the demo tile without INPUT;
     a field over `max_size` cells a side is averaged down (only for showing)."""
     if input_path is None:
+        if variable is not None:
+            raise click.UsageError("--variable needs a Zarr INPUT")
         z, meta = io.load_demo()
         return z, meta["cell_size"], "demo terrain"
-    z, meta = _read(input_path, nodata)
+    z, meta = _read(input_path, nodata, variable)
+    if meta.get("format") in ("png", "raw") and cell_size is None and z_scale == 1.0:
+        click.echo(
+            f"hfao: {input_path}: heights are the image's integer codes on 1-unit cells; "
+            "give --z-scale and --cell-size for the terrain's true proportions",
+            err=True,
+        )
     _, _, _, dx, dy = _grid_of(input_path, z, meta, cell_size)
     cell = (float(dx.mean()), float(dy.mean()))
     factor = -(-max(z.shape) // max_size)
@@ -1204,8 +1225,7 @@ def _write_view_outputs(viewer, screenshot, stats_path, overwrite) -> None:
 
 
 @cli.command(short_help="Show a height field lit by hfao, live (or headless).")
-@click.argument("input_path", metavar="[INPUT]", required=False,
-                type=click.Path(dir_okay=False, path_type=Path))  # fmt: skip
+@_input_argument
 @click.option(
     "--quantity",
     type=click.Choice(("ao", "svf", "openness", "shadow", "bent_normals")),
@@ -1252,10 +1272,11 @@ def _write_view_outputs(viewer, screenshot, stats_path, overwrite) -> None:
 @_backend_option
 @_threads_option
 @_nodata_option
+@_variable_option
 @_overwrite_option
 def view(input_path, quantity, directions, sun_azimuth_deg, sun_elevation_deg, sun_radius_deg,
          animate, offscreen, frames, size, screenshot, stats_path, exaggeration, mesh_cells,
-         max_size, cell_size, z_scale, backend, threads, nodata, overwrite):  # fmt: skip
+         max_size, cell_size, z_scale, backend, threads, nodata, variable, overwrite):  # fmt: skip
     """Show INPUT (default: the shipped demo tile) as a terrain lit by hfao's sky
     light and soft sun shadows, recomputed every frame. Drag to orbit, scroll to
     zoom, right-drag to raise the terrain (shift: lower); keys: 1-5 quantity, [ ]
@@ -1270,6 +1291,8 @@ def view(input_path, quantity, directions, sun_azimuth_deg, sun_elevation_deg, s
     for path in (screenshot, stats_path):
         if path is not None and path.exists() and not overwrite:
             _fail(f"{path}: already exists (use --overwrite to replace it)")
+        if path is not None and not path.absolute().parent.is_dir():
+            _fail(f"{path}: output directory {path.absolute().parent} does not exist")
     if screenshot is not None and screenshot.suffix.lower() != ".png":
         raise click.BadParameter(
             f"{screenshot}: a screenshot is a .png", param_hint="'--screenshot'"
@@ -1277,7 +1300,7 @@ def view(input_path, quantity, directions, sun_azimuth_deg, sun_elevation_deg, s
     _backend_name(backend)
     from . import viewer as _viewer
 
-    z, cell, label = _view_field(input_path, cell_size, max_size, nodata)
+    z, cell, label = _view_field(input_path, cell_size, max_size, nodata, variable, z_scale)
     state = _viewer.ViewState(
         quantity=quantity, directions=directions, sun_azimuth=sun_azimuth_deg % 360.0,
         sun_elevation=sun_elevation_deg, sun_radius=sun_radius_deg, animate=animate,
@@ -1306,7 +1329,8 @@ def view(input_path, quantity, directions, sun_azimuth_deg, sun_elevation_deg, s
     st = result["stats"]
     ms = st["ms_median"]
     click.echo(
-        f"{label}: {st['frames']} frames, {st['fps']:.1f} fps on {st['backend']}"
+        f"{label}: {st['frames']} frame{'s' if st['frames'] != 1 else ''}, {st['fps']:.1f} fps "
+        f"on {st['backend']}"
         f"{' (CUDA-GL interop)' if st['interop'] else ''}; per frame (median) heights "
         f"{ms['heights']:.2f} ms, lighting {ms['lighting']:.2f} ms, upload {ms['upload']:.2f} ms, "
         f"draw {ms['draw']:.2f} ms",

@@ -274,6 +274,8 @@ def _replaced_atomically(path, overwrite: bool):
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+    # GDAL's side-car statistics and metadata described the file replaced: stale now.
+    Path(f"{path}.aux.xml").unlink(missing_ok=True)
 
 
 def atomic_write(path, write: Callable[[BinaryIO], None], *, overwrite: bool = False) -> None:
@@ -493,7 +495,7 @@ def raster_shape(path, *, variable: str | None = None) -> tuple | None:
         if path.suffix.lower() == ".npy":
             shape = np.load(path, mmap_mode="r", allow_pickle=False).shape
             return tuple(shape) if len(shape) == 2 else None
-    except (OSError, ValueError, ImportError):
+    except (OSError, ValueError, EOFError, ImportError):
         return None
     return None
 

@@ -201,7 +201,7 @@ def add_colorbar(rgb, vmin: float, vmax: float, cmap: str = "gray", label: str =
     bar_h = 2 * size
     strip = Image.new("RGB", (width, 4 * size), (255, 255, 255))
     draw = ImageDraw.Draw(strip)
-    margin = 3 * size
+    margin = min(3 * size, max(1, width // 4))  # a narrow image keeps half its width for the ramp
     ramp = _ramp(np.linspace(0.0, 1.0, max(width - 2 * margin, 2)), cmap)
     bar = np.repeat(ramp[None], bar_h, axis=0)
     strip.paste(Image.fromarray(bar), (margin, size // 2))
@@ -278,10 +278,31 @@ def relief_figure(
     )
     if shadow is not None:
         shade = shade * np.clip(np.asarray(shadow, np.float64), 0.0, 1.0)
-    rgb = _shade_and_tint(z, shade, light, sun_elevation_deg)
+    rgb = _square_pixels(_shade_and_tint(z, shade, light, sun_elevation_deg), dx, dy)
+    # A small field is drawn larger (whole pixels a cell), so that its labels fit.
+    grow = -(-_MIN_FIGURE_WIDTH // rgb.shape[1])
+    if grow > 1:
+        rgb = np.repeat(np.repeat(rgb, grow, axis=0), grow, axis=1)
+        dx /= grow
     h = np.asarray(z, np.float64) * float(z_scale)
     finite = h[np.isfinite(h)]
     lo, hi = np.percentile(finite, [2, 98]) if finite.size else (0.0, 1.0)
     rgb = add_scale_bar(rgb, dx, units)
-    label = f"height ({units})" if units else "height"
+    # The tint spans the 2nd to 98th percentile, so a few spikes do not wash it out.
+    label = f"height ({units}), 2-98 %" if units else "height, 2-98 %"
     return add_colorbar(rgb, round(float(lo), 1), round(float(hi), 1), "terrain", label)
+
+
+_MIN_FIGURE_WIDTH = 320  # pixels: room for the colour bar's labels and the scale bar
+
+
+def _square_pixels(rgb: np.ndarray, dx: float, dy: float) -> np.ndarray:
+    """`rgb` resampled along its rows so that a pixel is dx wide and dx tall (cells of
+    dx by dy, e.g. a geographic grid's, would otherwise draw the terrain stretched)."""
+    if abs(dy / dx - 1.0) < 0.01:
+        return rgb
+    from PIL import Image
+
+    rows = max(1, round(rgb.shape[0] * dy / dx))
+    image = Image.fromarray(rgb).resize((rgb.shape[1], rows), Image.Resampling.BILINEAR)
+    return np.asarray(image)

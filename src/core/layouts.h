@@ -39,6 +39,11 @@ HFAO_HD void texel_normal(const float* z, Index rows, Index cols, double dx, dou
 
 // Writes texel t's outputs from the sums of both layouts (`transposed[s]` null when
 // no direction used the transposed layout). NaN input texels give NaN everywhere.
+// Fractions are clamped to [0, 1] (rounding in the sums may cross them by an ulp),
+// except with `bent_sums`, where the outputs are one share's sums, added up later
+// (bent normals unnormalised).
+HFAO_HD float unit_fraction(float v) { return v < 0.0f ? 0.0f : (v > 1.0f ? 1.0f : v); }
+
 HFAO_HD void assemble_texel(const float* z, Index t, Index rows, Index cols,
                             const float* const given[kSumPlanes],
                             const float* const transposed[kSumPlanes], const Outputs& out,
@@ -50,10 +55,11 @@ HFAO_HD void assemble_texel(const float* z, Index t, Index rows, Index cols,
     const Index plane = rows * cols;
     if (out.horizon && nodata)
         for (int d = 0; d < n_directions; ++d) out.horizon[d * plane + t] = nan;
-    if (out.sky_view_factor) out.sky_view_factor[t] = nodata ? nan : 1.0f - total(kSkyView);
-    if (out.ambient_occlusion) out.ambient_occlusion[t] = nodata ? nan : total(kOcclusion);
+    auto fraction = [&](float v) { return nodata ? nan : (bent_sums ? v : unit_fraction(v)); };
+    if (out.sky_view_factor) out.sky_view_factor[t] = fraction(1.0f - total(kSkyView));
+    if (out.ambient_occlusion) out.ambient_occlusion[t] = fraction(total(kOcclusion));
     if (out.openness) out.openness[t] = nodata ? nan : total(kOpenness);
-    if (out.sun_visibility) out.sun_visibility[t] = nodata ? nan : total(kSun);
+    if (out.sun_visibility) out.sun_visibility[t] = fraction(total(kSun));
     if (out.bent_normals) {
         const float b[3] = {total(kBentEast), total(kBentNorth), total(kBentUp)};
         const float len = sqrtf(b[0] * b[0] + b[1] * b[1] + b[2] * b[2]);

@@ -78,15 +78,21 @@ def test_no_crs_with_degree_like_cells_needs_cell_size(run, tmp_path):
 
 
 def test_info_reports_what_compute_assumes(run):
+    with rasterio.open(SRTM) as ds:  # the file's own account, not hfao's reader
+        rows, cols = ds.height, ds.width
+        voids = int((ds.read(1) == ds.nodata).sum())
+    assert voids > 0
     result = run("info", SRTM)
     assert result.exit_code == 0, result.output
     assert "EPSG:4326" in result.output and "geographic" in result.output
-    assert "2777 cells" in result.output and "MiB" in result.output
+    assert f"{cols} x {rows} cells" in result.output
+    assert f"{voids} cells" in result.output and "MiB" in result.output
     summary = json.loads(run("info", SRTM, "--json").output)
     z, meta = io.read_height_field(SRTM)
     dx, dy = _geo.cell_sizes(meta["crs"], meta["transform"], z.shape[0])
     assert summary["cell_size"]["dx"] == [dx.min(), dx.max()]
-    assert summary["rows"] == 340 and summary["nodata_cells"] == 2777
+    assert summary["rows"] == rows and summary["cols"] == cols
+    assert summary["nodata_cells"] == voids
     assert summary["transform"] == list(meta["transform"])[:6]
 
 
@@ -96,7 +102,14 @@ def test_preview_draws_a_picture_with_bars(run, tmp_path):
     from PIL import Image
 
     image = Image.open(tmp_path / "p.png")
-    assert image.mode == "RGB" and image.width == 240 and image.height > 340  # + colour bar
+    z, meta = io.read_height_field(SRTM)
+    rows, cols = z.shape
+    dx, dy = _geo.cell_sizes(meta["crs"], meta["transform"], rows)
+    grow = -(-320 // cols)  # small fields are drawn at whole pixels a cell, >= 320 wide
+    # Square pixels: the geographic cells are taller (in metres) than wide.
+    map_rows = grow * round(rows * dy[rows // 2] / dx[rows // 2])
+    assert image.mode == "RGB" and image.width == grow * cols
+    assert image.height > map_rows > grow * rows  # + colour bar
 
 
 def test_progress_bar_follows_compute(monkeypatch):

@@ -1,0 +1,171 @@
+"""What users ran into: each test is one report, reproduced, with what they expected."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import hfao
+from hfao import io
+
+
+def _field(rows=40, cols=60, seed=3):
+    return (np.random.default_rng(seed).random((rows, cols)) * 5).astype(np.float32)
+
+
+def test_an_empty_npy_is_a_usage_error_not_an_interruption(run, tmp_path):
+    (tmp_path / "empty.npy").write_bytes(b"")
+    result = run("compute", "empty.npy", "-o", "o.npy", "-q")
+    assert result.exit_code == 2, result.output
+    assert "not a .npy file" in result.output and "interrupted" not in result.output
+    assert not (tmp_path / "o.npy").exists()
+
+
+def test_bent_normals_go_into_an_8_bit_rgb_png_without_options(run, tmp_path):
+    np.save(tmp_path / "flat.npy", np.zeros((16, 16), np.float32))
+    result = run("compute", "flat.npy", "-o", "bn.png", "--quantity", "bent-normals",
+                 "--directions", 8, "-q")  # fmt: skip
+    assert result.exit_code == 0, result.output
+    from PIL import Image
+
+    with Image.open(tmp_path / "bn.png") as image:
+        assert image.mode == "RGB"
+        rgb = np.asarray(image)
+    # Straight up everywhere on flat ground: (0, 0, 1) -> (127.5, 127.5, 255); the
+    # east and north sums are 0 to rounding, either side of it.
+    assert np.abs(rgb.astype(int) - (127.5, 127.5, 255)).max() <= 0.5
+    result = run("compute", "flat.npy", "-o", "bn16.png", "--quantity", "bent-normals",
+                 "--co", "NBITS=16")  # fmt: skip
+    assert result.exit_code == 2 and "NBITS=16" in result.output
+
+
+def test_a_dataarray_in_x_y_order_gives_the_results_of_its_y_x_order():
+    xr = pytest.importorskip("xarray")
+    z = _field()
+    coords = {"y": np.arange(40.0)[::-1], "x": np.arange(60.0) * 2}
+    north_up = xr.DataArray(z, dims=("y", "x"), coords=coords)
+    x_first = north_up.transpose("x", "y")
+    cases = {
+        "bent_normals": {},
+        "shadow": dict(sun_azimuth=np.radians(90), sun_elevation=np.radians(20)),
+        "horizon": {},
+        "svf": {},
+    }
+    for name, kwargs in cases.items():
+        want = hfao.compute(north_up, (name,), directions=8, **kwargs)[name]
+        got = hfao.compute(x_first, (name,), directions=8, **kwargs)[name]
+        swapped = tuple({"x": "y", "y": "x"}.get(d, d) for d in want.dims)
+        assert got.dims == swapped, name  # given back in the caller's order
+        np.testing.assert_array_equal(got.transpose(*want.dims).values, want.values)
+
+
+def test_gdal_creation_options_it_cannot_take_are_refused_before_computing(run, tmp_path):
+    pytest.importorskip("rasterio")
+    np.save(tmp_path / "z.npy", _field())
+    for option, words in (("COMPRESS=BOGUS", "COMPRESS"), ("TILED=NO", "TILED"),
+                          ("PREDICTOR=7", "PREDICTOR")):  # fmt: skip
+        result = run("compute", "z.npy", "-o", "a.tif", "--co", option, "--cell-size", 1)
+        assert result.exit_code == 2, result.output
+        assert "does not take" in result.output and words in result.output
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["z.npy"]
+    # Options it takes still work, written as asked.
+    result = run("compute", "z.npy", "-o", "a.tif", "--co", "COMPRESS=LZW", "--cell-size", 1)
+    assert result.exit_code == 0, result.output
+    import rasterio
+
+    with rasterio.open(tmp_path / "a.tif") as ds:
+        assert ds.compression.name.upper() == "LZW"
+
+
+def test_streamed_geotiffs_take_the_cog_options_too(run, tmp_path):
+    rasterio = pytest.importorskip("rasterio")
+    pytest.importorskip("dask")
+    np.save(tmp_path / "z.npy", _field(300, 300))
+    options = ("--co", "BLOCKSIZE=256", "--co", "PREDICTOR=STANDARD")
+    result = run("compute", "z.npy", "-o", "s.tif", "--cell-size", 1, "--directions", 8,
+                 "--chunks", 128, *options, "-q")  # fmt: skip
+    assert result.exit_code == 0, result.output
+    with rasterio.open(tmp_path / "s.tif") as ds:
+        assert ds.block_shapes[0] == (256, 256)
+        assert ds.tags(ns="IMAGE_STRUCTURE").get("PREDICTOR") == "2"
+
+
+def test_overwriting_a_file_drops_gdals_stale_side_car(run, tmp_path):
+    np.save(tmp_path / "z.npy", _field())
+    assert run("compute", "z.npy", "-o", "a.npy", "-q").exit_code == 0
+    side_car = tmp_path / "a.npy.aux.xml"
+    side_car.write_text("<PAMDataset><Metadata><MDI key='STATISTICS_MAX'>1</MDI>"
+                        "</Metadata></PAMDataset>")  # fmt: skip
+    result = run("compute", "z.npy", "-o", "a.npy", "--quantity", "openness", "--overwrite")
+    assert result.exit_code == 0, result.output
+    assert not side_car.exists()
+    np.testing.assert_array_equal(np.load(tmp_path / "a.npy"), hfao.openness(_field()))
+
+
+def test_fractions_stay_within_0_and_1():
+    # Sums of many float32 terms can cross 1 by an ulp; the outputs do not.
+    z, _ = io.load_demo()
+    out = hfao.compute(z[:200, :200], ("svf", "ao"), directions=64)
+    for name in ("svf", "ao"):
+        assert np.nanmin(out[name]) >= 0 and np.nanmax(out[name]) <= 1
+
+
+def test_nan_is_not_a_max_distance(run, tmp_path):
+    np.save(tmp_path / "z.npy", _field())
+    result = run("compute", "z.npy", "-o", "o.npy", "--max-distance", "nan")
+    assert result.exit_code == 2 and "--max-distance" in result.output
+    assert "nan is not a distance" in result.output
+
+
+def test_near_field_beyond_its_limit_is_refused_by_the_cli(run, tmp_path):
+    np.save(tmp_path / "z.npy", _field())
+    result = run("compute", "z.npy", "-o", "o.npy", "--near-field", hfao.api.MAX_NEAR_FIELD + 1)
+    assert result.exit_code == 2 and "--near-field" in result.output
+
+
+def test_preview_refuses_a_missing_output_directory_before_computing(run, tmp_path):
+    np.save(tmp_path / "z.npy", _field())
+    result = run("preview", "z.npy", "-o", "nodir/p.png", "--cell-size", 1)
+    assert result.exit_code == 2 and "does not exist" in result.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["z.npy"]
+
+
+@pytest.mark.filterwarnings("ignore:Consolidated metadata")
+def test_view_reads_the_zarr_stores_the_other_commands_read(tmp_path):
+    xr = pytest.importorskip("xarray")
+    pytest.importorskip("zarr")
+    from hfao import cli
+
+    z = _field()
+    ds = xr.Dataset({"elevation": (("y", "x"), z), "other": (("y", "x"), z + 1)},
+                    coords={"y": np.arange(40.0)[::-1], "x": np.arange(60.0)})  # fmt: skip
+    ds.to_zarr(tmp_path / "in.zarr")
+    shown, cell, label = cli._view_field(tmp_path / "in.zarr", None, 4096, variable="other")
+    np.testing.assert_array_equal(shown, z + 1)
+    assert cell == (1.0, 1.0) and label.endswith("in.zarr")
+    # The command line takes the store (a directory) and the variable.
+    params = {p.name: p for p in cli.view.params}
+    assert params["input_path"].type.dir_okay and "variable" in params
+
+
+def test_a_preview_of_oblong_cells_draws_square_pixels():
+    # A geographic tile's cells are ~1.45x taller than wide: drawn one pixel a cell,
+    # the terrain would look stretched east-west.
+    from hfao import preview
+
+    z = _field(100, 400)
+    square = preview.relief_figure(z, cell_size=(1.0, 1.0))
+    oblong = preview.relief_figure(z, cell_size=(1.0, 1.5))
+    assert oblong.shape[1] == square.shape[1] == 400
+    assert oblong.shape[0] - square.shape[0] == 50  # the map 150 rows instead of 100
+
+
+def test_a_preview_of_a_small_field_is_drawn_large_enough_for_its_labels(run, tmp_path):
+    # 8 x 8 cells: the colour bar's labels once did not fit (a crash in PIL).
+    np.save(tmp_path / "z.npy", _field(8, 8))
+    result = run("preview", "z.npy", "-o", "p.png", "--cell-size", 1, "-q")
+    assert result.exit_code == 0, result.output
+    from PIL import Image
+
+    with Image.open(tmp_path / "p.png") as image:
+        assert image.size[0] >= 320
