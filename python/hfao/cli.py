@@ -303,7 +303,7 @@ def _with_nodata(z, meta: dict, nodata):
     else:
         z = _np.where(hit, _np.nan, heights)
     count = None if lazy else int(_np.isnan(z).sum())
-    return z, {**meta, "nodata": float(nodata), "nodata_count": count}
+    return z, {**meta, "nodata_given": float(nodata), "nodata_count": count}
 
 
 def _crs_label(crs) -> str:
@@ -996,6 +996,7 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, va
                     "cell_size": _cell_summary(geographic, dx, dy),
                     "cell_units": units,
                     "nodata": meta.get("nodata"),
+                    "nodata_given": meta.get("nodata_given"),
                     "nodata_cells": nan_cells,
                     "heights": heights,
                     "memory_bytes": memory,
@@ -1013,12 +1014,12 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, va
         click.echo(f"transform: origin ({transform.c:.10g}, {transform.f:.10g}), pixel size "
                    f"({transform.a:.10g}, {transform.e:.10g})")  # fmt: skip
     click.echo(f"cell size: {_cell_text(geographic, dx, dy, units)}")
-    declared = meta.get("nodata")
+    declared, given = meta.get("nodata"), meta.get("nodata_given")
     share = f" ({100 * nan_cells / z.size:.2f} %)" if nan_cells else ""
-    click.echo(
-        f"nodata:    {'declared ' + repr(declared) if declared is not None else 'none declared'}"
-        f", {nan_cells} cells{share} become NaN"
-    )
+    said = "declared " + repr(declared) if declared is not None else "none declared"
+    if given is not None:
+        said += f", --nodata {given!r}"
+    click.echo(f"nodata:    {said}, {nan_cells} cells{share} become NaN")
     if heights:
         click.echo(f"heights:   {heights[0]:.6g} .. {heights[1]:.6g}")
     if transform is None:
