@@ -167,7 +167,7 @@ def read_exr(path: Path) -> tuple[np.ndarray, dict]:
     import OpenEXR
 
     try:
-        with OpenEXR.File(str(path)) as exr:
+        with OpenEXR.File(str(path), separate_channels=True) as exr:
             channels = exr.channels()
             names = sorted(channels)
             if len(names) != 1:
@@ -182,16 +182,26 @@ def read_exr(path: Path) -> tuple[np.ndarray, dict]:
     return array, empty_meta("exr")
 
 
+def _exr_normal_map(shape: tuple, meta: dict) -> bool:
+    return meta.get("quantity") == "bent_normals" and len(shape) == 3 and shape[2] == 3
+
+
 def check_exr(path: Path, shape: tuple, meta: dict) -> None:
     no_creation_options(path, meta)
-    if len(shape) != 2 or 0 in shape:
-        raise ValueError(f"{path}: an EXR output holds one 2-D band, not shape {shape}")
+    if 0 in shape or not (len(shape) == 2 or _exr_normal_map(shape, meta)):
+        raise ValueError(
+            f"{path}: an EXR output holds one 2-D band (or bent normals as RGB), "
+            f"not shape {shape}; write .tif, .npy or .zarr"
+        )
 
 
 def write_exr(path: Path, array: np.ndarray, meta: dict) -> None:
+    """One float32 channel Y, or bent normals as a float normal map: R, G, B = east,
+    north, up, each -1..1 (no remapping: EXR holds them as they are)."""
     import OpenEXR
 
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
     pixels = np.ascontiguousarray(array, dtype=np.float32)
-    with OpenEXR.File(header, {"Y": pixels}) as exr:
+    channel = "RGB" if _exr_normal_map(pixels.shape, meta) else "Y"
+    with OpenEXR.File(header, {channel: pixels}) as exr:
         exr.write(str(path))

@@ -634,7 +634,7 @@ def _write_streamed(source, out, outputs, write_metas, overwrite, quiet, threads
     required=True,
     help="Result file: .tif (float32 Cloud-Optimized GeoTIFF, the input's CRS and "
     "transform, NaN nodata; --co takes GDAL COG creation options), .npy (float32)"
-    + (", .exr (float32, one band)" if ".exr" in io.WRITERS else "")
+    + (", .exr (float32, one band; bent normals RGB)" if ".exr" in io.WRITERS else "")
     + ", .png (16-bit gray, 8 with --co NBITS=8; bent normals an 8-bit RGB normal map), "
     ".r16/.raw (16-bit); 8/16-bit files map fixed ranges (svf, ao, shadow 0..1, "
     "openness 0..pi). With several quantities: OUTPUT_<quantity>.ext each. A .zarr "

@@ -169,3 +169,27 @@ def test_a_preview_of_a_small_field_is_drawn_large_enough_for_its_labels(run, tm
 
     with Image.open(tmp_path / "p.png") as image:
         assert image.size[0] >= 320
+
+
+def test_bent_normals_go_into_an_exr_as_a_float_rgb_normal_map(run, tmp_path):
+    if ".exr" not in io.WRITERS:
+        pytest.skip("OpenEXR not installed")
+    import OpenEXR
+
+    z = _field()
+    np.save(tmp_path / "z.npy", z)
+    result = run("compute", "z.npy", "-o", "bn.exr", "--quantity", "bent-normals",
+                 "--directions", 8, "-q")  # fmt: skip
+    assert result.exit_code == 0, result.output
+    want = hfao.bent_normals(z, directions=8)
+    with OpenEXR.File(str(tmp_path / "bn.exr"), separate_channels=True) as exr:
+        channels = exr.channels()
+        assert sorted(channels) == ["B", "G", "R"]
+        for name, component in zip("RGB", range(3)):  # east, north, up
+            np.testing.assert_array_equal(channels[name].pixels, want[..., component])
+    # Read back as a height field it is refused: three channels, not one.
+    result = run("info", "bn.exr")
+    assert result.exit_code == 2 and "3 channels" in result.output
+    # Horizons (a band per direction) still need a format that holds them.
+    result = run("compute", "z.npy", "-o", "h.exr", "--quantity", "horizon", "--directions", 8)
+    assert result.exit_code == 2 and ".tif" in result.output
