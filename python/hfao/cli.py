@@ -926,7 +926,8 @@ def compute(
             "seconds": {
                 "read": round(read_done - started, 4),
                 "compute": round(seconds, 4),
-                "write": round(finished - write_start, 4),
+                # Streamed, the tiles are written as they are computed: no write apart.
+                "write": None if streamed else round(finished - write_start, 4),
                 "total": round(finished - started, 4),
             },
             "streamed": streamed,

@@ -193,3 +193,15 @@ def test_bent_normals_go_into_an_exr_as_a_float_rgb_normal_map(run, tmp_path):
     # Horizons (a band per direction) still need a format that holds them.
     result = run("compute", "z.npy", "-o", "h.exr", "--quantity", "horizon", "--directions", 8)
     assert result.exit_code == 2 and ".tif" in result.output
+
+
+def test_a_streamed_runs_json_has_no_separate_write_time(run, tmp_path):
+    pytest.importorskip("dask")
+    import json
+
+    np.save(tmp_path / "z.npy", _field(300, 300))
+    common = ("--cell-size", 1, "--directions", 8, "--json", "-q")
+    streamed = json.loads(run("compute", "z.npy", "-o", "s.npy", "--chunks", 128, *common).output)
+    assert streamed["streamed"] and streamed["seconds"]["write"] is None  # inside compute
+    whole = json.loads(run("compute", "z.npy", "-o", "w.npy", *common).output)
+    assert whole["streamed"] is None and whole["seconds"]["write"] >= 0
