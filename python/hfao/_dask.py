@@ -155,7 +155,6 @@ def compute(z, plan, *, near_distance=None, coarsening=None) -> dict:
     where a chunk is narrower than the halo, aligned to the coarse blocks without a
     radius).
     """
-    import dask.array as da
 
     if z.dtype.kind not in "iuf":
         raise TypeError(f"height field must be a real numeric array, got dtype {z.dtype}")
@@ -167,8 +166,7 @@ def compute(z, plan, *, near_distance=None, coarsening=None) -> dict:
     field = z.map_blocks(_heights, plan.z_scale, dtype=np.float32)
     pad = _boundary.padding(shape, plan.boundary, plan.max_distance, plan.dx, plan.dy)
     if pad != (0, 0):
-        mode = {"wrap": "wrap", "reflect": "reflect"}[plan.boundary]
-        field = da.pad(field, ((pad[0], pad[0]), (pad[1], pad[1])), mode=mode)
+        field = _extended(field, plan.boundary, pad)
     base = _boundary.placement(shape, pad)
     origin, raster = base[:2], (base[2:] if pad != (0, 0) else field.shape)
 
@@ -180,6 +178,16 @@ def compute(z, plan, *, near_distance=None, coarsening=None) -> dict:
     if pad != (0, 0):
         stack = stack[:, pad[0] : pad[0] + shape[0], pad[1] : pad[1] + shape[1]]
     return _split(stack, plan)
+
+
+def _extended(field, boundary: str, pad: tuple):
+    """`_boundary.extend` of a Dask array: its texels at the indices numpy's own pad
+    takes them from (dask's pad in reflect mode is wrong once the pad reaches the
+    axis's length, as it does without a radius), in blocks of the field's size."""
+    mode = {"wrap": "wrap", "reflect": "reflect"}[boundary]
+    rows = np.pad(np.arange(field.shape[0]), pad[0], mode=mode)
+    cols = np.pad(np.arange(field.shape[1]), pad[1], mode=mode)
+    return field[rows][:, cols].rechunk(field.chunksize)
 
 
 def _halo(plan, distance: float, shape: tuple) -> tuple:

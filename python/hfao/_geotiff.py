@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import math
+import re
 import warnings
 from pathlib import Path
 
@@ -214,6 +215,11 @@ def band_names(quantity: str | None, count: int, meta: dict) -> list:
     return [f"{quantity or 'band'}_{k + 1}" for k in range(count)]
 
 
+def _untrialled(text: str) -> str:
+    """GDAL's message without the trial raster's name (a /vsimem/ UUID path)."""
+    return re.sub(r"\S*[0-9a-f]{8}(-[0-9a-f]{4}){3}-[0-9a-f]{12}\S*:\s*", "", text)
+
+
 @contextlib.contextmanager
 def _refused_options(path: Path, driver: str):
     """Raise ValueError after the block where GDAL warned about a creation option: it
@@ -227,7 +233,7 @@ def _refused_options(path: Path, driver: str):
         def emit(self, record):
             text = record.getMessage()
             if text.startswith(("CPLE_NotSupported", "CPLE_IllegalArg")):
-                reason = text.split(" in ", 1)[-1].rstrip(". ")
+                reason = _untrialled(text.split(" in ", 1)[-1].rstrip(". "))
                 if reason not in refusals:
                     refusals.append(reason)
 
@@ -268,8 +274,9 @@ def check(path: Path, shape: tuple, meta: dict) -> None:
             try:
                 rasterio.shutil.copy(src, trial.name, driver=driver, **options)
             except Exception as err:  # rasterio's errors and GDAL's own (CPLE_*)
+                reason = _untrialled(_reason(err))
                 raise ValueError(
-                    f"{path}: creation options GDAL's {driver} driver does not take: {_reason(err)}"
+                    f"{path}: creation options GDAL's {driver} driver does not take: {reason}"
                 ) from None
 
 

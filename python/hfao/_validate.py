@@ -17,6 +17,9 @@ def height_field(z, z_scale: float):
     else:
         xp = np
     arr = xp.asarray(z)
+    if isinstance(z, np.ma.MaskedArray) and arr.dtype.kind in "iuf":
+        # Masked cells are nodata (rasterio's read(masked=True) gives such arrays).
+        arr = np.ma.masked_array(z, dtype=np.float32).filled(np.nan)
     if arr.dtype.kind not in "iuf":
         raise TypeError(f"height field must be a real numeric array, got dtype {arr.dtype}")
     if arr.ndim != 2:
@@ -38,7 +41,7 @@ def height_field(z, z_scale: float):
     if not bool(finite.any()):
         raise ValueError("height field has no valid cells (all NaN)")
     if float(xp.abs(out[finite]).max()) > 1e30:
-        raise ValueError("height field values overflow float32 (undeclared nodata value?)")
+        raise ValueError("height field values are implausibly large, > 1e30 (undeclared nodata?)")
     return out
 
 

@@ -28,6 +28,9 @@ QUANTITIES = {
 DEFAULT_NEAR_FIELD = 4
 #: The most the core plans (src/core/sweep_line.h, kMaxNearField).
 MAX_NEAR_FIELD = 32
+#: Azimuths at most: far beyond any use (at 65536 a texel's azimuth step is 1e-4 rad),
+#: and the sweep holds ~2 KB of plan per direction.
+MAX_DIRECTIONS = 65536
 
 
 def _quantity_names(quantities) -> tuple:
@@ -265,7 +268,7 @@ def _plan(quantities, cell_size, directions, z_scale, backend, threads, near_fie
         names=names,
         dx=dx,
         dy=dy,
-        directions=_validate.count(directions, "directions"),
+        directions=_validate.count(directions, "directions", maximum=MAX_DIRECTIONS),
         z_scale=_validate.positive_number(z_scale, "z_scale"),
         backend=backend,
         threads=0 if threads is None else _validate.count(threads, "threads"),

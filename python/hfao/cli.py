@@ -131,7 +131,7 @@ _backend_option = click.option(
 )
 _directions_option = click.option(
     "--directions",
-    type=click.IntRange(min=1),
+    type=click.IntRange(1, api.MAX_DIRECTIONS),
     default=64,
     show_default=True,
     help="Number of azimuths D, evenly spaced clockwise from north.",
@@ -559,6 +559,8 @@ def _client(workers, threads, scheduler):
     if scheduler is not None:
         try:
             return Client(scheduler, timeout="30s")
+        except ValueError as err:  # not an address at all, e.g. no port
+            _fail(f"--scheduler {scheduler}: {err} (e.g. tcp://host:8786)")
         except (OSError, TimeoutError) as err:
             _fail(f"cannot reach the Dask scheduler at {scheduler}: {err}", _EXIT_FAILURE)
     cluster = LocalCluster(n_workers=workers, threads_per_worker=threads or 1,
@@ -1060,7 +1062,7 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, va
 )  # fmt: skip
 @click.option(
     "--directions",
-    type=click.IntRange(min=1),
+    type=click.IntRange(1, api.MAX_DIRECTIONS),
     default=32,
     show_default=True,
     help="Azimuths for the ambient occlusion or sky-view factor.",

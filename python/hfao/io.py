@@ -373,7 +373,10 @@ def write_array(path, array, overwrite: bool = False, *, meta: dict | None = Non
     writer.check(path, arr.shape, meta)
     replaced = _replaced_store_atomically if is_store(path) else _replaced_atomically
     with replaced(path, overwrite) as tmp:
-        writer.write(tmp, arr, meta)
+        try:
+            writer.write(tmp, arr, meta)
+        except ValueError as err:  # name the file asked for, not the temporary one
+            raise ValueError(str(err).replace(str(tmp), str(path))) from None
 
 
 def write_arrays(path, arrays: dict, *, meta: dict | None = None, overwrite: bool = False,

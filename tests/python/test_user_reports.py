@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -205,3 +207,68 @@ def test_a_streamed_runs_json_has_no_separate_write_time(run, tmp_path):
     assert streamed["streamed"] and streamed["seconds"]["write"] is None  # inside compute
     whole = json.loads(run("compute", "z.npy", "-o", "w.npy", *common).output)
     assert whole["streamed"] is None and whole["seconds"]["write"] >= 0
+
+
+@pytest.mark.parametrize("max_distance", [None, 5.0, 60.0])
+@pytest.mark.parametrize("boundary", ["reflect", "wrap"])
+def test_dask_runs_with_a_mirrored_or_periodic_boundary_keep_the_fields_shape(
+    boundary, max_distance
+):
+    # dask's own pad in reflect mode returned (rows - 1, cols - 1) once the pad reached
+    # the field's size (always without a radius): wrong shape, shifted values.
+    da = pytest.importorskip("dask.array")
+    z = _field(60, 50)
+    kw = dict(directions=8, boundary=boundary, max_distance=max_distance)
+    got = hfao.compute(da.from_array(z, chunks=30), ("svf", "ao"), **kw)
+    want = hfao.compute(z, ("svf", "ao"), **kw)
+    for name in ("svf", "ao"):
+        assert got[name].shape == z.shape
+        # With a radius the tiles are exact; without, the near/far scheme (DESIGN.md).
+        np.testing.assert_allclose(got[name].compute(), want[name], rtol=0, atol=1e-6)
+
+
+def test_a_masked_arrays_masked_cells_are_nodata():
+    # rasterio's read(masked=True) gives numpy masked arrays: the mask must count.
+    z = _field()
+    mask = np.zeros(z.shape, bool)
+    mask[10:14, 20:25] = True
+    spiked = z.copy()
+    spiked[mask] = 1e6  # what lies under the mask must not matter
+    got = hfao.compute(np.ma.masked_array(spiked, mask=mask), ("svf", "ao"), directions=8)
+    holes = z.copy()
+    holes[mask] = np.nan
+    want = hfao.compute(holes, ("svf", "ao"), directions=8)
+    for name in ("svf", "ao"):
+        np.testing.assert_array_equal(got[name], want[name])
+        assert np.isnan(got[name][mask]).all()
+
+
+def test_directions_beyond_any_use_are_refused_before_memory_runs_out(run, tmp_path):
+    # 10**9 directions once got the process killed (about 2 KB of plan a direction).
+    z = _field(10, 10)
+    with pytest.raises(ValueError, match="directions must be <= 65536"):
+        hfao.compute(z, ("svf",), directions=10**9)
+    np.save(tmp_path / "z.npy", z)
+    result = run("compute", "z.npy", "-o", "o.npy", "--directions", 10**9)
+    assert result.exit_code == 2 and "--directions" in result.output
+
+
+def test_a_scheduler_that_is_no_address_is_a_usage_error(run, tmp_path):
+    pytest.importorskip("distributed")
+    np.save(tmp_path / "z.npy", _field())
+    result = run("compute", "z.npy", "-o", "o.npy", "--scheduler", "notaurl", "-q")
+    assert result.exit_code == 2, result.output
+    assert "--scheduler notaurl" in result.output and "port" in result.output
+    assert not (tmp_path / "o.npy").exists()
+
+
+def test_errors_name_the_file_asked_for_not_a_temporary_one(run, tmp_path):
+    pytest.importorskip("rasterio")
+    np.save(tmp_path / "z.npy", _field())
+    result = run("compute", "z.npy", "-o", "n.tif", "--co", "NBITS=8", "--cell-size", 1)
+    assert result.exit_code == 2 and "NBITS" in result.output
+    assert ".tmp" not in result.output and "vsimem" not in result.output
+    assert re.search(r"[0-9a-f]{8}-[0-9a-f]{4}-", result.output) is None, result.output
+    with pytest.raises(ValueError) as err:
+        hfao.save(_field(), tmp_path / "nq.png")  # a 16-bit PNG needs a value range
+    assert str(tmp_path / "nq.png") in str(err.value) and ".tmp" not in str(err.value)
