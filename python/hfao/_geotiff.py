@@ -381,7 +381,9 @@ class ChunkWriter:
         self.env = _env()
         self.env.__enter__()
         try:
-            with _refused_options(path, "GTiff"):
+            with _refused_options(path, "GTiff"), warnings.catch_warnings():
+                # A heightmap has no georeference: the file then has none, as said.
+                warnings.simplefilter("ignore", rasterio.errors.NotGeoreferencedWarning)
                 self.ds = rasterio.open(path, "w", **profile)
         except BaseException:
             if getattr(self, "ds", None) is not None:
