@@ -184,9 +184,8 @@ def _extended(field, boundary: str, pad: tuple):
     """`_boundary.extend` of a Dask array: its texels at the indices numpy's own pad
     takes them from (dask's pad in reflect mode is wrong once the pad reaches the
     axis's length, as it does without a radius), in blocks of the field's size."""
-    mode = {"wrap": "wrap", "reflect": "reflect"}[boundary]
-    rows = np.pad(np.arange(field.shape[0]), pad[0], mode=mode)
-    cols = np.pad(np.arange(field.shape[1]), pad[1], mode=mode)
+    rows = np.pad(np.arange(field.shape[0]), pad[0], mode=boundary)  # "wrap" or "reflect"
+    cols = np.pad(np.arange(field.shape[1]), pad[1], mode=boundary)
     return field[rows][:, cols].rechunk(field.chunksize)
 
 

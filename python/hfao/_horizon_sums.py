@@ -12,6 +12,10 @@ import math
 
 import numpy as np
 
+#: Quantities that are fractions, clamped to [0, 1] once a texel's sums are complete
+#: (float32 sums cross 1 by an ulp), as the core's assembly does (layouts.h).
+FRACTIONS = frozenset({"svf", "ao", "shadow"})
+
 
 def gradient(z, dx: float, dy: float, xp=np):
     """(dz/d east, dz/d north) in float32: central differences, one-sided at the
@@ -99,7 +103,7 @@ class HorizonSums:
         xp, out = self.xp, dict(self.sums)
         if "svf" in out:
             out["svf"] = 1 - out["svf"]
-        for name in {"svf", "ao", "shadow"} & out.keys():  # as the core clamps (rounding)
+        for name in FRACTIONS & out.keys():
             out[name] = xp.clip(out[name], 0, 1)
         if "bent_normals" in out:
             v = out["bent_normals"]

@@ -21,6 +21,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from . import _core
+from ._horizon_sums import FRACTIONS
 
 #: Share of a GPU's free memory one in-memory call may plan to take.
 MEMORY_SHARE = 0.8
@@ -65,9 +66,6 @@ def shares(n_directions: int, n_devices: int) -> list:
     return [np.arange(i, n_directions, n_devices) for i in range(min(n_devices, n_directions))]
 
 
-_FRACTIONS = {"svf", "ao", "shadow"}
-
-
 def combine(parts: list, indices: list, outputs: set, n_directions: int, xp=np) -> dict:
     """One result from the shares' (`parts`, swept with ``bent_sums``), all on one
     device; `indices` are each share's direction indices."""
@@ -85,7 +83,7 @@ def combine(parts: list, indices: list, outputs: set, n_directions: int, xp=np) 
             total += part[name]
         if name == "svf":  # each share gives 1 - its sum
             total -= xp.float32(len(parts) - 1)
-        if name in _FRACTIONS:  # as the core clamps a whole sweep's (rounding)
+        if name in FRACTIONS:
             total = xp.clip(total, 0, 1)
         elif name == "bent_normals":
             length = xp.sqrt((total * total).sum(axis=-1, keepdims=True))

@@ -250,6 +250,9 @@ def save_png(path, rgb, *, overwrite: bool = False) -> None:
     atomic_write(path, lambda file: image.save(file, format="PNG"), overwrite=overwrite)
 
 
+_MIN_FIGURE_WIDTH = 320  # pixels: room for the colour bar's labels and the scale bar
+
+
 def relief_figure(
     z,
     *,
@@ -291,9 +294,6 @@ def relief_figure(
     # The tint spans the 2nd to 98th percentile, so a few spikes do not wash it out.
     label = f"height ({units}), 2-98 %" if units else "height, 2-98 %"
     return add_colorbar(rgb, round(float(lo), 1), round(float(hi), 1), "terrain", label)
-
-
-_MIN_FIGURE_WIDTH = 320  # pixels: room for the colour bar's labels and the scale bar
 
 
 def _square_pixels(rgb: np.ndarray, dx: float, dy: float) -> np.ndarray:
