@@ -23,16 +23,40 @@ def name(value) -> str:
     return value
 
 
+#: The most texels a padded field may hold, against a radius that asks for more.
+MAX_PADDED_TEXELS = 2**32
+
+
+def radius(shape: tuple, boundary: str, max_distance: float, dx: float, dy: float) -> float:
+    """The radius a sweep uses. A periodic field's horizons reach one period, the
+    longer side, when none is given: then every texel sees the same surroundings
+    and the result is itself periodic (it tiles without a seam). Any occluder
+    beyond is a copy of one nearer along that axis, and the nearer copy rises
+    more steeply."""
+    if boundary == "wrap" and math.isinf(max_distance):
+        return max(shape[0] * dy, shape[1] * dx)
+    return max_distance
+
+
 def padding(shape: tuple, boundary: str, max_distance: float, dx: float, dy: float):
     """Texels to add on each side, (rows, cols): enough for a ray of `max_distance`
     (plus the texel its last sample interpolates from), or, without a radius, one
-    copy of the field (wrap then equals the centre tile of a 3 x 3 tiling)."""
+    copy of the field (reflect then equals the centre tile of a 3 x 3 tiling of
+    the mirrored field)."""
     if boundary == "open":
         return 0, 0
     rows, cols = shape
     if math.isinf(max_distance):
         return rows, cols
-    return math.ceil(max_distance / dy) + 1, math.ceil(max_distance / dx) + 1
+    reach = max_distance / dy, max_distance / dx
+    pad = tuple(math.ceil(r) + 1 if r < MAX_PADDED_TEXELS else MAX_PADDED_TEXELS for r in reach)
+    if (rows + 2 * pad[0]) * (cols + 2 * pad[1]) > MAX_PADDED_TEXELS:
+        raise ValueError(
+            f"max_distance {max_distance:g} reaches {pad[0]} x {pad[1]} texels beyond the "
+            f"edges of a {rows} x {cols} field: too many to pad for boundary={boundary!r} "
+            f"(at most {MAX_PADDED_TEXELS} texels in all); a smaller radius, or none"
+        )
+    return pad
 
 
 def extend(z, boundary: str, pad: tuple, xp):

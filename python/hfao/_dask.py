@@ -14,7 +14,7 @@ runs on the threaded scheduler, a LocalCluster or a remote cluster.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -160,9 +160,15 @@ def compute(z, plan, *, near_distance=None, coarsening=None) -> dict:
         raise TypeError(f"height field must be a real numeric array, got dtype {z.dtype}")
     if z.ndim != 2 or min(z.shape) < 2:
         raise ValueError(f"height field must be 2-D with at least 2x2 texels, got {z.shape}")
-    if (near_distance is not None or coarsening is not None) and math.isfinite(plan.max_distance):
-        raise ValueError("near_distance and coarsening apply only without max_distance")
+    if near_distance is not None or coarsening is not None:
+        if math.isfinite(plan.max_distance):
+            raise ValueError("near_distance and coarsening apply only without max_distance")
+        if plan.boundary == "wrap":
+            raise ValueError("near_distance and coarsening do not apply with boundary='wrap' "
+                             "(its horizons reach one period, swept exactly)")  # fmt: skip
     shape = z.shape
+    plan = replace(plan, max_distance=_boundary.radius(shape, plan.boundary, plan.max_distance,
+                                                      plan.dx, plan.dy))  # fmt: skip
     field = z.map_blocks(_heights, plan.z_scale, dtype=np.float32)
     pad = _boundary.padding(shape, plan.boundary, plan.max_distance, plan.dx, plan.dy)
     if pad != (0, 0):

@@ -320,7 +320,10 @@ def write(path: Path, array: np.ndarray, meta: dict) -> None:
             if factors:
                 src.build_overviews(factors, Resampling.average)
         with mem.open() as src:
-            rasterio.shutil.copy(src, str(path), driver=driver, **options)
+            try:
+                rasterio.shutil.copy(src, str(path), driver=driver, **options)
+            except Exception as err:  # GDAL's errors (a full disk...) are not OSErrors
+                raise _write_error(path, err) from None
 
 
 _LEVEL_KEYS = {
@@ -351,6 +354,15 @@ def _gtiff_options(user: dict, compress: str) -> dict:
         else:
             out[key] = value
     return out
+
+
+def _write_error(path, err: Exception) -> OSError:
+    """An OSError for a failed GDAL write, with GDAL's reason: rasterio's "Write
+    failed" points to the error before it, which is what names the cause."""
+    cause = err
+    while "previous exception" in str(cause) and cause.__context__ is not None:
+        cause = cause.__context__
+    return OSError(f"{path}: {cause}")
 
 
 class ChunkWriter:
@@ -413,15 +425,21 @@ class ChunkWriter:
         r0, c0 = rows.start or 0, cols.start or 0
         window = Window(c0, r0, bands.shape[2], bands.shape[1])
         with self.lock:
-            self.ds.write(bands, window=window)
+            if self.ds.closed:  # a thread still running after a failure or Ctrl-C
+                raise ValueError(f"{self.ds.name}: closed")
+            try:
+                self.ds.write(bands, window=window)
+            except Exception as err:
+                raise _write_error(self.ds.name, err) from None
 
     def close(self, *, overviews: bool = True) -> None:
         from rasterio.enums import Resampling
 
-        try:
-            factors = _overview_factors(self.ds.width, self.ds.height)
-            if overviews and factors:
-                self.ds.build_overviews(factors, Resampling.average)
-        finally:
-            self.ds.close()
-            self.env.__exit__(None, None, None)
+        with self.lock:  # no write into a closing dataset
+            try:
+                factors = _overview_factors(self.ds.width, self.ds.height)
+                if overviews and factors:
+                    self.ds.build_overviews(factors, Resampling.average)
+            finally:
+                self.ds.close()
+                self.env.__exit__(None, None, None)

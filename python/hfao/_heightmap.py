@@ -113,6 +113,14 @@ def _png_bits(path: Path, meta: dict) -> int:
     return int(bits)
 
 
+def stored_dtype(path: Path, meta: dict) -> str | None:
+    """The integer type a heightmap file stores its codes in; None for other files."""
+    ext = Path(path).suffix.lower()
+    if ext == ".png":
+        return "uint8" if _png_bits(path, meta) == 8 else "uint16"
+    return "uint16" if ext in (".r16", ".raw") else None
+
+
 def check_png(path: Path, shape: tuple, meta: dict) -> None:
     bits = _png_bits(path, meta)
     count = band_count(shape, meta.get("quantity"))

@@ -8,8 +8,11 @@ need not share a file system with the output, only with the input.
 
 from __future__ import annotations
 
+import os
 import resource
+import signal
 import sys
+import threading
 
 import numpy as np
 
@@ -18,6 +21,14 @@ def peak_rss_bytes() -> int:
     """This process's peak resident memory (run on each worker by `Client.run`)."""
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return int(peak if sys.platform == "darwin" else peak * 1024)
+
+
+def dask_setup(worker) -> None:
+    """Run in each worker of a cluster the CLI starts (its `preload`): ignore
+    SIGINT, which a terminal sends the whole process group; the CLI's own process
+    stops the cluster."""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def blocks(array):
@@ -49,13 +60,22 @@ def write_blocks(arrays: dict, targets: dict, *, client=None, threads=None, prog
     report = progress or (lambda: None)
     names = list(arrays)
     if client is None:
-        da.store(
-            [arrays[n] for n in names],
-            [_Counted(targets[n], report) for n in names],
-            lock=False,
-            scheduler="threads",
-            num_workers=threads,
-        )
+        from concurrent.futures import ThreadPoolExecutor
+
+        pool = ThreadPoolExecutor(threads or os.cpu_count() or 1)
+        try:
+            da.store(
+                [arrays[n] for n in names],
+                [_Counted(targets[n], report) for n in names],
+                lock=False,
+                scheduler="threads",
+                pool=pool,
+            )
+        finally:
+            # After a failure or Ctrl-C the scheduler returns at once while the tasks
+            # already running go on and would write into targets being closed: let
+            # them end first, and drop those queued.
+            pool.shutdown(wait=True, cancel_futures=True)
         return
     from distributed import as_completed
 

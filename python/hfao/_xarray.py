@@ -318,6 +318,15 @@ def save(array, path, *, like=None, quantity=None, overwrite=False, creation_opt
         values = np.asarray(array.values)
     else:
         values = np.asarray(array)
+    if quantity is not None and quantity not in QUANTITIES:
+        raise ValueError(f"unknown quantity {quantity!r}; choose from {', '.join(QUANTITIES)}")
+    if quantity is None and values.ndim == 3 and values.shape[2] == 3 and values.shape[0] != 3:
+        # bent_normals' (rows, cols, 3) read as bands first was 'rows' bands of 3 columns.
+        raise ValueError(
+            f"an array of shape {values.shape} could be bent normals (rows, cols, 3) or "
+            f"{values.shape[0]} bands of {values.shape[1]} x 3: pass "
+            "quantity='bent_normals' for the first, or a DataArray"
+        )
     if is_dataarray(like):
         where = grid(
             like.isel({d: 0 for d in ("azimuth", "component") if d in like.dims}),

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -109,10 +109,10 @@ def compute(
     boundary : {"open", "wrap", "reflect"}
         Beyond the edges: nothing (``"open"``), the field repeated periodically
         (``"wrap"``, for tileable textures: the result tiles without a seam), or
-        mirrored (``"reflect"``). Without a radius, wrap and reflect see one copy
-        of the field beyond each edge (wrap then equals the centre tile of a 3 x 3
-        tiling), at up to 9x the cost of an open field; with one, only the copies
-        within reach.
+        mirrored (``"reflect"``). Without a radius, wrap's horizons reach one
+        period (the longer side), so every texel sees the same surroundings (~14x
+        the cost of an open field), and reflect sees one copy of the field beyond
+        each edge (~11x); with one, only the copies within reach.
     progress : callable(done, total), optional
         Called as directions finish (summed over this call's sweeps; one or two at
         a time on the CPU, a batch at a time on a GPU) on the calling thread. An
@@ -180,6 +180,8 @@ def compute(
         raise ValueError("near_distance and coarsening apply only to Dask arrays")
     field = _validate.height_field(z, plan.z_scale)
     shape, xp = field.shape, _backends.array_module(field)
+    plan = replace(plan, max_distance=_boundary.radius(shape, plan.boundary, plan.max_distance,
+                                                      plan.dx, plan.dy))  # fmt: skip
     shapes = {q: _backends.output_shape(q, shape, plan.directions) for q in plan.names}
     out = _validate.outputs(out, plan.names, shapes, xp)
     if plan.devices is not None and not _multi_gpu.fits(shape, plan.names, plan.directions,

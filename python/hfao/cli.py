@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -563,9 +564,72 @@ def _client(workers, threads, scheduler):
             _fail(f"--scheduler {scheduler}: {err} (e.g. tcp://host:8786)")
         except (OSError, TimeoutError) as err:
             _fail(f"cannot reach the Dask scheduler at {scheduler}: {err}", _EXIT_FAILURE)
+    # Each worker ignores SIGINT once started (_stream.dask_setup, its preload): a
+    # terminal's Ctrl-C reaches the whole process group, and only this process
+    # should act on it, by closing the cluster, not every worker with a traceback.
     cluster = LocalCluster(n_workers=workers, threads_per_worker=threads or 1,
-                           dashboard_address=":0", silence_logs=40)  # fmt: skip
-    return Client(cluster)
+                           dashboard_address=":0", silence_logs=40,
+                           preload=[_stream.__name__])  # fmt: skip
+    try:
+        return Client(cluster)
+    except BaseException:
+        cluster.close()
+        raise
+
+
+class _CtrlC:
+    """Remembers a Ctrl-C (SIGINT) while it is entered, and raises KeyboardInterrupt
+    then and at each check(). Python drops (and prints) an exception raised inside a
+    garbage-collector callback, and Dask's scheduler keeps one: the run went on to
+    the end and committed its outputs. So a Ctrl-C that lands in a collection is
+    raised again just after it. Only the main thread can take the signal; from
+    another, nothing is installed."""
+
+    def __init__(self):
+        self.interrupted = False
+        self._collecting = False
+        self._previous = None
+
+    def _handler(self, signum, frame):
+        self.interrupted = True
+        if self._collecting:  # raise it once the collection is over
+            import _thread
+            import threading
+
+            threading.Timer(0.01, _thread.interrupt_main, (signal.SIGINT,)).start()
+            return
+        raise KeyboardInterrupt
+
+    def _starts(self, phase, info):
+        if phase == "start":
+            self._collecting = True
+
+    def _stops(self, phase, info):
+        if phase == "stop":
+            self._collecting = False
+
+    def check(self):
+        if self.interrupted:
+            raise KeyboardInterrupt
+
+    def __enter__(self):
+        import gc
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            gc.callbacks.insert(0, self._starts)  # before every other callback
+            gc.callbacks.append(self._stops)  # and after
+            self._previous = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def __exit__(self, *exc):
+        import gc
+
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+            gc.callbacks.remove(self._starts)
+            gc.callbacks.remove(self._stops)
+        return False
 
 
 def _tile_count(out: dict) -> int:
@@ -587,8 +651,16 @@ def _write_streamed(source, out, outputs, write_metas, overwrite, quiet, threads
 
         bar = tqdm(total=total, desc="chunks", unit="chunk", leave=False, file=sys.stderr,
                    dynamic_ncols=True)  # fmt: skip
+    ctrl_c = _CtrlC()
+
+    def written():  # once a block
+        ctrl_c.check()
+        if bar is not None:
+            bar.update()
+
     try:
-        with ExitStack() as files:
+        with io.written_together(), ExitStack() as files:  # all the outputs or none
+            files.enter_context(ctrl_c)
             targets = {}
             for path, group in _by_path(outputs).items():
                 meta = write_metas[group[0]]
@@ -600,7 +672,8 @@ def _write_streamed(source, out, outputs, write_metas, overwrite, quiet, threads
                     writer = io.chunk_writer(path, out[group[0]].shape, meta, overwrite=overwrite)
                     targets[group[0]] = files.enter_context(writer)
             _stream.write_blocks({n: out[n] for n in outputs}, targets, client=client,
-                                 threads=threads, progress=bar.update if bar else None)  # fmt: skip
+                                 threads=threads, progress=written)  # fmt: skip
+            ctrl_c.check()  # before the outputs are renamed into place
         peaks = {"client": _stream.peak_rss_bytes()}
         if client is not None:
             peaks["workers"] = sorted(client.run(_stream.peak_rss_bytes).values())
@@ -799,8 +872,12 @@ def compute(
     for path in _by_path(outputs):
         if path.suffix.lower() not in io.WRITERS:
             raise click.BadParameter(
-                f"{path}: cannot write {path.suffix or 'no extension'}; "
-                f"supported: {', '.join(sorted(io.WRITERS))}",
+                (
+                    f"{path}: cannot write {path.suffix}"
+                    if path.suffix
+                    else f"{path}: no extension to name the format"
+                )
+                + f"; supported: {', '.join(sorted(io.WRITERS))}",  # fmt: skip
                 param_hint="'-o' / '--output'",
             )
         if path.exists() and not overwrite:
@@ -877,16 +954,19 @@ def compute(
     write_start = time.perf_counter()
     streamed = None
     if chunk is None:
-        for path, group in _by_path(outputs).items():
-            try:
-                io.write_arrays(path, {n: out[n] for n in group}, meta=write_metas[group[0]],
-                                overwrite=overwrite)  # fmt: skip
-            except FileExistsError:
-                _fail(f"{path}: already exists (use --overwrite to replace it)")
-            except ValueError as err:
-                _fail(f"cannot write {path}: {err}", _EXIT_FAILURE)
-            except OSError as err:
-                _fail(f"cannot write {path}: {_os_message(err)}", _EXIT_FAILURE)
+        path = None
+        try:
+            with io.written_together():  # all the outputs or none
+                for path, group in _by_path(outputs).items():
+                    io.write_arrays(path, {n: out[n] for n in group},
+                                    meta=write_metas[group[0]], overwrite=overwrite)  # fmt: skip
+        except FileExistsError as err:
+            _fail(f"{err.filename or path}: already exists (use --overwrite to replace it)")
+        except ValueError as err:
+            _fail(f"cannot write {path}: {err}", _EXIT_FAILURE)
+        except OSError as err:
+            reason = _os_message(err).removeprefix(f"{path}: ")
+            _fail(f"cannot write {path}: {reason}", _EXIT_FAILURE)
         peaks = {"client": _stream.peak_rss_bytes()}
     else:
         streamed, peaks = _write_streamed(source, out, outputs, write_metas, overwrite, quiet,
@@ -920,7 +1000,7 @@ def compute(
                 {
                     "quantity": n,
                     "path": str(p),
-                    "dtype": str(out[n].dtype),
+                    "dtype": io.stored_dtype(p, write_metas[n]),
                     "shape": list(out[n].shape),
                 }  # fmt: skip
                 for n, p in outputs.items()
@@ -942,7 +1022,8 @@ def compute(
     for name, path in outputs.items():
         result = out[name]
         click.echo(
-            f"{path}: {name.replace('_', '-')} {result.dtype} {'x'.join(map(str, result.shape))}"
+            f"{path}: {name.replace('_', '-')} {io.stored_dtype(path, write_metas[name])} "
+            f"{'x'.join(map(str, result.shape))}"
             f" from {source} ({z.shape[1]} x {z.shape[0]} cells{dirs}, backend {resolved}, "
             f"{seconds:.2f} s)"
         )

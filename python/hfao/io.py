@@ -11,12 +11,15 @@ one variable per quantity: `STORES`).
 
 from __future__ import annotations
 
+import errno
 import math
 import os
 import secrets
 import shutil
+import time
 from collections.abc import Callable
 from contextlib import contextmanager
+from contextvars import ContextVar
 from pathlib import Path
 from typing import BinaryIO, NamedTuple
 
@@ -206,6 +209,71 @@ def _checked(path: Path, arr, meta: dict):
     return arr, meta
 
 
+_pending_commits: ContextVar[list | None] = ContextVar("hfao_pending_commits", default=None)
+
+
+@contextmanager
+def written_together():
+    """Within the block, the files and stores this module writes atomically
+    (`write_array`, `write_arrays`, `chunk_writer`, `store_writer`, `atomic_write`)
+    are renamed into place together when it exits cleanly; after an error or Ctrl-C
+    in it none is, and every temporary one is removed.
+
+    Examples
+    --------
+    >>> import numpy as np, tempfile, os, hfao.io
+    >>> d = tempfile.mkdtemp()
+    >>> with hfao.io.written_together():
+    ...     hfao.io.write_array(os.path.join(d, "a.npy"), np.zeros((2, 2)))
+    ...     os.path.exists(os.path.join(d, "a.npy"))
+    False
+    >>> os.path.exists(os.path.join(d, "a.npy"))
+    True
+    """
+    pending: list = []
+    token = _pending_commits.set(pending)
+    try:
+        yield
+    except BaseException:
+        _pending_commits.reset(token)
+        for _, discard in reversed(pending):
+            discard()
+        raise
+    _pending_commits.reset(token)
+    for done, (commit, _) in enumerate(pending):
+        try:
+            commit()
+        except BaseException:
+            for _, discard in pending[done:]:  # those not in place yet
+                discard()
+            raise
+
+
+def _finish(commit: Callable[[], None], discard: Callable[[], None]) -> None:
+    """Run `commit` (or `discard` if it fails), or leave both to the enclosing
+    `written_together`."""
+    pending = _pending_commits.get()
+    if pending is not None:
+        pending.append((commit, discard))
+        return
+    try:
+        commit()
+    except BaseException:
+        discard()
+        raise
+
+
+def _remove_tree(path: Path) -> None:
+    # A store's chunks are written on Zarr's own event loop, and after a failure is
+    # raised here the writes already started still land (recreating directories):
+    # remove until the directory stays gone.
+    for _ in range(40):
+        shutil.rmtree(path, ignore_errors=True)
+        time.sleep(0.05)
+        if not os.path.lexists(path):
+            return
+
+
 @contextmanager
 def _replaced_store_atomically(path, overwrite: bool):
     """Yield a fresh, empty temporary directory beside `path` for a store; rename it
@@ -226,11 +294,16 @@ def _replaced_store_atomically(path, overwrite: bool):
     os.mkdir(tmp)  # fails if it exists: a fresh directory
     try:
         yield tmp
-        if not present:
-            if path.exists():  # appeared meanwhile: keep it
-                raise FileExistsError(f"{path}: already exists (pass overwrite to replace it)")
+    except BaseException:
+        _remove_tree(tmp)
+        raise
+
+    def commit():
+        if not (path.exists() or path.is_symlink()):
             os.rename(tmp, path)
             return
+        if not overwrite:  # appeared meanwhile: keep it
+            raise FileExistsError(f"{path}: already exists (pass overwrite to replace it)")
         old = parent / f".{path.name}.{token}.old"
         os.rename(path, old)
         try:
@@ -242,9 +315,8 @@ def _replaced_store_atomically(path, overwrite: bool):
             shutil.rmtree(old)
         else:
             old.unlink()
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+
+    _finish(commit, lambda: _remove_tree(tmp))
 
 
 @contextmanager
@@ -267,15 +339,19 @@ def _replaced_atomically(path, overwrite: bool):
         yield tmp
         with open(tmp, "rb+") as file:
             os.fsync(file.fileno())
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+    def commit():
         if overwrite:
             os.replace(tmp, path)
         else:
             _rename_no_clobber(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    # GDAL's side-car statistics and metadata described the file replaced: stale now.
-    Path(f"{path}.aux.xml").unlink(missing_ok=True)
+        # GDAL's side-car statistics and metadata described the file replaced: stale now.
+        Path(f"{path}.aux.xml").unlink(missing_ok=True)
+
+    _finish(commit, lambda: tmp.unlink(missing_ok=True))
 
 
 def atomic_write(path, write: Callable[[BinaryIO], None], *, overwrite: bool = False) -> None:
@@ -338,6 +414,12 @@ def check_output(path, shape: tuple, meta: dict | None = None) -> None:
     _lookup(WRITERS, path, "write").check(path, tuple(shape), meta or write_meta())
 
 
+def stored_dtype(path, meta: dict | None = None) -> str:
+    """The dtype `write_array` stores at `path` with `meta`: the fixed-range integer
+    codes of PNG and R16/RAW heightmaps, float32 otherwise."""
+    return _heightmap.stored_dtype(Path(path), meta or {}) or "float32"
+
+
 def write_array(path, array, overwrite: bool = False, *, meta: dict | None = None) -> None:
     """Write a numeric array to `path` atomically, in the format its extension names.
 
@@ -377,6 +459,12 @@ def write_array(path, array, overwrite: bool = False, *, meta: dict | None = Non
             writer.write(tmp, arr, meta)
         except ValueError as err:  # name the file asked for, not the temporary one
             raise ValueError(str(err).replace(str(tmp), str(path))) from None
+        except OSError as err:
+            if err.filename is not None and str(err.filename) == str(tmp):
+                raise OSError(err.errno, err.strerror, str(path)) from None
+            if str(tmp) in str(err):
+                raise OSError(str(err).replace(str(tmp), str(path))) from None
+            raise
 
 
 def write_arrays(path, arrays: dict, *, meta: dict | None = None, overwrite: bool = False,
@@ -545,6 +633,16 @@ class _NpyChunks:
     def __init__(self, path, shape, meta):
         no_creation_options(Path(path), meta)
         self.map = np.lib.format.open_memmap(path, mode="w+", dtype=np.float32, shape=shape)
+        # The map's file is sparse: a full disk would surface as SIGBUS at some write
+        # into it. Reserving its blocks now makes that an OSError, before computing.
+        if hasattr(os, "posix_fallocate"):
+            with open(path, "rb+") as file:
+                try:
+                    os.posix_fallocate(file.fileno(), 0, os.fstat(file.fileno()).st_size)
+                except OSError as err:
+                    if err.errno not in (errno.EOPNOTSUPP, errno.EINVAL):  # no reserving here
+                        del self.map
+                        raise
 
     def __setitem__(self, key, block):
         self.map[key] = block

@@ -23,7 +23,7 @@ def centre_tile(a: np.ndarray, rows: int, cols: int) -> np.ndarray:
     return a[..., rows : 2 * rows, cols : 2 * cols]
 
 
-@pytest.mark.parametrize("max_distance", [None, 7.0, 20.0])
+@pytest.mark.parametrize("max_distance", [7.0, 20.0])
 def test_wrap_equals_the_centre_tile_of_a_3x3_tiling(max_distance):
     z = periodic_field(36, 44, seed=1)
     kw = dict(directions=16, max_distance=max_distance, cell_size=(1.0, 1.5))
@@ -33,12 +33,41 @@ def test_wrap_equals_the_centre_tile_of_a_3x3_tiling(max_distance):
         np.testing.assert_array_equal(wrapped[q], centre_tile(tiled[q], 36, 44), err_msg=q)
 
 
-@pytest.mark.parametrize("boundary", ["wrap", "open"])
-def test_wrap_tiles_without_a_seam(boundary):
+def test_wrap_without_a_radius_reaches_one_period_the_longer_side():
+    # The centre of a 3 x 3 tiling, which it was, is no periodic result: texels
+    # near an edge saw less of the repeated field than those in the middle, and
+    # the tiled texture showed a seam (a user's report).
+    z = periodic_field(36, 44, seed=1)
+    kw = dict(directions=16, cell_size=(1.0, 1.5), boundary="wrap")
+    unlimited = hfao.compute(z, ("svf", "horizon"), **kw)
+    period = hfao.compute(z, ("svf", "horizon"), max_distance=max(36 * 1.5, 44 * 1.0), **kw)
+    for q in ("svf", "horizon"):
+        np.testing.assert_array_equal(unlimited[q], period[q], err_msg=q)
+
+
+def test_wrap_without_a_radius_is_periodic_and_agrees_with_the_reference():
+    z = periodic_field(30, 30, seed=3)
+    shift = (11, 17)
+    want = hfao.sky_view_factor(z, boundary="wrap", directions=16, backend="reference")
+    moved = hfao.sky_view_factor(np.roll(z, shift, axis=(0, 1)), boundary="wrap",
+                                 directions=16, backend="reference")  # fmt: skip
+    # Every texel sees the same surroundings: the reference moves with the field
+    # (exactly, measured 2026-12).
+    np.testing.assert_allclose(np.roll(want, shift, axis=(0, 1)), moved, rtol=0, atol=1e-6)
+    got = hfao.sky_view_factor(z, boundary="wrap", directions=16)
+    diff = np.abs(got - want)
+    # About twice what was measured (2026-12): mean 1.0e-3, p99 4.8e-3.
+    mean, p99 = diff.mean(), np.percentile(diff, 99)
+    assert mean < 2e-3 and p99 < 1e-2, (mean, p99)
+
+
+@pytest.mark.parametrize(("boundary", "max_distance"),
+                         [("wrap", 12.0), ("wrap", None), ("open", 12.0)])  # fmt: skip
+def test_wrap_tiles_without_a_seam(boundary, max_distance):
     # Tiled 2 x 2, the result jumps across the tile edges no more than between any
     # two neighbours inside; an open boundary (sky beyond the edges) jumps far more.
     z = periodic_field(40, 40, seed=2)
-    ao = hfao.ambient_occlusion(z, directions=16, max_distance=12.0, boundary=boundary)
+    ao = hfao.ambient_occlusion(z, directions=16, max_distance=max_distance, boundary=boundary)
     tiled = np.tile(ao, (2, 2))
     seam = max(np.abs(tiled[:, 40] - tiled[:, 39]).max(), np.abs(tiled[40] - tiled[39]).max())
     inside = max(np.abs(np.diff(ao, axis=0)).max(), np.abs(np.diff(ao, axis=1)).max())

@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import os
 import re
+import signal
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
@@ -272,3 +277,182 @@ def test_errors_name_the_file_asked_for_not_a_temporary_one(run, tmp_path):
     with pytest.raises(ValueError) as err:
         hfao.save(_field(), tmp_path / "nq.png")  # a 16-bit PNG needs a value range
     assert str(tmp_path / "nq.png") in str(err.value) and ".tmp" not in str(err.value)
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="process groups and SIGINT are POSIX")
+@pytest.mark.parametrize(
+    ("output", "options"),
+    [
+        ("out.zarr", ["--chunks", "256", "--workers", "2"]),
+        ("out.tif", ["--chunks", "1024", "--directions", "16", "--max-distance", "50"]),
+    ],
+    ids=["zarr-on-local-workers", "geotiff-on-threads"],
+)
+def test_ctrl_c_on_a_streamed_run_stops_it_quietly_and_leaves_nothing(tmp_path, output, options):
+    # A terminal's Ctrl-C reaches the whole process group: each Dask worker printed
+    # a traceback as it died, the CLI's "interrupted" lost among them; on threads,
+    # the GeoTIFF was closed under the tiles still being computed, which then wrote
+    # into it (a segfault about one run in two, its temporary files left).
+    pytest.importorskip("distributed" if "--workers" in options else "rasterio")
+    side = 1024 if "--workers" in options else 2048
+    z = (np.random.default_rng(5).random((side, side)) * 50).astype(np.float32)
+    np.save(tmp_path / "z.npy", z)
+    command = [sys.executable, "-c", "from hfao.cli import cli; cli()", "compute", "z.npy",
+               "-o", output, "--quantity", "svf,ao", *options, "-q"]  # fmt: skip
+    process = subprocess.Popen(command, cwd=tmp_path, start_new_session=True, text=True,
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT)  # fmt: skip
+    try:
+        # The temporary outputs appear once the run is computing (the workers up).
+        deadline = time.monotonic() + 120
+        while not list(tmp_path.glob(".out*")) and process.poll() is None:
+            assert time.monotonic() < deadline, "the run never started writing"
+            time.sleep(0.05)
+        time.sleep(0.5)  # into the tiles
+        assert process.poll() is None, "the run ended before it could be interrupted"
+        os.killpg(process.pid, signal.SIGINT)
+        output_text, _ = process.communicate(timeout=120)
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+    assert process.returncode == 1, output_text
+    assert output_text.strip().splitlines() == ["hfao: interrupted"], output_text
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["z.npy"]
+
+
+def test_a_run_with_several_outputs_writes_all_of_them_or_none(run, tmp_path, monkeypatch):
+    # Interrupted while writing its second output, a run left the first in place
+    # (and the next run then refused to overwrite it).
+    np.save(tmp_path / "z.npy", _field())
+    writer = io.WRITERS[".npy"]
+    calls = []
+
+    def write_then_interrupt(path, array, meta):
+        calls.append(path)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        writer.write(path, array, meta)
+
+    monkeypatch.setitem(io.WRITERS, ".npy", io.Writer(write_then_interrupt, writer.check))
+    result = run("compute", "z.npy", "-o", "o.npy", "--quantity", "svf,ao,openness",
+                 "--directions", 8, "-q")  # fmt: skip
+    assert result.exit_code == 1 and "interrupted" in result.output, result.output
+    assert len(calls) == 2
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["z.npy"]
+    monkeypatch.setitem(io.WRITERS, ".npy", writer)
+    result = run("compute", "z.npy", "-o", "o.npy", "--quantity", "svf,ao", "--directions", 8)
+    assert result.exit_code == 0, result.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["o_ao.npy", "o_svf.npy", "z.npy"]
+
+
+def test_written_together_renames_all_or_nothing(tmp_path):
+    a, b = tmp_path / "a.npy", tmp_path / "b.zarr"
+    with pytest.raises(RuntimeError), io.written_together():
+        io.write_array(a, np.zeros((4, 4)))
+        io.write_arrays(b, {"svf": np.zeros((4, 4), np.float32)})
+        assert not a.exists() and not b.exists()  # not yet
+        raise RuntimeError("stop")
+    assert list(tmp_path.iterdir()) == []
+    with io.written_together():
+        io.write_array(a, np.ones((4, 4)))
+        io.write_arrays(b, {"svf": np.ones((4, 4), np.float32)})
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.npy", "b.zarr"]
+    np.testing.assert_array_equal(np.load(a), np.ones((4, 4)))
+
+
+def test_a_store_removed_after_a_failure_stays_removed(tmp_path):
+    # Zarr writes chunks on its own event loop: writes already started landed after
+    # the temporary store was removed, recreating it.
+    import threading
+
+    store = tmp_path / ".s.zarr.0.tmp"
+    (store / "svf" / "c").mkdir(parents=True)
+
+    def late_write():
+        time.sleep(0.02)
+        (store / "svf" / "c").mkdir(parents=True, exist_ok=True)
+        (store / "svf" / "c" / "0").write_bytes(b"chunk")
+
+    writer = threading.Thread(target=late_write)
+    writer.start()
+    io._remove_tree(store)
+    writer.join()
+    assert not store.exists()
+
+
+def test_a_full_disk_is_a_one_line_error_and_leaves_nothing(run, tmp_path, monkeypatch):
+    import errno
+
+    rasterio = pytest.importorskip("rasterio")
+    np.save(tmp_path / "z.npy", _field(130, 140))
+
+    # Streamed .npy: a sparse memory map once died of SIGBUS at the first write.
+    def no_space(fd, offset, length):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(os, "posix_fallocate", no_space, raising=False)
+    result = run("compute", "z.npy", "-o", "s.npy", "--chunks", 64, "--directions", 4,
+                 "--max-distance", 5, "-q")  # fmt: skip
+    assert result.exit_code == 1 and "No space left on device" in result.output, result.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["z.npy"]
+
+    # In-memory GeoTIFF: GDAL's error came out as a Python traceback.
+    def seek_error(*args, **kwargs):
+        raise rasterio.errors.RasterioError("TIFFAppendToStrip:Seek error at scanline 0")
+
+    monkeypatch.setattr(rasterio.shutil, "copy", seek_error)
+    result = run("compute", "z.npy", "-o", "a.tif", "--directions", 4, "-q")
+    assert result.exit_code == 1, result.output
+    assert result.output.strip().splitlines() == [
+        "hfao: error: cannot write a.tif: TIFFAppendToStrip:Seek error at scanline 0"
+    ], result.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["z.npy"]
+    with pytest.raises(OSError, match=r"a2\.tif: TIFFAppendToStrip") as err:
+        hfao.save(_field(), tmp_path / "a2.tif")  # the file asked for, not a temporary
+    assert ".tmp" not in str(err.value)
+
+
+def test_a_closed_geotiff_refuses_late_tiles(tmp_path):
+    pytest.importorskip("rasterio")
+    from hfao import _geotiff
+
+    writer = _geotiff.ChunkWriter(tmp_path / "t.tif", (8, 8), io.write_meta({}))
+    writer[slice(0, 4), slice(0, 4)] = np.ones((4, 4))
+    writer.close(overviews=False)
+    with pytest.raises(ValueError, match="closed"):
+        writer[slice(4, 8), slice(4, 8)] = np.ones((4, 4))
+
+
+def test_save_names_a_wrong_quantity_and_refuses_an_ambiguous_normal_map(tmp_path):
+    bn = hfao.bent_normals(_field(), directions=8)
+    with pytest.raises(ValueError, match="bent normals"):
+        hfao.save(bn, tmp_path / "bn.tif")
+    with pytest.raises(ValueError, match="unknown quantity 'aoo'"):
+        hfao.save(bn[..., 2], tmp_path / "x.png", quantity="aoo")
+    hfao.save(bn, tmp_path / "bn.npy", quantity="bent_normals")
+    assert np.load(tmp_path / "bn.npy").shape == bn.shape
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bn.npy"]
+
+
+def test_a_radius_too_large_to_pad_is_refused_by_name(run, tmp_path):
+    z = _field(16, 16)
+    for boundary in ("wrap", "reflect"):
+        with pytest.raises(ValueError, match="max_distance 1e"):
+            hfao.compute(z, ("ao",), boundary=boundary, max_distance=1e30)
+    np.save(tmp_path / "z.npy", z)
+    result = run("compute", "z.npy", "-o", "a.npy", "--boundary", "wrap", "--max-distance", 1e5)
+    assert result.exit_code == 2 and "max_distance 100000" in result.output, result.output
+
+
+def test_the_summary_gives_the_dtype_of_the_file_written(run, tmp_path):
+    import json
+
+    np.save(tmp_path / "z.npy", _field(40, 40))  # raw heightmaps are square
+    cases = {"a.png": ([], "uint16"), "b.png": (["--co", "NBITS=8"], "uint8"),
+             "c.r16": ([], "uint16"), "d.npy": ([], "float32")}  # fmt: skip
+    for name, (options, dtype) in cases.items():
+        result = run("compute", "z.npy", "-o", name, "--quantity", "ao", "--directions", 4,
+                     *options, "--json")  # fmt: skip
+        assert result.exit_code == 0, result.output
+        assert json.loads(result.output)["outputs"][0]["dtype"] == dtype, name
+    result = run("compute", "z.npy", "-o", "e.png", "--quantity", "bent-normals", "--directions", 4)
+    assert result.output.startswith("e.png: bent-normals uint8 40x40x3"), result.output
