@@ -23,40 +23,45 @@ def name(value) -> str:
     return value
 
 
-#: The most texels a padded field may hold, against a radius that asks for more.
+#: A padded field may hold this many texels, or this many times the field's own,
+#: whichever is more; a radius that asks for more is refused.
 MAX_PADDED_TEXELS = 2**32
+MAX_PADDED_RATIO = 16
 
 
-def radius(shape: tuple, boundary: str, max_distance: float, dx: float, dy: float) -> float:
-    """The radius a sweep uses. A periodic field's horizons reach one period, the
-    longer side, when none is given: then every texel sees the same surroundings
-    and the result is itself periodic (it tiles without a seam). Any occluder
-    beyond is a copy of one nearer along that axis, and the nearer copy rises
-    more steeply."""
-    if boundary == "wrap" and math.isinf(max_distance):
-        return max(shape[0] * dy, shape[1] * dx)
-    return max_distance
+def reach(shape: tuple, boundary: str, max_distance: float, dx: float, dy: float):
+    """(the radius the sweep uses, texels to pad on each side (rows, cols)).
 
+    A periodic field without a radius is given one: one period, the longer side.
+    Then every texel sees the same surroundings and the result is itself periodic
+    (it tiles without a seam); without one, the centre of a 3 x 3 tiling, texels
+    near an edge would see less of the repeated field than those in the middle.
+    Along the axes every occluder farther than a period is a copy of a nearer one,
+    which rises more steeply; in other directions the copies beyond are left out
+    (each rises at most relief / period).
 
-def padding(shape: tuple, boundary: str, max_distance: float, dx: float, dy: float):
-    """Texels to add on each side, (rows, cols): enough for a ray of `max_distance`
-    (plus the texel its last sample interpolates from), or, without a radius, one
-    copy of the field (reflect then equals the centre tile of a 3 x 3 tiling of
-    the mirrored field)."""
-    if boundary == "open":
-        return 0, 0
+    The padding is enough for a ray of the radius (plus the texel its last sample
+    interpolates from), or, without one (reflect), one copy of the field: the
+    centre tile of a 3 x 3 tiling of the mirrored field."""
     rows, cols = shape
+    if boundary == "open":
+        return max_distance, (0, 0)
+    implied = boundary == "wrap" and math.isinf(max_distance)
+    if implied:
+        max_distance = max(rows * dy, cols * dx)
     if math.isinf(max_distance):
-        return rows, cols
-    reach = max_distance / dy, max_distance / dx
-    pad = tuple(math.ceil(r) + 1 if r < MAX_PADDED_TEXELS else MAX_PADDED_TEXELS for r in reach)
-    if (rows + 2 * pad[0]) * (cols + 2 * pad[1]) > MAX_PADDED_TEXELS:
+        return max_distance, (rows, cols)
+    limit = max(MAX_PADDED_TEXELS, MAX_PADDED_RATIO * rows * cols)
+    pad = tuple(min(math.ceil(max_distance / d) + 1, limit) for d in (dy, dx))
+    if (rows + 2 * pad[0]) * (cols + 2 * pad[1]) > limit:
+        what = (f"boundary='wrap' without max_distance reaches one period ({max_distance:g})"
+                if implied else f"max_distance {max_distance:g} reaches")  # fmt: skip
         raise ValueError(
-            f"max_distance {max_distance:g} reaches {pad[0]} x {pad[1]} texels beyond the "
-            f"edges of a {rows} x {cols} field: too many to pad for boundary={boundary!r} "
-            f"(at most {MAX_PADDED_TEXELS} texels in all); a smaller radius, or none"
+            f"{what}: {pad[0]} x {pad[1]} texels beyond the edges of a {rows} x {cols} "
+            f"field, too many to pad for boundary={boundary!r} (at most {limit} texels in "
+            "all); pass a smaller max_distance"
         )
-    return pad
+    return max_distance, pad
 
 
 def extend(z, boundary: str, pad: tuple, xp):

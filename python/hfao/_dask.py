@@ -167,10 +167,9 @@ def compute(z, plan, *, near_distance=None, coarsening=None) -> dict:
             raise ValueError("near_distance and coarsening do not apply with boundary='wrap' "
                              "(its horizons reach one period, swept exactly)")  # fmt: skip
     shape = z.shape
-    plan = replace(plan, max_distance=_boundary.radius(shape, plan.boundary, plan.max_distance,
-                                                      plan.dx, plan.dy))  # fmt: skip
+    radius, pad = _boundary.reach(shape, plan.boundary, plan.max_distance, plan.dx, plan.dy)
+    plan = replace(plan, max_distance=radius)
     field = z.map_blocks(_heights, plan.z_scale, dtype=np.float32)
-    pad = _boundary.padding(shape, plan.boundary, plan.max_distance, plan.dx, plan.dy)
     if pad != (0, 0):
         field = _extended(field, plan.boundary, pad)
     base = _boundary.placement(shape, pad)

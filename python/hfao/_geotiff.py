@@ -250,6 +250,35 @@ def _refused_options(path: Path, driver: str):
         )
 
 
+@contextlib.contextmanager
+def _failed_writes(path):
+    """Raise OSError after the block where GDAL signalled an error. Writing cached
+    tiles and directories out when a dataset is closed (a full disk...) fails with
+    no exception: rasterio only logs it, and the damaged file would be kept."""
+    import logging
+
+    errors = []
+
+    class Collect(logging.Handler):
+        def emit(self, record):
+            text = record.getMessage()
+            if text.startswith("GDAL signalled an error"):
+                errors.append(text.split("msg=", 1)[-1].strip("'\""))
+
+    logger = logging.getLogger("rasterio._env")
+    handler, level = Collect(logging.INFO), logger.level
+    logger.addHandler(handler)
+    if not logger.isEnabledFor(logging.INFO):
+        logger.setLevel(logging.INFO)
+    try:
+        yield
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(level)
+    if errors:
+        raise OSError(f"{path}: {errors[0]}")
+
+
 def check(path: Path, shape: tuple, meta: dict) -> None:
     import rasterio.shutil
     from rasterio.errors import NotGeoreferencedWarning
@@ -435,7 +464,7 @@ class ChunkWriter:
     def close(self, *, overviews: bool = True) -> None:
         from rasterio.enums import Resampling
 
-        with self.lock:  # no write into a closing dataset
+        with self.lock, _failed_writes(self.ds.name):  # no write into a closing dataset
             try:
                 factors = _overview_factors(self.ds.width, self.ds.height)
                 if overviews and factors:

@@ -8,7 +8,6 @@ need not share a file system with the output, only with the input.
 
 from __future__ import annotations
 
-import os
 import resource
 import signal
 import sys
@@ -62,7 +61,13 @@ def write_blocks(arrays: dict, targets: dict, *, client=None, threads=None, prog
     if client is None:
         from concurrent.futures import ThreadPoolExecutor
 
-        pool = ThreadPoolExecutor(threads or os.cpu_count() or 1)
+        import dask.system
+        import dask.threaded
+
+        # Dask's own pool type where it has one (it carries context variables into
+        # the threads); its CPU count honours affinity and cgroup quotas.
+        executor = getattr(dask.threaded, "ContextAwareThreadPoolExecutor", ThreadPoolExecutor)
+        pool = executor(threads or dask.system.CPU_COUNT)
         try:
             da.store(
                 [arrays[n] for n in names],

@@ -315,6 +315,8 @@ def save(array, path, *, like=None, quantity=None, overwrite=False, creation_opt
             like = array
         if "component" in array.dims:
             array = array.transpose(..., "component")
+            if quantity is None:  # only bent normals have components
+                quantity = "bent_normals"
         values = np.asarray(array.values)
     else:
         values = np.asarray(array)

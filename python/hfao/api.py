@@ -111,8 +111,10 @@ def compute(
         (``"wrap"``, for tileable textures: the result tiles without a seam), or
         mirrored (``"reflect"``). Without a radius, wrap's horizons reach one
         period (the longer side), so every texel sees the same surroundings (~14x
-        the cost of an open field), and reflect sees one copy of the field beyond
-        each edge (~11x); with one, only the copies within reach.
+        the cost of an open field; along the axes nothing farther could rise more
+        steeply, in other directions copies beyond are left out), and reflect sees
+        one copy of the field beyond each edge (~11x); with one, only the copies
+        within reach.
     progress : callable(done, total), optional
         Called as directions finish (summed over this call's sweeps; one or two at
         a time on the CPU, a batch at a time on a GPU) on the calling thread. An
@@ -180,8 +182,8 @@ def compute(
         raise ValueError("near_distance and coarsening apply only to Dask arrays")
     field = _validate.height_field(z, plan.z_scale)
     shape, xp = field.shape, _backends.array_module(field)
-    plan = replace(plan, max_distance=_boundary.radius(shape, plan.boundary, plan.max_distance,
-                                                      plan.dx, plan.dy))  # fmt: skip
+    radius, pad = _boundary.reach(shape, plan.boundary, plan.max_distance, plan.dx, plan.dy)
+    plan = replace(plan, max_distance=radius)
     shapes = {q: _backends.output_shape(q, shape, plan.directions) for q in plan.names}
     out = _validate.outputs(out, plan.names, shapes, xp)
     if plan.devices is not None and not _multi_gpu.fits(shape, plan.names, plan.directions,
@@ -192,7 +194,6 @@ def compute(
                 "over the GPUs whole; pass it as numpy (it then goes in tiles)"
             )
         return _into(out, _multi_gpu.by_tiles(np.asarray(z), plan))
-    pad = _boundary.padding(shape, plan.boundary, plan.max_distance, plan.dx, plan.dy)
     field = _boundary.extend(field, plan.boundary, pad, xp)
     result = run_sweeps(field, plan, placement=_boundary.placement(shape, pad), progress=progress,
                         out=out if pad == (0, 0) else {})  # fmt: skip

@@ -586,19 +586,31 @@ class _CtrlC:
     another, nothing is installed."""
 
     def __init__(self):
-        self.interrupted = False
+        self.interrupted = False  # a Ctrl-C came
+        self._delivered = False  # and was raised as KeyboardInterrupt
         self._collecting = False
         self._previous = None
+        self._installed = False
+        self._timer = None
 
     def _handler(self, signum, frame):
+        if self.interrupted:  # raised already (or about to be, by check)
+            return
         self.interrupted = True
         if self._collecting:  # raise it once the collection is over
-            import _thread
             import threading
 
-            threading.Timer(0.01, _thread.interrupt_main, (signal.SIGINT,)).start()
+            self._timer = threading.Timer(0.01, self._deliver)
+            self._timer.start()
             return
+        self._delivered = True
         raise KeyboardInterrupt
+
+    def _deliver(self):
+        import _thread
+
+        if not self._delivered:
+            _thread.interrupt_main(signal.SIGINT)
 
     def _starts(self, phase, info):
         if phase == "start":
@@ -609,24 +621,32 @@ class _CtrlC:
             self._collecting = False
 
     def check(self):
-        if self.interrupted:
+        if self.interrupted and not self._delivered:
+            self._delivered = True
             raise KeyboardInterrupt
 
     def __enter__(self):
         import gc
         import threading
 
-        if threading.current_thread() is threading.main_thread():
+        # Not in another thread, nor where SIGINT is ignored (a script's background job).
+        if threading.current_thread() is threading.main_thread() and (
+            signal.getsignal(signal.SIGINT) is not signal.SIG_IGN
+        ):
             gc.callbacks.insert(0, self._starts)  # before every other callback
             gc.callbacks.append(self._stops)  # and after
             self._previous = signal.signal(signal.SIGINT, self._handler)
+            self._installed = True
         return self
 
     def __exit__(self, *exc):
         import gc
 
-        if self._previous is not None:
-            signal.signal(signal.SIGINT, self._previous)
+        if self._timer is not None:
+            self._timer.cancel()
+        if self._installed:  # (a handler set outside Python reads back as None)
+            previous = self._previous if self._previous is not None else signal.SIG_DFL
+            signal.signal(signal.SIGINT, previous)
             gc.callbacks.remove(self._starts)
             gc.callbacks.remove(self._stops)
         return False
@@ -965,6 +985,9 @@ def compute(
         except ValueError as err:
             _fail(f"cannot write {path}: {err}", _EXIT_FAILURE)
         except OSError as err:
+            # Put in place together, a file may fail after the loop has moved on.
+            path = next((Path(f) for f in (err.filename2, err.filename)
+                         if f and not Path(f).name.startswith(".")), path)  # fmt: skip
             reason = _os_message(err).removeprefix(f"{path}: ")
             _fail(f"cannot write {path}: {reason}", _EXIT_FAILURE)
         peaks = {"client": _stream.peak_rss_bytes()}

@@ -209,15 +209,74 @@ def _checked(path: Path, arr, meta: dict):
     return arr, meta
 
 
-_pending_commits: ContextVar[list | None] = ContextVar("hfao_pending_commits", default=None)
+class _Replacement(NamedTuple):
+    """A finished temporary file or store, and how to put it in place of `path`."""
+
+    path: Path
+    tmp: Path
+    overwrite: bool
+    is_store: bool
+
+    def discard(self) -> None:
+        if self.is_store:
+            _remove_tree(self.tmp)
+        else:
+            self.tmp.unlink(missing_ok=True)
+
+
+def _install(items: list) -> None:
+    """Put every item's temporary in place, or none: each `path` found is first moved
+    aside, and any failure (a path that appeared, an error, Ctrl-C) moves back those
+    done so far; the old ones are removed only once all are in place."""
+    aside, placed = [], []  # (item, where its old path went); items renamed in
+    try:
+        for item in items:
+            if os.path.lexists(item.path):
+                if not item.overwrite:  # appeared meanwhile: keep it
+                    raise _exists(item.path)
+                old = item.path.parent / f"{item.tmp.name}.old"
+                os.rename(item.path, old)
+                aside.append((item, old))
+            if item.overwrite or item.is_store:
+                os.rename(item.tmp, item.path)
+            else:
+                _rename_no_clobber(item.tmp, item.path)
+            placed.append(item)
+    except BaseException:
+        for item in reversed(placed):  # back to its temporary name, to be discarded
+            (os.rename if item.is_store else os.replace)(item.path, item.tmp)
+        for item, old in reversed(aside):
+            os.rename(old, item.path)
+        for item in items:
+            item.discard()
+        raise
+    for _, old in aside:
+        if old.is_dir() and not old.is_symlink():
+            shutil.rmtree(old)
+        else:
+            old.unlink()
+    for item in items:
+        if not item.is_store:
+            # GDAL's side-car statistics and metadata described the file replaced.
+            Path(f"{item.path}.aux.xml").unlink(missing_ok=True)
+
+
+def _exists(path) -> FileExistsError:
+    err = FileExistsError(f"{path}: already exists (pass overwrite to replace it)")
+    err.filename = str(path)
+    return err
+
+
+_pending: ContextVar[list | None] = ContextVar("hfao_pending_replacements", default=None)
 
 
 @contextmanager
 def written_together():
     """Within the block, the files and stores this module writes atomically
     (`write_array`, `write_arrays`, `chunk_writer`, `store_writer`, `atomic_write`)
-    are renamed into place together when it exits cleanly; after an error or Ctrl-C
-    in it none is, and every temporary one is removed.
+    are put in place together when it exits cleanly; after an error or Ctrl-C in it
+    none is, and every temporary one is removed. A block inside another joins it.
+    It holds for writes made in this thread (a context variable).
 
     Examples
     --------
@@ -230,37 +289,29 @@ def written_together():
     >>> os.path.exists(os.path.join(d, "a.npy"))
     True
     """
-    pending: list = []
-    token = _pending_commits.set(pending)
+    if _pending.get() is not None:  # joins the enclosing block
+        yield
+        return
+    items: list = []
+    token = _pending.set(items)
     try:
         yield
     except BaseException:
-        _pending_commits.reset(token)
-        for _, discard in reversed(pending):
-            discard()
+        _pending.reset(token)
+        for item in items:
+            item.discard()
         raise
-    _pending_commits.reset(token)
-    for done, (commit, _) in enumerate(pending):
-        try:
-            commit()
-        except BaseException:
-            for _, discard in pending[done:]:  # those not in place yet
-                discard()
-            raise
+    _pending.reset(token)
+    _install(items)
 
 
-def _finish(commit: Callable[[], None], discard: Callable[[], None]) -> None:
-    """Run `commit` (or `discard` if it fails), or leave both to the enclosing
-    `written_together`."""
-    pending = _pending_commits.get()
-    if pending is not None:
-        pending.append((commit, discard))
-        return
-    try:
-        commit()
-    except BaseException:
-        discard()
-        raise
+def _finish(item: _Replacement) -> None:
+    """Put `item` in place now, or leave it to the enclosing `written_together`."""
+    pending = _pending.get()
+    if pending is None:
+        _install([item])
+    else:
+        pending.append(item)
 
 
 def _remove_tree(path: Path) -> None:
@@ -274,6 +325,18 @@ def _remove_tree(path: Path) -> None:
             return
 
 
+def _check_target(path: Path, overwrite: bool, is_store: bool) -> None:
+    present = os.path.lexists(path)
+    if present and not overwrite:
+        raise _exists(path)
+    if is_store and present and path.is_dir() and not _zarr.is_store(path):
+        raise IsADirectoryError(f"{path}: a directory that is not a Zarr store; not replacing it")
+    if not is_store and path.is_dir():
+        raise IsADirectoryError(f"{path}: is a directory")
+    if not path.parent.is_dir():
+        raise FileNotFoundError(f"{path.parent}: output directory does not exist")
+
+
 @contextmanager
 def _replaced_store_atomically(path, overwrite: bool):
     """Yield a fresh, empty temporary directory beside `path` for a store; rename it
@@ -281,42 +344,15 @@ def _replaced_store_atomically(path, overwrite: bool):
     store (or file) is replaced only with `overwrite`: moved aside, the new one
     renamed in, the old one removed; a directory that is no Zarr store never is."""
     path = Path(path)
-    present = path.exists() or path.is_symlink()
-    if present and not overwrite:
-        raise FileExistsError(f"{path}: already exists (pass overwrite to replace it)")
-    if present and path.is_dir() and not _zarr.is_store(path):
-        raise IsADirectoryError(f"{path}: a directory that is not a Zarr store; not replacing it")
-    parent = path.parent
-    if not parent.is_dir():
-        raise FileNotFoundError(f"{parent}: output directory does not exist")
-    token = secrets.token_hex(4)
-    tmp = parent / f".{path.name}.{token}.tmp"
+    _check_target(path, overwrite, is_store=True)
+    tmp = path.parent / f".{path.name}.{secrets.token_hex(4)}.tmp"
     os.mkdir(tmp)  # fails if it exists: a fresh directory
     try:
         yield tmp
     except BaseException:
         _remove_tree(tmp)
         raise
-
-    def commit():
-        if not (path.exists() or path.is_symlink()):
-            os.rename(tmp, path)
-            return
-        if not overwrite:  # appeared meanwhile: keep it
-            raise FileExistsError(f"{path}: already exists (pass overwrite to replace it)")
-        old = parent / f".{path.name}.{token}.old"
-        os.rename(path, old)
-        try:
-            os.rename(tmp, path)
-        except BaseException:
-            os.rename(old, path)
-            raise
-        if old.is_dir() and not old.is_symlink():
-            shutil.rmtree(old)
-        else:
-            old.unlink()
-
-    _finish(commit, lambda: _remove_tree(tmp))
+    _finish(_Replacement(path, tmp, overwrite, is_store=True))
 
 
 @contextmanager
@@ -324,14 +360,8 @@ def _replaced_atomically(path, overwrite: bool):
     """Yield a fresh temporary path beside `path`; rename it onto `path` if the block
     succeeds, remove it if anything goes wrong (an exception, Ctrl-C)."""
     path = Path(path)
-    if path.is_dir():
-        raise IsADirectoryError(f"{path}: is a directory")
-    if path.exists() and not overwrite:
-        raise FileExistsError(f"{path}: already exists (pass overwrite to replace it)")
-    parent = path.parent
-    if not parent.is_dir():
-        raise FileNotFoundError(f"{parent}: output directory does not exist")
-    tmp = parent / f".{path.name}.{secrets.token_hex(4)}.tmp"
+    _check_target(path, overwrite, is_store=False)
+    tmp = path.parent / f".{path.name}.{secrets.token_hex(4)}.tmp"
     # O_EXCL with mode 0o666: a fresh file that the umask restricts like any other.
     fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666)
     os.close(fd)
@@ -342,16 +372,7 @@ def _replaced_atomically(path, overwrite: bool):
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
-
-    def commit():
-        if overwrite:
-            os.replace(tmp, path)
-        else:
-            _rename_no_clobber(tmp, path)
-        # GDAL's side-car statistics and metadata described the file replaced: stale now.
-        Path(f"{path}.aux.xml").unlink(missing_ok=True)
-
-    _finish(commit, lambda: tmp.unlink(missing_ok=True))
+    _finish(_Replacement(path, tmp, overwrite, is_store=False))
 
 
 def atomic_write(path, write: Callable[[BinaryIO], None], *, overwrite: bool = False) -> None:
@@ -376,10 +397,10 @@ def _rename_no_clobber(tmp: Path, path: Path) -> None:
     try:
         os.link(tmp, path)
     except FileExistsError:
-        raise FileExistsError(f"{path}: already exists (pass overwrite to replace it)") from None
+        raise _exists(path) from None
     except OSError:
         if path.exists():
-            raise FileExistsError(f"{path}: already exists") from None
+            raise _exists(path) from None
         os.replace(tmp, path)
         return
     tmp.unlink()
@@ -454,17 +475,8 @@ def write_array(path, array, overwrite: bool = False, *, meta: dict | None = Non
     meta = meta or write_meta()
     writer.check(path, arr.shape, meta)
     replaced = _replaced_store_atomically if is_store(path) else _replaced_atomically
-    with replaced(path, overwrite) as tmp:
-        try:
-            writer.write(tmp, arr, meta)
-        except ValueError as err:  # name the file asked for, not the temporary one
-            raise ValueError(str(err).replace(str(tmp), str(path))) from None
-        except OSError as err:
-            if err.filename is not None and str(err.filename) == str(tmp):
-                raise OSError(err.errno, err.strerror, str(path)) from None
-            if str(tmp) in str(err):
-                raise OSError(str(err).replace(str(tmp), str(path))) from None
-            raise
+    with replaced(path, overwrite) as tmp, _named_as(path, tmp):
+        writer.write(tmp, arr, meta)
 
 
 def write_arrays(path, arrays: dict, *, meta: dict | None = None, overwrite: bool = False,
@@ -642,7 +654,7 @@ class _NpyChunks:
                 except OSError as err:
                     if err.errno not in (errno.EOPNOTSUPP, errno.EINVAL):  # no reserving here
                         del self.map
-                        raise
+                        raise OSError(err.errno, err.strerror, str(path)) from None
 
     def __setitem__(self, key, block):
         self.map[key] = block
@@ -669,7 +681,7 @@ def chunk_writer(path, shape: tuple, meta: dict, *, overwrite: bool = False):
             f"use {', '.join(CHUNK_WRITERS)}"
         )
     check_output(path, shape, meta)
-    with _replaced_atomically(path, overwrite) as tmp:
+    with _replaced_atomically(path, overwrite) as tmp, _named_as(path, tmp):
         if path.suffix.lower() == ".npy":
             target = _NpyChunks(tmp, shape, meta)
         else:
@@ -680,3 +692,18 @@ def chunk_writer(path, shape: tuple, meta: dict, *, overwrite: bool = False):
             target.close(overviews=False)
             raise
         target.close()
+
+
+@contextmanager
+def _named_as(path: Path, tmp: Path):
+    """Errors in the block name `path`, the file asked for, not its temporary `tmp`."""
+    try:
+        yield
+    except ValueError as err:
+        raise ValueError(str(err).replace(str(tmp), str(path))) from None
+    except OSError as err:
+        if err.filename is not None and str(err.filename) == str(tmp):
+            raise OSError(err.errno, err.strerror, str(path)) from None
+        if str(tmp) in str(err):
+            raise OSError(str(err).replace(str(tmp), str(path))) from None
+        raise

@@ -33,16 +33,19 @@ def test_wrap_equals_the_centre_tile_of_a_3x3_tiling(max_distance):
         np.testing.assert_array_equal(wrapped[q], centre_tile(tiled[q], 36, 44), err_msg=q)
 
 
-def test_wrap_without_a_radius_reaches_one_period_the_longer_side():
-    # The centre of a 3 x 3 tiling, which it was, is no periodic result: texels
-    # near an edge saw less of the repeated field than those in the middle, and
-    # the tiled texture showed a seam (a user's report).
-    z = periodic_field(36, 44, seed=1)
-    kw = dict(directions=16, cell_size=(1.0, 1.5), boundary="wrap")
-    unlimited = hfao.compute(z, ("svf", "horizon"), **kw)
-    period = hfao.compute(z, ("svf", "horizon"), max_distance=max(36 * 1.5, 44 * 1.0), **kw)
-    for q in ("svf", "horizon"):
-        np.testing.assert_array_equal(unlimited[q], period[q], err_msg=q)
+def test_wrap_without_a_radius_sees_along_each_axis_a_period_away():
+    # A spike one texel west of a texel is, looking east, its copy a period less one
+    # texel away: 39 cells along the rows, 23 along the columns of this field.
+    z = np.zeros((24, 40), np.float32)
+    z[10, 5] = 8.0
+    for backend in ("cpu", "reference"):
+        h = hfao.compute(z, ("horizon",), boundary="wrap", directions=4, backend=backend)
+        east, south = h["horizon"][1, 10, 6], h["horizon"][2, 11, 5]  # azimuths 90, 180
+        # Closed forms (float32 heights; measured 2026-12: 3e-8 off).
+        np.testing.assert_allclose([east, south], [np.arctan(8 / 39), np.arctan(8 / 23)],
+                                   rtol=0, atol=1e-6, err_msg=backend)  # fmt: skip
+    nearer = hfao.compute(z, ("horizon",), boundary="wrap", directions=4, max_distance=30.0)
+    assert nearer["horizon"][1, 10, 6] == 0.0  # out of reach: the flat copies only
 
 
 def test_wrap_without_a_radius_is_periodic_and_agrees_with_the_reference():

@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -431,6 +432,10 @@ def test_save_names_a_wrong_quantity_and_refuses_an_ambiguous_normal_map(tmp_pat
     hfao.save(bn, tmp_path / "bn.npy", quantity="bent_normals")
     assert np.load(tmp_path / "bn.npy").shape == bn.shape
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bn.npy"]
+    xr = pytest.importorskip("xarray")
+    unnamed = xr.DataArray(bn, dims=("y", "x", "component"))  # the dim says what it is
+    hfao.save(unnamed, tmp_path / "bn2.npy")
+    np.testing.assert_array_equal(np.load(tmp_path / "bn2.npy"), bn)
 
 
 def test_a_radius_too_large_to_pad_is_refused_by_name(run, tmp_path):
@@ -438,9 +443,16 @@ def test_a_radius_too_large_to_pad_is_refused_by_name(run, tmp_path):
     for boundary in ("wrap", "reflect"):
         with pytest.raises(ValueError, match="max_distance 1e"):
             hfao.compute(z, ("ao",), boundary=boundary, max_distance=1e30)
+    with pytest.raises(ValueError, match="without max_distance reaches one period"):
+        hfao.compute(np.zeros((2, 50000), np.float32), ("ao",), boundary="wrap")
     np.save(tmp_path / "z.npy", z)
     result = run("compute", "z.npy", "-o", "a.npy", "--boundary", "wrap", "--max-distance", 1e5)
     assert result.exit_code == 2 and "max_distance 100000" in result.output, result.output
+    # Out of core the limit is the field's own size times 16: a small radius passes.
+    da = pytest.importorskip("dask.array")
+    big = da.zeros((70000, 70000), chunks=8192, dtype=np.float32)
+    lazy = hfao.compute(big, ("svf",), boundary="reflect", max_distance=100, directions=4)
+    assert lazy["svf"].shape == (70000, 70000)
 
 
 def test_the_summary_gives_the_dtype_of_the_file_written(run, tmp_path):
@@ -456,3 +468,35 @@ def test_the_summary_gives_the_dtype_of_the_file_written(run, tmp_path):
         assert json.loads(result.output)["outputs"][0]["dtype"] == dtype, name
     result = run("compute", "z.npy", "-o", "e.png", "--quantity", "bent-normals", "--directions", 4)
     assert result.output.startswith("e.png: bent-normals uint8 40x40x3"), result.output
+
+
+def test_written_together_puts_back_what_it_replaced_if_a_later_rename_fails(tmp_path, monkeypatch):
+    import errno
+
+    a, b = tmp_path / "a.npy", tmp_path / "b.npy"
+    np.save(a, np.zeros(3))
+    np.save(b, np.zeros(3))
+    rename = os.rename
+
+    def fail_into_b(src, dst):
+        if Path(dst) == b and ".tmp" in str(src) and not str(src).endswith(".old"):
+            raise OSError(errno.ENOSPC, "No space left on device")
+        rename(src, dst)
+
+    monkeypatch.setattr(os, "rename", fail_into_b)
+    with pytest.raises(OSError, match="No space"), io.written_together():
+        io.write_array(a, np.ones(3), overwrite=True)
+        io.write_array(b, np.ones(3), overwrite=True)
+    monkeypatch.setattr(os, "rename", rename)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.npy", "b.npy"]
+    np.testing.assert_array_equal(np.load(a), np.zeros(3))  # the old one, put back
+    np.testing.assert_array_equal(np.load(b), np.zeros(3))
+
+
+def test_written_together_inside_another_joins_it(tmp_path):
+    with pytest.raises(RuntimeError), io.written_together():
+        with io.written_together():
+            io.write_array(tmp_path / "inner.npy", np.zeros(3))
+        assert not (tmp_path / "inner.npy").exists()
+        raise RuntimeError("the outer block fails")
+    assert list(tmp_path.iterdir()) == []
