@@ -887,6 +887,10 @@ def compute(
         raise click.BadParameter(
             f"{sun_azimuth_deg!r} is not finite", param_hint="'--sun-azimuth-deg'"
         )
+    # A store's variable is checked first (a lazy open): the input's error is the
+    # one to report, even where an output exists too.
+    if variable is not None and io.is_store(source):
+        _read_chunked(source, 4096, None, variable)
     # Check the outputs before the (possibly long) computation, not after it.
     outputs = _output_paths(output, names)
     for path in _by_path(outputs):

@@ -115,6 +115,9 @@ def test_a_bare_array_or_a_chosen_variable_is_the_height_field(run, tmp_path):
     np.testing.assert_array_equal(np.load(tmp_path / "a.npy"), np.load(tmp_path / "svf.npy"))
     wrong = run("compute", "two.zarr", "--variable", "dem", "-o", "b.npy")
     assert wrong.exit_code == 2 and "no variable 'dem'" in wrong.output
+    # The input's error first, though the output exists too (it named the output).
+    wrong = run("compute", "two.zarr", "--variable", "dem", "-o", "a.npy")
+    assert wrong.exit_code == 2 and "no variable 'dem'" in wrong.output, wrong.output
     not_zarr = run("compute", MINNESOTA, "--variable", "dem", "-o", "b.npy")
     assert not_zarr.exit_code == 2 and "only to Zarr" in not_zarr.output
 
