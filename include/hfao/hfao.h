@@ -72,6 +72,13 @@ struct SweepOptions {
     struct Placement {
         int64_t row = 0, col = 0, rows = 0, cols = 0;
     } placement;
+    // The texels whose outputs are wanted: rows row .. row+rows-1, columns col ..
+    // col+cols-1 of the field (rows/cols 0: all). The rest are only swept past (their
+    // samples still occlude) and their outputs are left undefined: a padded field's
+    // or a halo's texels cost their pushes alone.
+    struct Window {
+        int64_t row = 0, col = 0, rows = 0, cols = 0;
+    } outputs_within;
 };
 
 // Thrown when a progress callback asked to stop; the outputs are then undefined.

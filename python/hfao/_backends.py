@@ -111,7 +111,7 @@ def _sweep(kernel, z, dx, dy, sweep: Sweep, outputs: set, xp=np, *, out=None, **
 
 def cpu(z, dx, dy, sweep: Sweep, outputs: set, **options) -> dict:
     """The OpenMP sweep. `options` are _core.sweep_cpu's keywords: threads,
-    near_field, max_distance, min_distance, placement, progress."""
+    near_field, max_distance, min_distance, placement, outputs_within, progress."""
     return _sweep(_core.sweep_cpu, z, dx, dy, sweep, outputs, **options)
 
 
@@ -126,12 +126,14 @@ def reference(
     near_field: int,
     max_distance: float = np.inf,
     placement: tuple = (0, 0, 0, 0),
+    outputs_within: tuple = (0, 0, 0, 0),
     min_distance: float = 0.0,
     progress=None,
     substeps: int = 4,
     out=None,
 ) -> dict:
-    del near_field, placement, out  # the oracle marches every ray in full; compute copies
+    # The oracle marches every ray of every texel in full; compute copies `out`.
+    del near_field, placement, outputs_within, out
     g = _core.horizon_reference(
         z, dx, dy, sweep.azimuths, substeps, threads, max_distance, min_distance
     )

@@ -129,14 +129,16 @@ def _sweep_tile(window, *, plan, layout: Layout, max_distance: float, threads: i
 
     i, j = block_id[-2:]
     xp = _backends.array_module(window)
+    rows, cols = layout.inner(i, j)
     out = run_sweeps(
         xp.ascontiguousarray(window),
         plan,
         placement=layout.placement(i, j),
         max_distance=max_distance,
         threads=threads,
+        # The halo is only swept past: the block's own texels are finished.
+        outputs_within=(rows.start, cols.start, rows.stop - rows.start, cols.stop - cols.start),
     )
-    rows, cols = layout.inner(i, j)
     return _stacked({k: v[..., rows, cols, :] if k == "bent_normals" else v[..., rows, cols]
                      for k, v in out.items()}, plan, xp)  # fmt: skip
 
@@ -366,6 +368,8 @@ def _near_far_tile(window, far_block, block_index, *, plan, layout: Layout,
                 plan.backend, heights, plan.dx, plan.dy, part, {"horizon"}, threads=threads,
                 near_field=plan.near_field, max_distance=far.near_distance,
                 placement=layout.placement(i, j), devices=plan.devices,
+                outputs_within=(rows.start, cols.start, rows.stop - rows.start,
+                                cols.stop - cols.start),
             )["horizon"][:, rows, cols]  # fmt: skip
             for k in range(near.shape[0]):
                 xp.fmax(near[k], interpolate(far_block[band + k0 + k]), out=near[k])

@@ -110,10 +110,10 @@ def compute(
         Beyond the edges: nothing (``"open"``), the field repeated periodically
         (``"wrap"``, for tileable textures: the result tiles without a seam), or
         mirrored (``"reflect"``). Without a radius, wrap's horizons reach one
-        period (the longer side), so every texel sees the same surroundings (~14x
+        period (the longer side), so every texel sees the same surroundings (~9x
         the cost of an open field; along the axes nothing farther could rise more
         steeply, in other directions copies beyond are left out), and reflect sees
-        one copy of the field beyond each edge (~11x); with one, only the copies
+        one copy of the field beyond each edge (~6x); with one, only the copies
         within reach.
     progress : callable(done, total), optional
         Called as directions finish (summed over this call's sweeps; one or two at
@@ -195,8 +195,10 @@ def compute(
             )
         return _into(out, _multi_gpu.by_tiles(np.asarray(z), plan))
     field = _boundary.extend(field, plan.boundary, pad, xp)
+    # A padded field's own texels alone are finished: the padding is swept past.
+    within = (pad[0], pad[1], *shape) if pad != (0, 0) else (0, 0, 0, 0)
     result = run_sweeps(field, plan, placement=_boundary.placement(shape, pad), progress=progress,
-                        out=out if pad == (0, 0) else {})  # fmt: skip
+                        out=out if pad == (0, 0) else {}, outputs_within=within)  # fmt: skip
     return _into(out, _boundary.centre(result, pad, shape))
 
 
@@ -287,11 +289,14 @@ def _plan(quantities, cell_size, directions, z_scale, backend, threads, near_fie
 
 def run_sweeps(field, plan: Plan, *, placement: tuple, min_distance: float = 0.0,
                max_distance: float | None = None, threads: int | None = None,
-               progress=None, out: dict | None = None) -> dict:  # fmt: skip
+               progress=None, out: dict | None = None,
+               outputs_within: tuple = (0, 0, 0, 0)) -> dict:  # fmt: skip
     """Every sweep `plan` needs over one validated float32 `field` placed at
     `placement` in a larger raster: a dict of the plan's quantities. `max_distance`
     and `threads` override the plan's (the tiles of a Dask run set them); `out`
-    gives arrays (validated) for some quantities to be swept into."""
+    gives arrays (validated) for some quantities to be swept into;
+    `outputs_within` (row, col, rows, cols) the texels whose outputs are wanted
+    (the others are undefined; (0, 0, 0, 0): all)."""
     out = out or {}
     sweeps = plan.sweeps()
     total = sum(len(s.azimuths) for _, s, _, _ in sweeps)
@@ -312,6 +317,7 @@ def run_sweeps(field, plan: Plan, *, placement: tuple, min_distance: float = 0.0
             max_distance=plan.max_distance if max_distance is None else max_distance,
             min_distance=min_distance,
             placement=placement,
+            outputs_within=outputs_within,
             progress=report,
             out={core: out[names[core]] for core in outputs if names[core] in out},
             devices=plan.devices,

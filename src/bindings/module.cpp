@@ -124,6 +124,15 @@ hfao::SweepOptions::Placement make_placement(const Placement& p) {
     return {p[0], p[1], p[2], p[3]};
 }
 
+// (row, col, rows, cols) of the texels whose outputs are wanted; rows/cols 0: all.
+hfao::SweepOptions::Window make_window(const Placement& w, const hfao::HeightField& field) {
+    if (w[2] == 0 && w[3] == 0) return {};
+    if (w[0] < 0 || w[1] < 0 || w[2] <= 0 || w[3] <= 0 || w[0] + w[2] > field.rows ||
+        w[1] + w[3] > field.cols)
+        throw nb::value_error("outputs_within: the window must lie inside the field");
+    return {w[0], w[1], w[2], w[3]};
+}
+
 std::vector<hfao::Direction> make_directions(const F64& azimuths, const F32& weights,
                                              const F32& sun_low, const F32& sun_high,
                                              const F32& sun_weight) {
@@ -144,7 +153,8 @@ void sweep_cpu(const Field& z, double dx, double dy, const F64& azimuths, const 
                std::optional<Plane> ambient_occlusion, std::optional<Plane> openness,
                std::optional<Plane> bent_normals, std::optional<Plane> sun_visibility,
                int near_field, int threads, int simd, double max_distance, double min_distance,
-               const Placement& placement, bool bent_sums, nb::object progress) {
+               const Placement& placement, const Placement& outputs_within, bool bent_sums,
+               nb::object progress) {
     const hfao::HeightField field = make_field(z, dx, dy);
     const std::vector<hfao::Direction> dirs =
         make_directions(azimuths, weights, sun_low, sun_high, sun_weight);
@@ -159,6 +169,7 @@ void sweep_cpu(const Field& z, double dx, double dy, const F64& azimuths, const 
     options.max_distance = checked_radius(max_distance);
     options.min_distance = checked_min_distance(min_distance);
     options.placement = make_placement(placement);
+    options.outputs_within = make_window(outputs_within, field);
     options.bent_sums = bent_sums;
     ProgressHook hook{std::move(progress)};
     hook.attach(&options);
@@ -175,8 +186,9 @@ nb::dict sweep_cuda(const AnyField& z, double dx, double dy, const F64& azimuths
                     std::optional<AnyPlane> ambient_occlusion, std::optional<AnyPlane> openness,
                     std::optional<AnyPlane> bent_normals, std::optional<AnyPlane> sun_visibility,
                     int near_field, uintptr_t stream, double max_distance, double min_distance,
-                    const Placement& placement, size_t device_memory, bool bent_sums, int device,
-                    nb::object progress, int line_segments) {
+                    const Placement& placement, const Placement& outputs_within,
+                    size_t device_memory, bool bent_sums, int device, nb::object progress,
+                    int line_segments) {
     const hfao::HeightField field = make_field(z, dx, dy);
     const bool on_device = z.device_type() == nb::device::cuda::value;
     const std::vector<hfao::Direction> dirs =
@@ -189,6 +201,7 @@ nb::dict sweep_cuda(const AnyField& z, double dx, double dy, const F64& azimuths
     options.max_distance = checked_radius(max_distance);
     options.min_distance = checked_min_distance(min_distance);
     options.placement = make_placement(placement);
+    options.outputs_within = make_window(outputs_within, field);
     options.device_memory = device_memory;
     options.bent_sums = bent_sums;
     if (line_segments < 0 || line_segments > 1024)
@@ -286,7 +299,8 @@ NB_MODULE(_core, m) {
           "ambient_occlusion"_a.none(), "openness"_a.none(), "bent_normals"_a.none(),
           "sun_visibility"_a.none(), "near_field"_a, "threads"_a, "simd"_a = 2,
           "max_distance"_a = INFINITY, "min_distance"_a = 0.0,
-          "placement"_a = Placement{0, 0, 0, 0}, "bent_sums"_a = false, "progress"_a = nb::none());
+          "placement"_a = Placement{0, 0, 0, 0}, "outputs_within"_a = Placement{0, 0, 0, 0},
+          "bent_sums"_a = false, "progress"_a = nb::none());
     m.def("horizon_reference", &horizon_reference, "z"_a, "dx"_a, "dy"_a, "azimuths"_a,
           "substeps"_a, "threads"_a, "max_distance"_a = INFINITY, "min_distance"_a = 0.0);
     m.def("hull_horizons", &hull_horizons, "profile"_a, "query"_a, "skip"_a, "window"_a = 0);
@@ -294,8 +308,9 @@ NB_MODULE(_core, m) {
           "sun_high"_a, "sun_weight"_a, "horizon"_a.none(), "sky_view_factor"_a.none(),
           "ambient_occlusion"_a.none(), "openness"_a.none(), "bent_normals"_a.none(),
           "sun_visibility"_a.none(), "near_field"_a, "stream"_a = 0, "max_distance"_a = INFINITY,
-          "min_distance"_a = 0.0, "placement"_a = Placement{0, 0, 0, 0}, "device_memory"_a = 0,
-          "bent_sums"_a = false, "device"_a = -1, "progress"_a = nb::none(), "line_segments"_a = 0);
+          "min_distance"_a = 0.0, "placement"_a = Placement{0, 0, 0, 0},
+          "outputs_within"_a = Placement{0, 0, 0, 0}, "device_memory"_a = 0, "bent_sums"_a = false,
+          "device"_a = -1, "progress"_a = nb::none(), "line_segments"_a = 0);
     // CUDA–OpenGL interop for the viewer; handles and pointers as integers.
     m.def(
         "gl_register_buffer",

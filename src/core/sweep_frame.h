@@ -30,6 +30,9 @@ struct SweepFrame {
     // and line k is line k + floor(s * anchor). 0 for a field swept on its own.
     Index anchor = 0;
     Index anchor_lines = 0;  // floor(s * anchor)
+    // The canonical texels whose outputs are wanted (restrict_outputs): a in
+    // [out_a_lo, out_a_hi], b in [out_b_lo, out_b_hi]; all by default.
+    Index out_a_lo = 0, out_a_hi = kIndexMax, out_b_lo = 0, out_b_hi = kIndexMax;
 
     // The same frame over the transposed copy of the field (element (row, col) at
     // col * rows + row), where a major-is-column frame finds its minor axis contiguous.
@@ -72,6 +75,18 @@ HFAO_HD void place_frame(SweepFrame* f, Index row_offset, Index col_offset, Inde
     // The larger grid's canonical a runs from its own far corner when flipped.
     f->anchor = f->flip_major ? total - f->n_major - offset : offset;
     f->anchor_lines = static_cast<Index>(floor(f->slope * static_cast<double>(f->anchor)));
+}
+
+// Restricts frame f's outputs to rows row .. row+rows-1, columns col .. col+cols-1.
+HFAO_HD void restrict_outputs(SweepFrame* f, Index row, Index col, Index rows, Index cols) {
+    const Index major_lo = f->major_is_col ? col : row;
+    const Index major_hi = major_lo + (f->major_is_col ? cols : rows) - 1;
+    const Index minor_lo = f->major_is_col ? row : col;
+    const Index minor_hi = minor_lo + (f->major_is_col ? rows : cols) - 1;
+    f->out_a_lo = f->flip_major ? f->n_major - 1 - major_hi : major_lo;
+    f->out_a_hi = f->flip_major ? f->n_major - 1 - major_lo : major_hi;
+    f->out_b_lo = f->flip_minor ? f->n_minor - 1 - minor_hi : minor_lo;
+    f->out_b_hi = f->flip_minor ? f->n_minor - 1 - minor_lo : minor_hi;
 }
 
 // Directions within this of an axis or a diagonal are snapped onto it, so that

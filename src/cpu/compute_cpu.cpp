@@ -83,7 +83,7 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
     for (int d = 0; d < n_directions; ++d) {
         DirectionPlan& p = plans[d];
         p.frame = make_sweep_frame(directions[d].azimuth, rows, cols, field.dx, field.dy);
-        place(&p.frame, options.placement, rows, cols);
+        place(&p.frame, options, rows, cols);
         if (p.frame.major_is_col) {
             any_transposed = true;
             p.frame = p.frame.over_transposed(rows, cols);

@@ -291,7 +291,7 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
     int64_t max_warps = 1, line_warps = 0;
     for (int d = 0; d < n_directions; ++d) {
         SweepFrame f = make_sweep_frame(directions[d].azimuth, rows, cols, field.dx, field.dy);
-        place(&f, options.placement, rows, cols);
+        place(&f, options, rows, cols);
         DirectionLaunch& dl = launches[d];
         dl.layout = f.major_is_col ? 1 : 0;
         if (dl.layout == 1) {

@@ -135,3 +135,27 @@ def test_nan_stays_nan_and_blocks_nothing_across_a_wrapped_edge():
 def test_unknown_boundary_is_rejected():
     with pytest.raises(ValueError, match="boundary"):
         hfao.sky_view_factor(np.zeros((8, 8)), boundary="periodic")
+
+
+@pytest.mark.parametrize("max_distance", [None, 9.0])
+def test_outputs_within_a_window_are_those_of_the_whole_field(max_distance):
+    # Padded fields and Dask halos finish only their own texels: the rest are swept
+    # past (they still occlude) and left undefined.
+    from hfao import _backends
+    from hfao.api import _plan, run_sweeps
+
+    rng = np.random.default_rng(7)
+    z = (rng.random((57, 66)) * 9).astype(np.float32)
+    z[20:24, 30:33] = np.nan
+    plan = _plan(("svf", "ao", "horizon", "bent_normals", "shadow"), (1.0, 1.5), 12, 1.0, "cpu",
+                 None, 4, max_distance, "open", 2.0, 0.4, 0.02)  # fmt: skip
+    whole = run_sweeps(z, plan, placement=(0, 0, 0, 0))
+    r0, c0, rows, cols = 11, 7, 30, 41
+    part = run_sweeps(z, plan, placement=(0, 0, 0, 0), outputs_within=(r0, c0, rows, cols))
+    inside = (slice(r0, r0 + rows), slice(c0, c0 + cols))
+    for q in plan.names:
+        at = (..., *inside) if q != "bent_normals" else (*inside, slice(None))
+        np.testing.assert_array_equal(part[q][at], whole[q][at], err_msg=q)
+    with pytest.raises(ValueError, match="outputs_within"):
+        _backends.run("cpu", z, 1.0, 1.0, plan.sweeps()[0][1], {"sky_view_factor"}, threads=1,
+                      near_field=4, outputs_within=(50, 0, 10, 10))  # fmt: skip
