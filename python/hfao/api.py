@@ -110,10 +110,10 @@ def compute(
         Beyond the edges: nothing (``"open"``), the field repeated periodically
         (``"wrap"``, for tileable textures: the result tiles without a seam), or
         mirrored (``"reflect"``). Without a radius, wrap's horizons reach one
-        period (the longer side), so every texel sees the same surroundings (~9x
+        period (the longer side), so every texel sees the same surroundings (~3.5x
         the cost of an open field; along the axes nothing farther could rise more
         steeply, in other directions copies beyond are left out), and reflect sees
-        one copy of the field beyond each edge (~6x); with one, only the copies
+        one copy of the field beyond each edge (~2.3x); with one, only the copies
         within reach.
     progress : callable(done, total), optional
         Called as directions finish (summed over this call's sweeps; one or two at

@@ -105,11 +105,19 @@ void sweep_band(const float* z, const SweepFrame& f, const DirectionTerms& terms
         if (hi > last) last = hi;
     }
     if (first > last) return;
+    // Only the output window's texels are finished (SweepOptions::outputs_within):
+    // the sweep stops at its near edge, and a band with no texel in it is skipped.
+    const int64_t nearest = std::max<int64_t>(first, f.out_a_lo);
+    const int64_t farthest = std::min<int64_t>(last, f.out_a_hi);
+    if (nearest > farthest) return;
+    const int64_t lowest = line_begin - 1 + column_step(f, nearest).ceil_sa;
+    const int64_t highest = line_begin + lines_per_band<L>() - 2 + column_step(f, farthest).ceil_sa;
+    if (highest < f.out_b_lo || lowest > f.out_b_hi) return;
     const float per_step_to_slope = static_cast<float>(1.0 / f.step_length);
     const int64_t start = near_field.far_start;  // columns from a texel to its far field
     // A line has samples only in columns where it also has gap texels (<= last), so
     // the sweep starts where the last visited column's far field begins.
-    for (int64_t a = last + start; a >= first + start; --a) {
+    for (int64_t a = last + start; a >= nearest + start; --a) {
         if (a <= f.n_major - 1) {
             const ColumnStep cs = column_step(f, a);
             for (int64_t g = 0; g < kGroups; ++g)
