@@ -54,6 +54,12 @@ class Layout:
         r, c = self.window(i, j)
         return (self.origin[0] + r, self.origin[1] + c, *self.raster)
 
+    def own(self, i: int, j: int) -> tuple:
+        """(row, col, rows, cols) of block (i, j) inside its window: the texels whose
+        outputs are wanted (the halo is only swept past)."""
+        rows, cols = self.inner(i, j)
+        return rows.start, cols.start, rows.stop - rows.start, cols.stop - cols.start
+
     def inner(self, i: int, j: int) -> tuple:
         """Slices of block (i, j) inside its window."""
         r, c = self.window(i, j)
@@ -129,16 +135,15 @@ def _sweep_tile(window, *, plan, layout: Layout, max_distance: float, threads: i
 
     i, j = block_id[-2:]
     xp = _backends.array_module(window)
-    rows, cols = layout.inner(i, j)
     out = run_sweeps(
         xp.ascontiguousarray(window),
         plan,
         placement=layout.placement(i, j),
         max_distance=max_distance,
         threads=threads,
-        # The halo is only swept past: the block's own texels are finished.
-        outputs_within=(rows.start, cols.start, rows.stop - rows.start, cols.stop - cols.start),
+        outputs_within=layout.own(i, j),
     )
+    rows, cols = layout.inner(i, j)
     return _stacked({k: v[..., rows, cols, :] if k == "bent_normals" else v[..., rows, cols]
                      for k, v in out.items()}, plan, xp)  # fmt: skip
 
@@ -367,9 +372,8 @@ def _near_far_tile(window, far_block, block_index, *, plan, layout: Layout,
             near = _backends.run(
                 plan.backend, heights, plan.dx, plan.dy, part, {"horizon"}, threads=threads,
                 near_field=plan.near_field, max_distance=far.near_distance,
-                placement=layout.placement(i, j), devices=plan.devices,
-                outputs_within=(rows.start, cols.start, rows.stop - rows.start,
-                                cols.stop - cols.start),
+                placement=layout.placement(i, j), outputs_within=layout.own(i, j),
+                devices=plan.devices,
             )["horizon"][:, rows, cols]  # fmt: skip
             for k in range(near.shape[0]):
                 xp.fmax(near[k], interpolate(far_block[band + k0 + k]), out=near[k])

@@ -221,29 +221,45 @@ def _untrialled(text: str) -> str:
 
 
 @contextlib.contextmanager
+def _gdal_messages(level: int):
+    """Yield a list that collects, for the block, what GDAL says through rasterio's
+    log at `level` or above (rasterio logs some warnings and errors it raises none
+    for)."""
+    import logging
+
+    messages = []
+
+    class Collect(logging.Handler):
+        def emit(self, record):
+            messages.append(record.getMessage())
+
+    logger = logging.getLogger("rasterio._env")
+    handler, previous = Collect(level), logger.level
+    logger.addHandler(handler)
+    if not logger.isEnabledFor(level):
+        logger.setLevel(level)
+    try:
+        yield messages
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(previous)
+
+
+@contextlib.contextmanager
 def _refused_options(path: Path, driver: str):
     """Raise ValueError after the block where GDAL warned about a creation option: it
     ignores an unknown option or value with a warning, and the file would silently not
     be what was asked for."""
     import logging
 
-    refusals = []
-
-    class Collect(logging.Handler):
-        def emit(self, record):
-            text = record.getMessage()
-            if text.startswith(("CPLE_NotSupported", "CPLE_IllegalArg")):
-                reason = _untrialled(text.split(" in ", 1)[-1].rstrip(". "))
-                if reason not in refusals:
-                    refusals.append(reason)
-
-    logger = logging.getLogger("rasterio._env")
-    handler = Collect(logging.WARNING)
-    logger.addHandler(handler)
-    try:
+    with _gdal_messages(logging.WARNING) as messages:
         yield
-    finally:
-        logger.removeHandler(handler)
+    refusals = []
+    for text in messages:
+        if text.startswith(("CPLE_NotSupported", "CPLE_IllegalArg")):
+            reason = _untrialled(text.split(" in ", 1)[-1].rstrip(". "))
+            if reason not in refusals:
+                refusals.append(reason)
     if refusals:
         raise ValueError(
             f"{path}: creation options GDAL's {driver} driver does not take: {'; '.join(refusals)}"
@@ -257,24 +273,10 @@ def _failed_writes(path):
     no exception: rasterio only logs it, and the damaged file would be kept."""
     import logging
 
-    errors = []
-
-    class Collect(logging.Handler):
-        def emit(self, record):
-            text = record.getMessage()
-            if text.startswith("GDAL signalled an error"):
-                errors.append(text.split("msg=", 1)[-1].strip("'\""))
-
-    logger = logging.getLogger("rasterio._env")
-    handler, level = Collect(logging.INFO), logger.level
-    logger.addHandler(handler)
-    if not logger.isEnabledFor(logging.INFO):
-        logger.setLevel(logging.INFO)
-    try:
+    with _gdal_messages(logging.INFO) as messages:
         yield
-    finally:
-        logger.removeHandler(handler)
-        logger.setLevel(level)
+    errors = [t.split("msg=", 1)[-1].strip("'\"") for t in messages
+              if t.startswith("GDAL signalled an error")]  # fmt: skip
     if errors:
         raise OSError(f"{path}: {errors[0]}")
 

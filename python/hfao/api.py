@@ -195,10 +195,10 @@ def compute(
             )
         return _into(out, _multi_gpu.by_tiles(np.asarray(z), plan))
     field = _boundary.extend(field, plan.boundary, pad, xp)
-    # A padded field's own texels alone are finished: the padding is swept past.
-    within = (pad[0], pad[1], *shape) if pad != (0, 0) else (0, 0, 0, 0)
-    result = run_sweeps(field, plan, placement=_boundary.placement(shape, pad), progress=progress,
-                        out=out if pad == (0, 0) else {}, outputs_within=within)  # fmt: skip
+    # The field's own texels alone are finished: any padding is swept past.
+    result = run_sweeps(field, plan, placement=_boundary.placement(shape, pad),
+                        outputs_within=(*pad, *shape), progress=progress,
+                        out=out if pad == (0, 0) else {})  # fmt: skip
     return _into(out, _boundary.centre(result, pad, shape))
 
 

@@ -244,7 +244,7 @@ def _install(items: list) -> None:
             placed.append(item)
     except BaseException:
         for item in reversed(placed):  # back to its temporary name, to be discarded
-            (os.rename if item.is_store else os.replace)(item.path, item.tmp)
+            os.replace(item.path, item.tmp)
         for item, old in reversed(aside):
             os.rename(old, item.path)
         for item in items:

@@ -34,10 +34,8 @@
 HFAO_CORE_BEGIN
 #if HFAO_INDEX_BITS == 32
 using Index = int32_t;
-constexpr Index kIndexMax = INT32_MAX;
 #else
 using Index = int64_t;
-constexpr Index kIndexMax = INT64_MAX;
 #endif
 HFAO_CORE_END
 

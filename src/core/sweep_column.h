@@ -30,8 +30,7 @@ HFAO_HD void finish_column(const float* z, const SweepFrame& f, const DirectionT
     if (ap < f.out_a_lo || ap > f.out_a_hi) return;
     const float pa = static_cast<float>(ap);
     const Index b = k0 - 1 + ct.ceil_sa;  // lane 0's texel
-    const Index b_lo = f.out_b_lo, b_hi = f.n_minor - 1 < f.out_b_hi ? f.n_minor - 1 : f.out_b_hi;
-    M texels = L::mask_and(owner, minor_range<L>(b, b_lo, b_hi));
+    M texels = L::mask_and(owner, minor_range<L>(b, f.out_b_lo, f.out_b_hi));
     const F zt = L::load(z + f.offset(ap, b), f.stride_minor, texels, 0.0f);
     texels = L::mask_and(texels, L::is_valid(zt));
     // In this column every texel lies `above` texels above its lower line: all take
@@ -39,7 +38,7 @@ HFAO_HD void finish_column(const float* z, const SweepFrame& f, const DirectionT
     F far;
     if (ct.above < 0.5f) {
         // Line k0+l's tangent serves the texel of gap k0+l, one lane up.
-        M next = minor_range<L>(b + 1, b_lo, b_hi);
+        M next = minor_range<L>(b + 1, f.out_b_lo, f.out_b_hi);
         const F zn = L::load(z + f.offset(ap, b + 1), f.stride_minor, next, 0.0f);
         next = L::mask_and(next, L::is_valid(zn));
         const F zq = query_height<L>(z, f, ap, b + 1, zn, next, -ct.above);

@@ -30,9 +30,10 @@ struct SweepFrame {
     // and line k is line k + floor(s * anchor). 0 for a field swept on its own.
     Index anchor = 0;
     Index anchor_lines = 0;  // floor(s * anchor)
-    // The canonical texels whose outputs are wanted (restrict_outputs): a in
-    // [out_a_lo, out_a_hi], b in [out_b_lo, out_b_hi]; all by default.
-    Index out_a_lo = 0, out_a_hi = kIndexMax, out_b_lo = 0, out_b_hi = kIndexMax;
+    // The canonical texels whose outputs are wanted: a in [out_a_lo, out_a_hi], b in
+    // [out_b_lo, out_b_hi]; all of them (make_sweep_frame) or a window of them
+    // (restrict_outputs).
+    Index out_a_lo = 0, out_a_hi = -1, out_b_lo = 0, out_b_hi = -1;
 
     // The same frame over the transposed copy of the field (element (row, col) at
     // col * rows + row), where a major-is-column frame finds its minor axis contiguous.
@@ -77,7 +78,8 @@ HFAO_HD void place_frame(SweepFrame* f, Index row_offset, Index col_offset, Inde
     f->anchor_lines = static_cast<Index>(floor(f->slope * static_cast<double>(f->anchor)));
 }
 
-// Restricts frame f's outputs to rows row .. row+rows-1, columns col .. col+cols-1.
+// Restricts frame f's outputs to rows row .. row+rows-1, columns col .. col+cols-1
+// (inside the field).
 HFAO_HD void restrict_outputs(SweepFrame* f, Index row, Index col, Index rows, Index cols) {
     const Index major_lo = f->major_is_col ? col : row;
     const Index major_hi = major_lo + (f->major_is_col ? cols : rows) - 1;
@@ -109,6 +111,8 @@ HFAO_HD SweepFrame make_sweep_frame(double azimuth, Index rows, Index cols, doub
     const double dminor = f.major_is_col ? drow : dcol;
     f.n_major = f.major_is_col ? cols : rows;
     f.n_minor = f.major_is_col ? rows : cols;
+    f.out_a_hi = f.n_major - 1;
+    f.out_b_hi = f.n_minor - 1;
     const Index step_major = f.major_is_col ? 1 : cols;
     const Index step_minor = f.major_is_col ? cols : 1;
     f.flip_major = dmajor < 0;
