@@ -139,7 +139,7 @@ def reference(
     )
     if progress is not None:
         progress(len(sweep.azimuths), len(sweep.azimuths))
-    result = _reference.quantities(z, g, sweep.azimuths, dx, dy, outputs - {"sun"})
+    result = _reference.quantities(z, g, sweep.azimuths, dx, dy, outputs - {"sun"}, sweep.weights)
     if "sun" in outputs:
         sun = _reference.sun_visibility(g, sweep.sun_low, sweep.sun_high, sweep.sun_weight)
         result["sun"] = np.where(np.isnan(z), np.nan, sun)

@@ -18,7 +18,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import _backends, _boundary
+from . import _backends, _boundary, _validate
 from ._horizon_sums import FarHorizons, HorizonSums
 
 #: Share of the smallest chunk side taken by the default `near_distance`.
@@ -115,7 +115,7 @@ def _stacked(result: dict, plan, xp):
     return xp.ascontiguousarray(xp.concatenate(parts, axis=0), dtype=xp.float32)
 
 
-def _heights(block, z_scale: float):
+def _heights(block, z_scale: float, dx: float, dy: float):
     """A block as float32 in map units (the in-memory path's `_validate.height_field`
     less its whole-field checks: a block may be all nodata)."""
     xp = _backends.array_module(block)
@@ -125,6 +125,7 @@ def _heights(block, z_scale: float):
             out *= xp.float32(z_scale)
     if bool(xp.isinf(out).any()):
         raise ValueError("height field contains infinite values or overflows float32")
+    _validate.steepness(out, dx, dy)
     return out
 
 
@@ -176,7 +177,7 @@ def compute(z, plan, *, near_distance=None, coarsening=None) -> dict:
     shape = z.shape
     radius, pad = _boundary.reach(shape, plan.boundary, plan.max_distance, plan.dx, plan.dy)
     plan = replace(plan, max_distance=radius)
-    field = z.map_blocks(_heights, plan.z_scale, dtype=np.float32)
+    field = z.map_blocks(_heights, plan.z_scale, plan.dx, plan.dy, dtype=np.float32)
     if pad != (0, 0):
         field = _extended(field, plan.boundary, pad)
     base = _boundary.placement(shape, pad)

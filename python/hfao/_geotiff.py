@@ -21,6 +21,26 @@ import numpy as np
 from ._meta import as_bands, band_count
 
 _BLOCK = 512
+#: Raster extensions read through GDAL like GeoTIFFs (one band; a window at a time
+#: when streamed): mosaics (.vrt), ASCII and binary grids, SRTM tiles, SAGA, ...
+GDAL_EXTENSIONS = (".tif", ".tiff", ".vrt", ".asc", ".img", ".bil", ".hgt", ".dem", ".sdat",
+                   ".flt", ".grd", ".rst", ".ers", ".jp2")  # fmt: skip
+#: Bytes of one tile of all bands together (what GDAL holds per tile of a
+#: pixel-interleaved file: horizon maps have a band per direction).
+_TILE_BYTES = 64 * 2**20
+#: Bands a GeoTIFF can hold (its sample count is 16-bit).
+MAX_BANDS = 65535
+
+
+def _block(width: int, height: int, count: int) -> int:
+    """Tile side: _BLOCK, no larger than the raster needs (rounded up to 16, as TIFF
+    tiles must be), and small enough that one tile of every band fits _TILE_BYTES."""
+    side = min(_BLOCK, 16 * math.ceil(max(width, height) / 16))
+    while side > 16 and side * side * count * 4 > _TILE_BYTES:
+        side = max(16, side // 2 // 16 * 16)
+    return side
+
+
 _UNITS = {
     "svf": "1",
     "ao": "1",
@@ -58,7 +78,8 @@ def _opened(path: Path):
         try:
             ds = rasterio.open(path)
         except RasterioError as err:
-            raise ValueError(f"{path}: not a readable GeoTIFF ({_reason(err)})") from None
+            what = "GeoTIFF" if path.suffix.lower() in (".tif", ".tiff") else "raster"
+            raise ValueError(f"{path}: not a readable {what} ({_reason(err)})") from None
         with ds:
             yield ds
 
@@ -72,19 +93,23 @@ def read(path: Path) -> tuple[np.ndarray, dict]:
             band = ds.read(1, masked=True)
         except RasterioError as err:
             raise ValueError(f"{path}: truncated or corrupt ({_reason(err)})") from None
-    values, mask = _heights(band, meta["nodata"])
+    values, mask = _heights(band, meta["nodata"], meta["scale"], meta["offset"])
     meta["nodata_count"] = int(mask.sum())
     return values, meta
 
 
-def _heights(band, nodata) -> tuple[np.ndarray, np.ndarray]:
-    """float32 (float64 if stored so) heights with NaN for nodata, and the mask."""
+def _heights(band, nodata, scale: float = 1.0, offset: float = 0.0):
+    """float32 (float64 if stored so) heights with NaN for nodata, and the mask. The
+    band's scale and offset (GDAL's, as for int16 DEMs in centimetres) are applied:
+    heights are scale * stored + offset."""
     dtype = np.float64 if band.dtype == np.float64 else np.float32
     values = band.data.astype(dtype)
     mask = np.ma.getmaskarray(band) | np.isnan(values)
     if nodata is not None and not math.isnan(nodata):
         # Odd values such as -3.4028230607e38 round on the way to float32: catch both.
         mask |= values == dtype(nodata)
+    if scale != 1.0 or offset != 0.0:
+        values = (band.data.astype(np.float64) * scale + offset).astype(dtype)
     values[mask] = np.nan
     return values, mask
 
@@ -106,6 +131,7 @@ class WindowReader:
 
     def __init__(self, path, meta: dict):
         self.path, self.nodata = str(path), meta["nodata"]
+        self.scale, self.offset = meta["scale"], meta["offset"]
         self.shape, self.dtype, self.ndim = tuple(meta["shape"]), meta["dtype"], 2
 
     def __getitem__(self, key):
@@ -121,7 +147,8 @@ class WindowReader:
             warnings.simplefilter("ignore", NotGeoreferencedWarning)
             with rasterio.open(self.path) as ds:
                 band = ds.read(1, window=window, masked=True)
-        return _heights(band, self.nodata)[0].astype(self.dtype, copy=False)
+        values = _heights(band, self.nodata, self.scale, self.offset)[0]
+        return values.astype(self.dtype, copy=False)
 
 
 def _describe(path: Path, ds) -> dict:
@@ -136,6 +163,9 @@ def _describe(path: Path, ds) -> dict:
     if ds.dtypes[0] not in ("uint8", "int8", "uint16", "int16", "uint32", "int32", "float32",
                             "float64"):  # fmt: skip
         raise ValueError(f"{path}: band type {ds.dtypes[0]} is not a real number type")
+    scale, offset = float(ds.scales[0]), float(ds.offsets[0])
+    if not (math.isfinite(scale) and scale != 0.0 and math.isfinite(offset)):
+        raise ValueError(f"{path}: the band's scale {scale:g} and offset {offset:g} are unusable")
     tr = ds.transform
     georeferenced = ds.crs is not None or not tr.is_identity
     if georeferenced and (tr.b != 0 or tr.d != 0):
@@ -149,6 +179,8 @@ def _describe(path: Path, ds) -> dict:
         "transform": tr if georeferenced else None,
         "nodata": ds.nodata,
         "source_dtype": ds.dtypes[0],
+        "scale": scale,  # heights = scale * stored + offset
+        "offset": offset,
     }
 
 
@@ -177,17 +209,17 @@ def _has_cog_driver() -> bool:
         return "COG" in env.drivers()
 
 
-def _creation_options(user: dict) -> tuple[str, dict]:
+def _creation_options(user: dict, block: int = _BLOCK) -> tuple[str, dict]:
     compress = _default_compression()
     if _has_cog_driver():
         driver = "COG"
-        options = {"BLOCKSIZE": _BLOCK, "COMPRESS": compress, "PREDICTOR": "YES"}
+        options = {"BLOCKSIZE": block, "COMPRESS": compress, "PREDICTOR": "YES"}
     else:
         driver = "GTiff"
         options = {
             "TILED": "YES",
-            "BLOCKXSIZE": _BLOCK,
-            "BLOCKYSIZE": _BLOCK,
+            "BLOCKXSIZE": block,
+            "BLOCKYSIZE": block,
             "COMPRESS": compress,
             "PREDICTOR": 3,
             "COPY_SRC_OVERVIEWS": "YES",
@@ -196,10 +228,10 @@ def _creation_options(user: dict) -> tuple[str, dict]:
     return driver, options
 
 
-def _overview_factors(width: int, height: int) -> list:
+def _overview_factors(width: int, height: int, block: int = _BLOCK) -> list:
     """Halvings until the overview fits one block, as GDAL's COG driver would make."""
     factors, f = [], 1
-    while math.ceil(max(width, height) / f) > _BLOCK:
+    while math.ceil(max(width, height) / f) > block:
         f *= 2
         factors.append(f)
     return factors
@@ -286,7 +318,10 @@ def check(path: Path, shape: tuple, meta: dict) -> None:
     from rasterio.errors import NotGeoreferencedWarning
     from rasterio.io import MemoryFile
 
-    band_count(shape, meta.get("quantity"))
+    count = band_count(shape, meta.get("quantity"))
+    if count > MAX_BANDS:
+        raise ValueError(f"{path}: a GeoTIFF holds at most {MAX_BANDS} bands, not {count} "
+                         "(write .npy or .zarr)")  # fmt: skip
     if 0 in shape:
         raise ValueError(f"{path}: cannot write an empty raster of shape {shape}")
     user = meta.get("creation_options") or {}
@@ -321,6 +356,7 @@ def write(path: Path, array: np.ndarray, meta: dict) -> None:
     quantity = meta.get("quantity")
     bands = as_bands(array, quantity).astype(np.float32, copy=False)
     count, height, width = bands.shape
+    block = _block(width, height, count)
     profile = dict(
         driver="GTiff",
         width=width,
@@ -329,14 +365,15 @@ def write(path: Path, array: np.ndarray, meta: dict) -> None:
         dtype="float32",
         nodata=float("nan"),
         tiled=True,
-        blockxsize=_BLOCK,
-        blockysize=_BLOCK,
+        blockxsize=block,
+        blockysize=block,
+        interleave="band",
     )
     if meta.get("crs") is not None:
         profile["crs"] = meta["crs"]
     if meta.get("transform") is not None:
         profile["transform"] = meta["transform"]
-    driver, options = _creation_options(meta.get("creation_options", {}))
+    driver, options = _creation_options(meta.get("creation_options", {}), block)
     with _env(), warnings.catch_warnings(), MemoryFile() as mem:
         warnings.simplefilter("ignore", NotGeoreferencedWarning)
         with mem.open(**profile) as src:
@@ -347,7 +384,7 @@ def write(path: Path, array: np.ndarray, meta: dict) -> None:
                     src.set_band_unit(k, _UNITS[quantity])
             if quantity:
                 src.update_tags(HFAO_QUANTITY=quantity)
-            factors = _overview_factors(width, height)
+            factors = _overview_factors(width, height, block)
             if factors:
                 src.build_overviews(factors, Resampling.average)
         with mem.open() as src:
@@ -412,8 +449,10 @@ class ChunkWriter:
         band_first = len(self.shape) == 3 and self.quantity != "bent_normals"
         height, width = self.shape[1:] if band_first else self.shape[:2]
         compress = _default_compression()
-        options = {"TILED": "YES", "BLOCKXSIZE": _BLOCK, "BLOCKYSIZE": _BLOCK, "PREDICTOR": 3,
-                   "COMPRESS": compress, "BIGTIFF": "IF_SAFER"}  # fmt: skip
+        self.block = _block(width, height, count)
+        options = {"TILED": "YES", "BLOCKXSIZE": self.block, "BLOCKYSIZE": self.block,
+                   "PREDICTOR": 3, "COMPRESS": compress, "BIGTIFF": "IF_SAFER",
+                   "INTERLEAVE": "BAND"}  # fmt: skip
         options.update(_gtiff_options(meta.get("creation_options", {}), compress))
         profile = dict(driver="GTiff", width=width, height=height, count=count, dtype="float32",
                        nodata=float("nan"), **options)  # fmt: skip
@@ -468,7 +507,7 @@ class ChunkWriter:
 
         with self.lock, _failed_writes(self.ds.name):  # no write into a closing dataset
             try:
-                factors = _overview_factors(self.ds.width, self.ds.height)
+                factors = _overview_factors(self.ds.width, self.ds.height, self.block)
                 if overviews and factors:
                     self.ds.build_overviews(factors, Resampling.average)
             finally:

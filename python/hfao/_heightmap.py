@@ -88,7 +88,8 @@ def _read_raw(path: Path, widths: tuple) -> tuple[np.ndarray, dict]:
     )
 
 
-def _quantise(array: np.ndarray, value_range, bits: int, path: Path) -> np.ndarray:
+def _quantise(array: np.ndarray, value_range, bits: int, path: Path,
+              quantity: str | None = None) -> np.ndarray:  # fmt: skip
     if value_range is None:
         raise ValueError(
             f"{path}: a {bits}-bit file needs a fixed value range to map onto 0..{2**bits - 1}"
@@ -96,10 +97,19 @@ def _quantise(array: np.ndarray, value_range, bits: int, path: Path) -> np.ndarr
         )
     low, high = (float(v) for v in value_range)
     top = 2**bits - 1
+    dtype = np.uint16 if bits == 16 else np.uint8
+    values = np.asarray(array, np.float64)
+    if quantity == "bent_normals" and (low, high) == (-1.0, 1.0):
+        # The normal-map convention: code = 128 + 127 v (8-bit), so that 0 is 128
+        # exactly, not a tie between 127 and 128 that rounding noise would decide.
+        half = top // 2
+        with np.errstate(invalid="ignore"):
+            v = np.clip(values, -1.0, 1.0)
+        return np.rint(np.nan_to_num(v * half, nan=-half - 1) + half + 1).astype(dtype)
     with np.errstate(invalid="ignore"):
-        t = np.clip((np.asarray(array, np.float64) - low) / (high - low), 0.0, 1.0)
+        t = np.clip((values - low) / (high - low), 0.0, 1.0)
     # NaN (nodata) has no integer code: it becomes 0.
-    return np.rint(np.nan_to_num(t, nan=0.0) * top).astype(np.uint16 if bits == 16 else np.uint8)
+    return np.rint(np.nan_to_num(t, nan=0.0) * top).astype(dtype)
 
 
 def _png_bits(path: Path, meta: dict) -> int:
@@ -128,10 +138,12 @@ def check_png(path: Path, shape: tuple, meta: dict) -> None:
         if bits != 8:
             raise ValueError(
                 f"{path}: bent normals go into an 8-bit RGB PNG (drop the creation option "
-                f"NBITS={bits}, or write .tif or .npy for full precision)"
+                f"NBITS={bits}, or write .tif, .npy or .zarr for full precision)"
             )
     elif count != 1:
-        raise ValueError(f"{path}: a PNG holds one band, this has {count}; write .tif or .npy")
+        raise ValueError(
+            f"{path}: a PNG holds one band, this has {count}; write .tif, .npy or .zarr"
+        )
     if 0 in shape:
         raise ValueError(f"{path}: cannot write an empty image of shape {shape}")
 
@@ -141,7 +153,7 @@ def write_png(path: Path, array: np.ndarray, meta: dict) -> None:
 
     quantity = meta.get("quantity")
     bits = _png_bits(path, meta)
-    codes = _quantise(as_bands(array, quantity), meta.get("value_range"), bits, path)
+    codes = _quantise(as_bands(array, quantity), meta.get("value_range"), bits, path, quantity)
     # Bent normals as an RGB normal map (east, north, up); else one gray band.
     image = Image.fromarray(np.moveaxis(codes, 0, -1) if len(codes) == 3 else codes[0])
     image.save(path, format="PNG")

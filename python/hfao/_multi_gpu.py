@@ -56,7 +56,8 @@ def device_list(devices) -> tuple:
         if not isinstance(d, (int, np.integer)) or isinstance(d, bool):
             raise TypeError(f"devices: {d!r} is not a device index")
         if not 0 <= d < count:
-            raise ValueError(f"devices: GPU {d} does not exist ({count} usable: 0..{count - 1})")
+            usable = f"usable: 0..{count - 1}" if count else "no usable CUDA GPU here"
+            raise ValueError(f"devices: GPU {d} does not exist ({usable})")
     return tuple(int(d) for d in chosen)
 
 

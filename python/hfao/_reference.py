@@ -37,17 +37,27 @@ def quantities(
     dx: float,
     dy: float,
     wanted: set,
+    weights: np.ndarray | None = None,
 ) -> dict:
-    """Quantities from horizon angles g (D, H, W) at `azimuths` (rad), uniform weights."""
+    """Quantities from horizon angles g (D, H, W) at `azimuths` (rad), each direction
+    weighted by its share of the azimuth integral (`weights`, default uniform; the
+    sun's strips of a shadow sweep weigh 0 here)."""
     east = np.sin(azimuths)[:, None, None]
     north = np.cos(azimuths)[:, None, None]
+    if weights is None:
+        weights = np.full(len(azimuths), 1.0 / len(azimuths))
+    w = np.asarray(weights, np.float64)[:, None, None]
+
+    def mean(v):  # over the directions
+        return np.sum(w * v, axis=0)
+
     out = {}
     if "horizon" in wanted:
         out["horizon"] = g
     if "svf" in wanted:
-        out["svf"] = 1.0 - np.mean(np.sin(np.maximum(g, 0.0)), axis=0)
+        out["svf"] = 1.0 - mean(np.sin(np.maximum(g, 0.0)))
     if "openness" in wanted:
-        out["openness"] = np.mean(np.pi / 2 - g, axis=0)
+        out["openness"] = mean(np.pi / 2 - g)
     if wanted & {"ao", "bent_normals"}:
         gx, gy = gradient(z, dx, dy)
         tangent = gx * east + gy * north
@@ -55,13 +65,12 @@ def quantities(
         nz = 1.0 / np.sqrt(1.0 + gx**2 + gy**2)
         nhu = -tangent * nz
         if "ao" in wanted:
-            terms = nhu * (np.pi / 2 - a - np.sin(2 * a) / 2) + nz * np.cos(a) ** 2
-            out["ao"] = np.mean(terms, axis=0)
+            out["ao"] = mean(nhu * (np.pi / 2 - a - np.sin(2 * a) / 2) + nz * np.cos(a) ** 2)
         if "bent_normals" in wanted:
             sa, ca = np.sin(a), np.cos(a)
             horiz = nhu * (2 / 3 - sa + sa**3 / 3) + nz * ca**3 / 3
             up = nhu * ca**3 / 3 + nz * (1 - sa**3) / 3
-            v = np.stack([np.mean(east * horiz, 0), np.mean(north * horiz, 0), np.mean(up, 0)], -1)
+            v = np.stack([mean(east * horiz), mean(north * horiz), mean(up)], -1)
             out["bent_normals"] = v / np.linalg.norm(v, axis=-1, keepdims=True)
     return out
 

@@ -37,20 +37,55 @@ def height_field(z, z_scale: float):
         if arr.dtype.kind == "f" and bool(xp.isinf(arr).any()):
             raise ValueError("height field contains infinite values (use NaN for nodata)")
         raise ValueError("height field values overflow float32 (undeclared nodata value?)")
-    finite = xp.isfinite(out)
-    if not bool(finite.any()):
+    if bool(xp.isnan(out).all()):
         raise ValueError("height field has no valid cells (all NaN)")
-    if float(xp.abs(out[finite]).max()) > 1e30:
+    low, high = float(xp.nanmin(out)), float(xp.nanmax(out))
+    if max(-low, high) > 1e30:
         raise ValueError("height field values are implausibly large, > 1e30 (undeclared nodata?)")
     return out
 
 
-def positive_number(value, name: str) -> float:
+#: The steepest slope (rise over run) a field may hold: a float32 horizon resolves
+#: no finer angle next to the vertical (pi/2 - atan(1e12) = 1e-12 rad), and squares
+#: of steeper slopes in the sums would overflow float32.
+MAX_SLOPE = 1e12
+
+
+def steepness(field, dx: float, dy: float) -> None:
+    """Raise if the relief of `field` (map units) over its smallest cell could make
+    slopes steeper than MAX_SLOPE: a z_scale or cell size off by many orders of
+    magnitude, which float32 would turn into silently wrong results."""
+    xp = np if isinstance(field, np.ndarray) else __import__("cupy")
+    if bool(xp.isnan(field).all()):
+        return
+    relief = float(xp.nanmax(field)) - float(xp.nanmin(field))
+    if relief / min(dx, dy) > MAX_SLOPE:
+        raise ValueError(
+            f"heights span {relief:.3g} map units over cells of {min(dx, dy):.3g}: slopes up to "
+            f"{relief / min(dx, dy):.3g} are beyond float32 (at most {MAX_SLOPE:.0e}); "
+            "check z_scale and cell_size"
+        )
+
+
+def positive_number(value, name: str, unlimited: bool = False) -> float:
+    """A positive finite float; with `unlimited`, inf too (said so in the message)."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name} must be a number, got {value!r}")
     value = float(value)
+    if unlimited and value == np.inf:
+        return value
     if not np.isfinite(value) or value <= 0:
-        raise ValueError(f"{name} must be positive and finite, got {value!r}")
+        what = "positive (inf or None: no limit)" if unlimited else "positive and finite"
+        raise ValueError(f"{name} must be {what}, got {value!r}")
+    return value
+
+
+def finite_number(value, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a number, got {value!r}")
+    value = float(value)
+    if not np.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {value!r}")
     return value
 
 
@@ -105,5 +140,11 @@ def outputs(out, names: tuple, shapes: dict, xp) -> dict:
             )
         if not array.flags.c_contiguous:
             raise ValueError(f"out[{name!r}]: must be C-contiguous")
+        if not getattr(array.flags, "writeable", True):
+            raise ValueError(f"out[{name!r}]: is read-only")
+        for other, taken in checked.items():
+            if xp.may_share_memory(array, taken):
+                raise ValueError(f"out[{name!r}] and out[{other!r}]: share memory; "
+                                 "each quantity needs an array of its own")  # fmt: skip
         checked[name] = array
     return checked

@@ -121,6 +121,15 @@ def heights(da):
             z = z.map_blocks(_nodata_to_nan, nodata, dtype=np.float32)
         else:
             z = _nodata_to_nan(z, nodata)
+    # Packed values (CF scale_factor / add_offset still in attrs, as rioxarray leaves
+    # them without mask_and_scale): the heights are scale * stored + offset.
+    scale = float(da.attrs.get("scale_factor", 1.0))
+    offset = float(da.attrs.get("add_offset", 0.0))
+    if scale != 1.0 or offset != 0.0:
+        if not (math.isfinite(scale) and scale != 0.0 and math.isfinite(offset)):
+            raise ValueError(f"scale_factor {scale:g} and add_offset {offset:g} are unusable")
+        z = z.astype(np.float64) * scale + offset
+        z = z.astype(np.float32)
     return z
 
 
@@ -320,6 +329,8 @@ def save(array, path, *, like=None, quantity=None, overwrite=False, creation_opt
         values = np.asarray(array.values)
     else:
         values = np.asarray(array)
+    if quantity is not None:
+        quantity = str(quantity).replace("-", "_")  # as compute takes them
     if quantity is not None and quantity not in QUANTITIES:
         raise ValueError(f"unknown quantity {quantity!r}; choose from {', '.join(QUANTITIES)}")
     if quantity is None and values.ndim == 3 and values.shape[2] == 3 and values.shape[0] != 3:

@@ -233,3 +233,27 @@ class _Target:
         else:
             with self.lock:
                 self.array[key] = block
+
+
+def settle(timeout: float = 30.0) -> None:
+    """Wait for the writes Zarr has started on its own event loop (a failed write
+    leaves others in flight, which would recreate a removed store's directories and
+    be destroyed pending at exit). Best effort: only where this Zarr has that loop."""
+    import asyncio
+
+    try:
+        from zarr.core.sync import _get_loop
+
+        loop = _get_loop()
+    except Exception:  # another Zarr version, or no loop started: nothing to wait for
+        return
+
+    async def drain():
+        others = [t for t in asyncio.all_tasks() if t is not asyncio.current_task()]
+        if others:
+            await asyncio.wait(others, timeout=timeout)
+
+    try:
+        asyncio.run_coroutine_threadsafe(drain(), loop).result(timeout + 5.0)
+    except Exception:
+        pass

@@ -181,6 +181,7 @@ def compute(
     if near_distance is not None or coarsening is not None:
         raise ValueError("near_distance and coarsening apply only to Dask arrays")
     field = _validate.height_field(z, plan.z_scale)
+    _validate.steepness(field, plan.dx, plan.dy)
     shape, xp = field.shape, _backends.array_module(field)
     radius, pad = _boundary.reach(shape, plan.boundary, plan.max_distance, plan.dx, plan.dy)
     plan = replace(plan, max_distance=radius)
@@ -266,7 +267,7 @@ def _plan(quantities, cell_size, directions, z_scale, backend, threads, near_fie
     if "shadow" in names:
         if sun_azimuth is None or sun_elevation is None:
             raise ValueError("shadow needs sun_azimuth and sun_elevation (radians)")
-        az = _validate.angle(sun_azimuth, "sun_azimuth", -4 * np.pi, 4 * np.pi) % (2 * np.pi)
+        az = _validate.finite_number(sun_azimuth, "sun_azimuth") % (2 * np.pi)
         el = _validate.angle(sun_elevation, "sun_elevation", -np.pi / 2, np.pi / 2)
         sun = (az, el, _validate.angle(sun_radius, "sun_radius", 0.0, np.pi / 4))
     return Plan(
@@ -279,7 +280,9 @@ def _plan(quantities, cell_size, directions, z_scale, backend, threads, near_fie
         threads=0 if threads is None else _validate.count(threads, "threads"),
         near_field=_validate.count(near_field, "near_field", minimum=0, maximum=MAX_NEAR_FIELD),
         max_distance=(
-            math.inf if unlimited else _validate.positive_number(max_distance, "max_distance")
+            math.inf
+            if unlimited
+            else _validate.positive_number(max_distance, "max_distance", unlimited=True)
         ),
         boundary=_boundary.name(boundary),
         sun=sun,
@@ -387,7 +390,13 @@ def sun_shadow(z, azimuth: float, elevation: float, sun_radius: float = 0.0, **k
     """Visible fraction (0..1) of the sun disk at (azimuth, elevation), radians.
 
     With ``sun_radius=0`` a hard shadow mask: 1 where the sun is above the horizon
-    in its azimuth, else 0. Keywords as for `compute` (``directions`` is unused).
+    in its azimuth, else 0. Any finite azimuth is taken modulo 2 pi (so an animated
+    sun may turn freely). Keywords as for `compute` (``directions`` is unused).
+
+    Outside the grid nothing blocks, so with the sun at or below the horizon the
+    cells whose horizon in its azimuth lies beyond the field's edge (a strip along
+    the sun-facing border of a flat field, say) still see it: the field is taken as
+    an island. Pass ``boundary="reflect"`` or ``"wrap"`` for terrain that goes on.
     """
     return compute(
         z,

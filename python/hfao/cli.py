@@ -26,11 +26,13 @@ BACKEND_CHOICES = ("auto", "cpu", "reference", "cuda")
 
 #: Tile side of a streamed run when the input would not fit in memory.
 DEFAULT_CHUNKS = 2048
+MIN_CHUNKS = 256  # the smallest tile side chosen automatically
 #: Share of the available memory an in-memory run may take before it streams.
 MEMORY_SHARE = 0.5
 
 _EXIT_USAGE = 2  # bad options or input: the user can fix it
-_EXIT_FAILURE = 1  # the run itself failed (out of memory, cannot write, interrupted)
+_EXIT_FAILURE = 1  # the run itself failed (out of memory, cannot write)
+_EXIT_INTERRUPTED = 130  # Ctrl-C, as shells report a process SIGINT ended (128 + 2)
 
 
 def _one_line(message: str) -> str:
@@ -77,7 +79,7 @@ class _Group(click.Group):
             rv = err.exit_code
         except click.Abort:
             click.echo("hfao: interrupted", err=True)
-            rv = _EXIT_FAILURE
+            rv = _EXIT_INTERRUPTED
         if not standalone_mode:
             return rv
         sys.exit(rv if isinstance(rv, int) else 0)
@@ -151,7 +153,8 @@ def cli():
     """Horizon-based lighting of height fields: sky-view factor, ambient occlusion,
     openness, bent normals, horizon angles and sun shadows.
 
-    Exit status: 0 success, 1 the run failed, 2 bad options or input.
+    Exit status: 0 success, 1 the run failed, 2 bad options or input, 130
+    interrupted (Ctrl-C).
     """
 
 
@@ -278,20 +281,46 @@ def _input_path(input_path, input_option) -> Path:
     return input_path if input_path is not None else input_option
 
 
+#: Values DEMs use for voids, often without declaring them (SRTM's -32768...).
+COMMON_NODATA = (-32768.0, -32767.0, -9999.0, -99999.0, -3.4028234663852886e38)
+
+
 def _read(source: Path, nodata=None, variable=None):
     try:
         z, meta = io.read_height_field(source, variable=variable)
     except (OSError, ValueError, ImportError) as err:
         _fail(_os_message(err) if isinstance(err, OSError) else str(err))
+    if nodata is None and meta.get("nodata") is None:
+        _warn_undeclared_nodata(source, z)
     return _with_nodata(z, meta, nodata)
+
+
+def _warn_undeclared_nodata(source, z) -> None:
+    """Say so where cells hold a common void value that the file does not declare:
+    taken as heights, they are deep pits that shade everything around them."""
+    if z.dtype.kind not in "iuf" or (z.dtype.kind == "f" and bool(_np.isnan(z).all())):
+        return
+    low = float(_np.nanmin(z)) if z.dtype.kind == "f" else float(z.min())
+    for value in COMMON_NODATA:
+        if low == value or (z.dtype.kind == "f" and low == float(z.dtype.type(value))):
+            count = int((z == z.dtype.type(low)).sum())
+            click.echo(
+                f"hfao: warning: {source}: {count} cells are {low:g}, a common nodata value "
+                f"the file does not declare; if they are voids, pass --nodata {low:g}",
+                err=True,
+            )
+            return
 
 
 def _with_nodata(z, meta: dict, nodata):
     """Cells equal to `nodata` (--nodata) become NaN, as a declared value's do."""
     if nodata is None:
         return z, meta
-    if z.dtype.kind in "iu" and not float(nodata).is_integer():
-        _fail(f"--nodata {nodata!r} cannot occur in {z.dtype} cells")
+    if z.dtype.kind in "iu":
+        info = _np.iinfo(z.dtype)
+        if not (float(nodata).is_integer() and info.min <= nodata <= info.max):
+            _fail(f"--nodata {nodata!r} cannot occur in {z.dtype} cells "
+                  f"({info.min}..{info.max})")  # fmt: skip
     hit = z == nodata
     if z.dtype.kind == "f":  # an odd value may be stored rounded to the file's precision
         hit = hit | (z == z.dtype.type(nodata))
@@ -428,7 +457,8 @@ _input_option = click.option(
     "--input",
     "input_option",
     type=click.Path(path_type=Path),
-    help="Height field to read, instead of INPUT: GeoTIFF (.tif), 8/16-bit grayscale "
+    help="Height field to read, instead of INPUT: GeoTIFF (.tif) or another GDAL raster "
+    "with one band (.vrt, .asc, .img, .bil, .hgt, .sdat, ...), 8/16-bit grayscale "
     ".png, raw 16-bit .r16/.raw, .npy"
     + (", .exr" if ".exr" in io.READERS else "")
     + ", a Zarr store (.zarr: a 2-D array or an xarray Dataset's variable).",
@@ -535,7 +565,20 @@ def _stream_chunks(source, variable, names, directions, chunks, workers, schedul
         _memory_bytes(shape, names, directions) > MEMORY_SHARE * _available_memory()
     )
     if workers is not None or scheduler is not None or too_big:
-        return DEFAULT_CHUNKS
+        # Tiles small enough that one per CPU fits (many horizon bands need small ones).
+        import dask.system
+
+        budget = MEMORY_SHARE * _available_memory() / max(1, dask.system.CPU_COUNT)
+        side = DEFAULT_CHUNKS
+        while side > MIN_CHUNKS and _memory_bytes((side, side), names, directions) > budget:
+            side //= 2
+        need = _memory_bytes((side, side), names, directions)
+        if need > MEMORY_SHARE * _available_memory():
+            _fail(f"{source}: a {side} x {side} tile of {', '.join(names)} at {directions} "
+                  f"directions needs about {need / 2**30:.1f} GiB, more than half the memory "
+                  f"available ({_available_memory() / 2**30:.1f} GiB); use fewer directions",
+                  _EXIT_FAILURE)  # fmt: skip
+        return side
     return None
 
 
@@ -701,6 +744,9 @@ def _write_streamed(source, out, outputs, write_metas, overwrite, quiet, threads
         _fail(f"{err.filename or err}: already exists (use --overwrite to replace it)")
     except (ValueError, TypeError) as err:
         _fail(f"{source}: {err}")
+    except MemoryError:
+        _fail(f"{source}: out of memory for a tile (try smaller --chunks, fewer --workers "
+              "or fewer directions)", _EXIT_FAILURE)  # fmt: skip
     except OSError as err:
         _fail(f"cannot write the outputs: {_os_message(err)}", _EXIT_FAILURE)
     finally:
@@ -887,8 +933,13 @@ def compute(
         raise click.BadParameter(
             f"{sun_azimuth_deg!r} is not finite", param_hint="'--sun-azimuth-deg'"
         )
-    # A store's variable is checked first (a lazy open): the input's error is the
-    # one to report, even where an output exists too.
+    if workers is not None and scheduler is not None:
+        raise click.UsageError("--workers starts a local cluster and --scheduler joins one: "
+                               "give one of them")  # fmt: skip
+    # The input's errors come first, even where an output exists too; a store's
+    # variable is checked with a lazy open.
+    if not os.path.lexists(source):
+        _fail(f"{source}: no such file")
     if variable is not None and io.is_store(source):
         _read_chunked(source, 4096, None, variable)
     # Check the outputs before the (possibly long) computation, not after it.
@@ -910,6 +961,8 @@ def compute(
             _fail(f"{path}: is a directory")
         if not path.parent.is_dir():
             _fail(f"{path.parent}: not an existing directory")
+        if not os.access(path.parent, os.W_OK | os.X_OK):
+            _fail(f"{path.parent}: no permission to write there")
     resolved = _backend_name(backend)
     if (near_distance is not None or coarsening is not None) and max_distance is not None:
         raise click.UsageError("--near-distance and --coarsening apply only without --max-distance")
@@ -932,6 +985,8 @@ def compute(
     else:
         z, meta = _read_chunked(source, chunk, nodata, variable)
     read_done = time.perf_counter()
+    if not quiet:
+        _warn_if_codes(source, meta, cell_size, z_scale)
     grid = _grid_of(source, z, meta, cell_size)
     like = {"crs": meta.get("crs"), "transform": meta.get("transform")}
     write_metas = {}
@@ -1109,6 +1164,8 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, va
                     "nodata": meta.get("nodata"),
                     "nodata_given": meta.get("nodata_given"),
                     "nodata_cells": nan_cells,
+                    "scale": meta.get("scale", 1.0),
+                    "offset": meta.get("offset", 0.0),
                     "heights": heights,
                     "memory_bytes": memory,
                     "memory_for": {"quantities": list(names), "directions": directions},
@@ -1131,8 +1188,10 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, va
     if given is not None:
         said += f", --nodata {given!r}"
     click.echo(f"nodata:    {said}, {nan_cells} cells{share} become NaN")
+    scaled = meta.get("scale", 1.0) != 1.0 or meta.get("offset", 0.0) != 0.0
     if heights:
-        click.echo(f"heights:   {heights[0]:.6g} .. {heights[1]:.6g}")
+        how = f" (stored x {meta['scale']:.10g} + {meta['offset']:.10g})" if scaled else ""
+        click.echo(f"heights:   {heights[0]:.6g} .. {heights[1]:.6g}{how}")
     if transform is None:
         click.echo("note:      no georeference: give --cell-size and --z-scale")
     click.echo(
@@ -1241,7 +1300,11 @@ def preview_command(
             **sun,
         )  # fmt: skip
     middle = z.shape[0] // 2
-    units = "m" if geographic or (crs is not None and crs.linear_units == "metre") else ""
+    units = ""  # a bare number where the map units are unknown
+    if geographic or (crs is not None and crs.linear_units == "metre"):
+        units = "m"
+    elif crs is not None and crs.linear_units not in (None, "", "unknown"):
+        units = {"US survey foot": "US ft", "foot": "ft"}.get(crs.linear_units, crs.linear_units)
     rgb = preview.relief_figure(
         z,
         cell_size=(float(dx[middle]), float(dy[middle])),
@@ -1274,14 +1337,28 @@ class _Size(click.ParamType):
     def convert(self, value, param, ctx):
         if isinstance(value, tuple):
             return value
+        from .viewer._render import checked_size
+
         parts = str(value).lower().split("x")
         try:
             w, h = (int(p) for p in parts)
         except ValueError:
             self.fail(f"{value!r} is not WIDTHxHEIGHT, e.g. 1280x720", param, ctx)
-        if not (16 <= w <= 16384 and 16 <= h <= 16384):
-            self.fail(f"{value!r}: width and height must be 16..16384 pixels", param, ctx)
-        return w, h
+        try:
+            return checked_size((w, h))
+        except ValueError as err:
+            self.fail(str(err), param, ctx)
+
+
+def _warn_if_codes(source, meta: dict, cell_size, z_scale: float) -> None:
+    """Heightmap images hold integer codes: said once, since lighting them on 1-unit
+    cells is the classic mistake (a 16-bit map's relief 65535 cells high)."""
+    if meta.get("format") in ("png", "raw") and cell_size is None and z_scale == 1.0:
+        click.echo(
+            f"hfao: {source}: heights are the image's integer codes on 1-unit cells; "
+            "give --z-scale and --cell-size for the terrain's true proportions",
+            err=True,
+        )
 
 
 def _view_field(input_path, cell_size, max_size: int, nodata=None, variable=None, z_scale=1.0):
@@ -1293,12 +1370,7 @@ def _view_field(input_path, cell_size, max_size: int, nodata=None, variable=None
         z, meta = io.load_demo()
         return z, meta["cell_size"], "demo terrain"
     z, meta = _read(input_path, nodata, variable)
-    if meta.get("format") in ("png", "raw") and cell_size is None and z_scale == 1.0:
-        click.echo(
-            f"hfao: {input_path}: heights are the image's integer codes on 1-unit cells; "
-            "give --z-scale and --cell-size for the terrain's true proportions",
-            err=True,
-        )
+    _warn_if_codes(input_path, meta, cell_size, z_scale)
     _, _, _, dx, dy = _grid_of(input_path, z, meta, cell_size)
     cell = (float(dx.mean()), float(dy.mean()))
     factor = -(-max(z.shape) // max_size)
@@ -1340,9 +1412,10 @@ def _write_view_outputs(viewer, screenshot, stats_path, overwrite) -> None:
 @_input_argument
 @click.option(
     "--quantity",
-    type=click.Choice(("ao", "svf", "openness", "shadow", "bent_normals")),
+    type=click.Choice(("ao", "svf", "openness", "shadow", "bent-normals", "bent_normals")),
     default="ao",
     show_default=True,
+    callback=lambda _ctx, _param, value: value.replace("-", "_"),
     help="The sky light shown (keys 1-5 switch).",
 )
 @click.option("--directions", type=click.IntRange(4, 256), default=64, show_default=True,

@@ -67,8 +67,8 @@ def _read_npy(path: Path) -> tuple[np.ndarray, dict]:
 
 
 def _write_npy(path: Path, array: np.ndarray, meta: dict) -> None:
-    with open(path, "wb") as file:
-        np.save(file, array, allow_pickle=False)
+    with open(path, "wb") as file:  # float32, as every other output
+        np.save(file, np.asarray(array, np.float32), allow_pickle=False)
 
 
 def _check_npy(path: Path, shape: tuple, meta: dict) -> None:
@@ -92,8 +92,7 @@ class Writer(NamedTuple):
 #: Height-field readers by lower-case extension: ``reader(path) -> (array, meta)``.
 READERS: dict[str, Callable[[Path], tuple[np.ndarray, dict]]] = {
     ".npy": _read_npy,
-    ".tif": _geotiff.read,
-    ".tiff": _geotiff.read,
+    **{ext: _geotiff.read for ext in _geotiff.GDAL_EXTENSIONS},
     ".png": _heightmap.read_png,
     ".r16": _heightmap.read_raw16,
     ".raw": _heightmap.read_raw,
@@ -141,7 +140,8 @@ def read_height_field(path, *, variable: str | None = None) -> tuple[np.ndarray,
     Parameters
     ----------
     path : str or os.PathLike
-        A file whose extension is in `READERS`: GeoTIFF (``.tif``), 8/16-bit
+        A file whose extension is in `READERS`: GeoTIFF (``.tif``) or another
+        GDAL raster with one band (``.vrt``, ``.asc``, ``.img``, ...), 8/16-bit
         grayscale PNG, raw little-endian 16-bit (``.r16``, ``.raw``), ``.npy``,
         ``.exr`` where OpenEXR is installed, or a Zarr store (``.zarr``, with the
         ``zarr`` extra): a 2-D array, or an xarray Dataset's variable with x/y
@@ -261,8 +261,16 @@ def _install(items: list) -> None:
             Path(f"{item.path}.aux.xml").unlink(missing_ok=True)
 
 
+class _AlreadyExists(FileExistsError):
+    """FileExistsError whose text is its message (an OSError's str() with a filename
+    but no errno would read "[Errno None] None: ...")."""
+
+    def __str__(self) -> str:
+        return self.args[0]
+
+
 def _exists(path) -> FileExistsError:
-    err = FileExistsError(f"{path}: already exists (pass overwrite to replace it)")
+    err = _AlreadyExists(f"{path}: already exists (pass overwrite to replace it)")
     err.filename = str(path)
     return err
 
@@ -317,7 +325,8 @@ def _finish(item: _Replacement) -> None:
 def _remove_tree(path: Path) -> None:
     # A store's chunks are written on Zarr's own event loop, and after a failure is
     # raised here the writes already started still land (recreating directories):
-    # remove until the directory stays gone.
+    # let them finish, then remove until the directory stays gone.
+    _zarr.settle()
     for _ in range(40):
         shutil.rmtree(path, ignore_errors=True)
         time.sleep(0.05)
@@ -580,7 +589,7 @@ def load_demo() -> tuple[np.ndarray, dict]:
 
 
 #: Formats read a window at a time by `open_chunked`; the rest are read whole.
-WINDOWED_READERS = (".tif", ".tiff", ".npy", ".zarr")
+WINDOWED_READERS = (*_geotiff.GDAL_EXTENSIONS, ".npy", ".zarr")
 #: Formats `chunk_writer` writes a chunk at a time (stores: `store_writer`).
 CHUNK_WRITERS = (".tif", ".tiff", ".npy")
 
@@ -593,7 +602,7 @@ def raster_shape(path, *, variable: str | None = None) -> tuple | None:
         if is_store(path):
             shape = open_chunked(path, _zarr.CHUNK, variable=variable)[0].shape
             return tuple(shape)
-        if path.suffix.lower() in (".tif", ".tiff"):
+        if path.suffix.lower() in _geotiff.GDAL_EXTENSIONS:
             return tuple(_geotiff.describe(path)["shape"])
         if path.suffix.lower() == ".npy":
             shape = np.load(path, mmap_mode="r", allow_pickle=False).shape
@@ -619,7 +628,7 @@ def open_chunked(path, chunks: int, *, variable: str | None = None):
     if is_store(path):
         reader = _checked_reader(path, variable)
         return _checked(path, *reader(path, variable, chunks))
-    if ext in (".tif", ".tiff"):
+    if ext in _geotiff.GDAL_EXTENSIONS:
         _lookup(READERS, path, "read")
         if not path.exists():
             raise FileNotFoundError(f"{path}: no such file")

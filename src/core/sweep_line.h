@@ -245,11 +245,13 @@ HFAO_HD typename L::F near_field_slope(const float* z, const SweepFrame& f, Inde
 
 // The height to query a line's hull with, for texels lying `offset` minor texels
 // off that line (signed: + when the line is above): the texel moved onto the line
-// along the slope between it and its neighbour on the line's side. A parallel line
-// then sees what the texel's own ray sees wherever the terrain between them is
-// planar: exactly on planes, and at a crease through the texel (a valley floor, a
-// ridge crest) it errs low, by an amount that shrinks with distance, instead of
-// high at the near field's edge as the central slope would.
+// along the slope between it and its neighbour on the line's side, limited to the
+// magnitude of the slope on the other side. A parallel line then sees what the
+// texel's own ray sees wherever the terrain between them is planar: exactly on
+// planes; at a symmetric crease through the texel (a valley floor, a ridge crest)
+// too, where the central slope would err high; and at a step (the rim of a roof,
+// a terrace or a cliff) the texel keeps its own level instead of taking the
+// step's, which would raise the horizon of a rim cell over the flat top behind it.
 template <class L>
 HFAO_HD typename L::F query_height(const float* z, const SweepFrame& f, Index a, Index b0,
                                    typename L::F zt, typename L::M texels, float offset) {
@@ -264,8 +266,14 @@ HFAO_HD typename L::F query_height(const float* z, const SweepFrame& f, Index a,
     const F prev = L::load(centre - side * f.stride_minor, f.stride_minor, away, 0.0f);
     toward = L::mask_and(toward, L::is_valid(next));
     away = L::mask_and(away, L::is_valid(prev));
-    // Beside the edge or a NaN, the slope on the other side stands in.
-    const F rise = L::select(toward, next - zt, L::select(away, zt - prev, L::splat(0.0f)));
+    const F rise_toward = next - zt, rise_away = zt - prev;
+    // Both sides: the line's side, no steeper than the other. Beside the edge or a
+    // NaN, the slope on the other side stands in.
+    const F limit = L::abs(rise_away);
+    const F limited =
+        L::select(L::abs(rise_toward) > limit, L::copysign(limit, rise_toward), rise_toward);
+    const F rise = L::select(toward, L::select(away, limited, rise_toward),
+                             L::select(away, rise_away, L::splat(0.0f)));
     return zt + L::splat(offset * static_cast<float>(side)) * rise;
 }
 

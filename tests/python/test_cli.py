@@ -190,7 +190,7 @@ def test_a_write_that_fails_midway_is_exit_1_and_leaves_nothing(run, tmp_path, m
     assert _leftovers(tmp_path) == []
 
 
-def test_an_interrupted_run_says_so_exits_1_and_writes_nothing(run, tmp_path, monkeypatch):
+def test_an_interrupted_run_says_so_exits_130_and_writes_nothing(run, tmp_path, monkeypatch):
     np.save(tmp_path / "z.npy", np.zeros((8, 8), np.float32))
 
     def interrupted(*args, **kwargs):
@@ -198,6 +198,6 @@ def test_an_interrupted_run_says_so_exits_1_and_writes_nothing(run, tmp_path, mo
 
     monkeypatch.setattr(hfao.api, "compute", interrupted)  # what the CLI calls
     result = run("compute", "z.npy", "-o", "svf.npy")
-    assert result.exit_code == 1
+    assert result.exit_code == 130
     assert result.output.strip().splitlines() == ["hfao: interrupted"], result.output
     assert sorted(p.name for p in tmp_path.iterdir()) == ["z.npy"]

@@ -153,7 +153,8 @@ def test_openness_maps_zero_to_pi(tmp_path, ext, quantity):
 def test_bent_normals_go_to_an_8_bit_rgb_normal_map(tmp_path):
     from PIL import Image
 
-    # -1..1 per component onto 0..255: "up" (0, 0, 1) is (128, 128, 255) as (R, G, B).
+    # code = 128 + 127 v per component: "up" (0, 0, 1) is (128, 128, 255) as (R, G, B),
+    # and 0 is 128 exactly (no tie for rounding noise to decide).
     bent = np.zeros((4, 5, 3), np.float32)
     bent[..., 2] = 1.0
     bent[0, 0] = (1.0, 0.0, 0.0)  # east
@@ -166,7 +167,7 @@ def test_bent_normals_go_to_an_8_bit_rgb_normal_map(tmp_path):
         rgb = np.asarray(image)
     assert rgb.shape == (4, 5, 3)
     np.testing.assert_array_equal(rgb[1:], np.broadcast_to([128, 128, 255], (3, 5, 3)))
-    assert tuple(rgb[0, 0]) == (255, 128, 128) and tuple(rgb[0, 1]) == (128, 0, 128)
+    assert tuple(rgb[0, 0]) == (255, 128, 128) and tuple(rgb[0, 1]) == (128, 1, 128)
 
 
 def test_raw_is_little_endian_row_major(tmp_path):

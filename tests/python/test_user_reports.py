@@ -39,9 +39,9 @@ def test_bent_normals_go_into_an_8_bit_rgb_png_without_options(run, tmp_path):
     with Image.open(tmp_path / "bn.png") as image:
         assert image.mode == "RGB"
         rgb = np.asarray(image)
-    # Straight up everywhere on flat ground: (0, 0, 1) -> (127.5, 127.5, 255); the
-    # east and north sums are 0 to rounding, either side of it.
-    assert np.abs(rgb.astype(int) - (127.5, 127.5, 255)).max() <= 0.5
+    # Straight up everywhere on flat ground: (0, 0, 1) -> (128, 128, 255) exactly,
+    # whatever the rounding noise of the east and north sums (either side of 0).
+    assert (rgb == (128, 128, 255)).all(), np.unique(rgb.reshape(-1, 3), axis=0)
     result = run("compute", "flat.npy", "-o", "bn16.png", "--quantity", "bent-normals",
                  "--co", "NBITS=16")  # fmt: skip
     assert result.exit_code == 2 and "NBITS=16" in result.output
@@ -315,7 +315,7 @@ def test_ctrl_c_on_a_streamed_run_stops_it_quietly_and_leaves_nothing(tmp_path, 
     finally:
         if process.poll() is None:
             os.killpg(process.pid, signal.SIGKILL)
-    assert process.returncode == 1, output_text
+    assert process.returncode == 130, output_text
     assert output_text.strip().splitlines() == ["hfao: interrupted"], output_text
     assert sorted(p.name for p in tmp_path.iterdir()) == ["z.npy"]
 
@@ -336,7 +336,7 @@ def test_a_run_with_several_outputs_writes_all_of_them_or_none(run, tmp_path, mo
     monkeypatch.setitem(io.WRITERS, ".npy", io.Writer(write_then_interrupt, writer.check))
     result = run("compute", "z.npy", "-o", "o.npy", "--quantity", "svf,ao,openness",
                  "--directions", 8, "-q")  # fmt: skip
-    assert result.exit_code == 1 and "interrupted" in result.output, result.output
+    assert result.exit_code == 130 and "interrupted" in result.output, result.output
     assert len(calls) == 2
     assert sorted(p.name for p in tmp_path.iterdir()) == ["z.npy"]
     monkeypatch.setitem(io.WRITERS, ".npy", writer)
@@ -500,3 +500,203 @@ def test_written_together_inside_another_joins_it(tmp_path):
         assert not (tmp_path / "inner.npy").exists()
         raise RuntimeError("the outer block fails")
     assert list(tmp_path.iterdir()) == []
+
+
+# -- sixth session's reports -----------------------------------------------------------
+
+
+def test_the_reference_gives_the_same_sky_with_or_without_shadow():
+    # The sun's strips are directions of the sweep with no share of the sky: the
+    # oracle averaged over them too, so any check against it with shadow was off.
+    z = np.zeros((24, 24), np.float32)
+    z[:, 12:] = np.arange(12.0)
+    sun = dict(sun_azimuth=2.0, sun_elevation=0.3, sun_radius=0.02)
+    q = ("svf", "ao", "openness", "bent_normals")
+    alone = hfao.compute(z, q, directions=8, backend="reference")
+    both = hfao.compute(z, (*q, "shadow"), directions=8, backend="reference", **sun)
+    for name in q:
+        np.testing.assert_allclose(both[name], alone[name], atol=1e-6, err_msg=name)
+
+
+def test_the_rim_of_a_flat_top_sees_the_whole_sky():
+    # A roof, terrace or cliff edge: nothing stands higher than its rim cells. The
+    # far field's line half a texel outside took the step's height for the cell's.
+    z = np.zeros((80, 80), np.float32)
+    z[30:50, 30:50] = 10.0
+    svf = hfao.sky_view_factor(z, directions=32)
+    assert svf[30:50, 30:50].min() == pytest.approx(1.0, abs=1e-6)
+    g = hfao.horizon_angles(z, directions=32)
+    assert g[:, 30, 31:49].max() <= 1e-6  # level along the top, below it outwards
+
+
+def test_terraces_agree_with_the_reference():
+    # Steps between flat treads (terraced fields, open-pit benches): the old move
+    # onto the line along the step erred by up to 0.025 in SVF here; now <= 0.01.
+    y, x = np.mgrid[:64, :64].astype(np.float64)
+    z = (np.floor(x / 12.0) * 3.0 + 0.3 * np.sin(y / 5.0)).astype(np.float32)
+    ref = hfao.sky_view_factor(z, directions=16, backend="reference")
+    cpu = hfao.sky_view_factor(z, directions=16)
+    assert np.abs(cpu - ref)[6:-6, 6:-6].max() <= 0.01
+
+
+def _scaled_geotiff(path, z, nodata=-32768):
+    rasterio = pytest.importorskip("rasterio")
+    from rasterio.transform import from_origin
+
+    raw = np.round((z - 250.0) * 100).astype("int16")
+    raw[0, 0] = nodata
+    with rasterio.open(path, "w", driver="GTiff", width=z.shape[1], height=z.shape[0], count=1,
+                       dtype="int16", crs="EPSG:3794", transform=from_origin(0, z.shape[0], 1, 1),
+                       nodata=nodata) as ds:  # fmt: skip
+        ds.write(raw, 1)
+        ds.scales, ds.offsets = (0.01,), (250.0,)
+    return (raw * 0.01 + 250.0).astype(np.float32)
+
+
+def test_geotiff_scale_and_offset_are_applied(run, tmp_path):
+    # int16 centimetres above 250 m: heights are 0.01 * stored + 250, not the codes.
+    z = 280.0 + _field(96, 96) * 4
+    heights = _scaled_geotiff(tmp_path / "s.tif", z)
+    read, meta = io.read_height_field(tmp_path / "s.tif")
+    assert np.isnan(read[0, 0]) and meta["scale"] == 0.01 and meta["offset"] == 250.0
+    np.testing.assert_allclose(read[1:], heights[1:], atol=1e-4)
+    result = run("info", "s.tif")
+    assert "stored x 0.01 + 250" in result.output, result.output
+    result = run("compute", "s.tif", "-o", "svf.npy", "--directions", 8, "-q")
+    assert result.exit_code == 0, result.output
+    expected = hfao.sky_view_factor(np.where(np.isnan(read), np.nan, heights), directions=8)
+    np.testing.assert_allclose(np.load(tmp_path / "svf.npy"), expected, atol=1e-5)
+    result = run("compute", "s.tif", "-o", "svf2.npy", "--directions", 8, "-q", "--chunks", 64,
+                 "--max-distance", 20)  # fmt: skip
+    assert result.exit_code == 0, result.output
+    expected = hfao.sky_view_factor(np.where(np.isnan(read), np.nan, heights), directions=8,
+                                    max_distance=20)  # fmt: skip
+    np.testing.assert_allclose(np.load(tmp_path / "svf2.npy"), expected, atol=1e-5)
+
+
+def test_packed_dataarrays_are_unpacked():
+    xr = pytest.importorskip("xarray")
+    z = (280.0 + _field(32, 32) * 4).astype(np.float32)
+    codes = np.round((z - 250.0) * 100).astype("int16")
+    packed = xr.DataArray(codes, dims=("y", "x"), attrs={"scale_factor": 0.01, "add_offset": 250.0})
+    svf = hfao.sky_view_factor(packed, directions=8)
+    np.testing.assert_allclose(svf, hfao.sky_view_factor(codes * 0.01 + 250.0, directions=8),
+                               atol=1e-5)  # fmt: skip
+
+
+@pytest.mark.parametrize("options", [dict(z_scale=1e20), dict(cell_size=1e-18)])
+def test_slopes_beyond_float32_are_refused(options):
+    z = _field(16, 16) * 100
+    with pytest.raises(ValueError, match="beyond float32.*z_scale and cell_size"):
+        hfao.compute(z, ("svf", "ao"), directions=8, **options)
+
+
+def test_out_arrays_must_be_writable_and_distinct():
+    z = _field(16, 16)
+    read_only = np.frombuffer(bytes(16 * 16 * 4), np.float32).reshape(16, 16)
+    with pytest.raises(ValueError, match="read-only"):
+        hfao.compute(z, ("svf",), out={"svf": read_only})
+    shared = np.empty((16, 16), np.float32)
+    with pytest.raises(ValueError, match="share memory"):
+        hfao.compute(z, ("svf", "ao"), out={"svf": shared, "ao": shared})
+
+
+def test_horizon_maps_of_many_bands_write_small_tiles(tmp_path):
+    rasterio = pytest.importorskip("rasterio")
+    # Tiles of 512 x 512 for every band took 6.4 MB a band for an 8 x 8 field.
+    bands = np.random.default_rng(1).random((2048, 8, 8)).astype(np.float32)
+    hfao.save(bands, tmp_path / "h.tif", quantity="horizon")
+    with rasterio.open(tmp_path / "h.tif") as ds:
+        assert ds.count == 2048 and ds.block_shapes[0] == (16, 16)
+        np.testing.assert_array_equal(ds.read(), bands)
+    with pytest.raises(ValueError, match="at most 65535 bands"):
+        io.check_output(tmp_path / "x.tif", (65536, 8, 8), io.write_meta(quantity="horizon"))
+
+
+def test_a_streamed_run_whose_tiles_cannot_fit_is_refused_up_front(run, tmp_path, monkeypatch):
+    from hfao import cli
+
+    np.save(tmp_path / "z.npy", _field(64, 64))
+    monkeypatch.setattr(cli, "_available_memory", lambda: 64 * 2**20)
+    result = run("compute", "z.npy", "-o", "h.npy", "--quantity", "horizon", "--directions",
+                 4096, "-q")  # fmt: skip
+    assert result.exit_code == 1, result.output
+    assert "GiB" in result.output and "fewer directions" in result.output
+    assert "Traceback" not in result.output and not (tmp_path / "h.npy").exists()
+
+
+@pytest.mark.parametrize("ext,driver", [(".asc", "AAIGrid"), (".img", "HFA"), (".vrt", "VRT")])
+def test_other_gdal_rasters_are_read(run, tmp_path, ext, driver):
+    pytest.importorskip("rasterio")
+    import rasterio
+    import rasterio.shutil
+    from rasterio.transform import from_origin
+
+    z = _field(24, 24)
+    profile = dict(width=24, height=24, count=1, dtype="float32", crs="EPSG:3794",
+                   transform=from_origin(0, 24, 2, 2))  # fmt: skip
+    with rasterio.open(tmp_path / "z.tif", "w", driver="GTiff", **profile) as ds:
+        ds.write(z, 1)
+    with rasterio.open(tmp_path / "z.tif") as src:
+        rasterio.shutil.copy(src, str(tmp_path / f"z{ext}"), driver=driver)
+    result = run("compute", f"z{ext}", "-o", "svf.tif", "--directions", 8, "-q")
+    assert result.exit_code == 0, result.output
+    out, meta = io.read_height_field(tmp_path / "svf.tif")
+    np.testing.assert_allclose(out, hfao.sky_view_factor(z, cell_size=2, directions=8), atol=1e-6)
+    assert meta["cell_size"] == (2.0, 2.0)
+
+
+def test_save_reports_an_existing_file_in_words(tmp_path):
+    hfao.save(np.zeros((4, 4), np.float32), tmp_path / "a.tif", quantity="svf")
+    with pytest.raises(FileExistsError) as info:
+        hfao.save(np.zeros((4, 4), np.float32), tmp_path / "a.tif", quantity="svf")
+    assert str(info.value) == f"{tmp_path / 'a.tif'}: already exists (pass overwrite to replace it)"
+
+
+def test_npy_outputs_are_float32_and_quantity_names_take_hyphens(tmp_path):
+    hfao.save(np.zeros((4, 4)), tmp_path / "a.npy")
+    assert np.load(tmp_path / "a.npy").dtype == np.float32
+    bent = np.zeros((4, 4, 3), np.float32)
+    bent[..., 2] = 1
+    hfao.save(bent, tmp_path / "b.tif", quantity="bent-normals")
+    assert io.read_height_field.__name__  # the file was written as bent normals:
+    rasterio = pytest.importorskip("rasterio")
+    with rasterio.open(tmp_path / "b.tif") as ds:
+        assert ds.descriptions[0] == "bent_normal_east"
+
+
+def test_cli_checks_its_input_first_and_refuses_contradictions(run, tmp_path):
+    np.save(tmp_path / "o.npy", np.zeros((4, 4), np.float32))
+    result = run("compute", "missing.npy", "-o", "o.npy")
+    assert result.exit_code == 2 and "missing.npy: no such file" in result.output
+    np.save(tmp_path / "z.npy", np.zeros((8, 8), np.float32))
+    result = run("compute", "z.npy", "-o", "x.npy", "--workers", 1, "--scheduler", "tcp://x:1")
+    assert result.exit_code == 2 and "give one of them" in result.output
+
+
+def test_nodata_outside_the_cells_type_is_refused(run, tmp_path):
+    from PIL import Image
+
+    Image.fromarray(np.full((8, 8), 1000, np.uint16)).save(tmp_path / "h.png")
+    result = run("compute", "h.png", "-o", "x.npy", "--nodata", 70000)
+    assert result.exit_code == 2 and "cannot occur in uint16 cells (0..65535)" in result.output
+
+
+def test_undeclared_voids_and_heightmap_codes_are_pointed_out(run, tmp_path):
+    z = np.full((16, 16), 120, np.int16)
+    z[4, 4] = -32768
+    np.save(tmp_path / "srtm.npy", z)
+    result = run("compute", "srtm.npy", "-o", "a.npy", "--directions", 4)
+    assert "1 cells are -32768" in result.output and "--nodata -32768" in result.output
+    from PIL import Image
+
+    Image.fromarray(np.arange(256, dtype=np.uint16).reshape(16, 16) * 100).save(tmp_path / "h.png")
+    result = run("compute", "h.png", "-o", "b.npy", "--directions", 4)
+    assert "integer codes on 1-unit cells" in result.output, result.output
+
+
+def test_the_viewer_api_names_a_bad_size():
+    from hfao.viewer import render_offscreen
+
+    with pytest.raises(ValueError, match="width and height must be 16..16384"):
+        render_offscreen(np.zeros((8, 8), np.float32), frames=1, backend="cpu", size=(0, 0))

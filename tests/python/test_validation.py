@@ -133,8 +133,7 @@ def test_non_sequence_quantities_are_refused():
             "sun_radius",
         ),
         (dict(sun_azimuth=float("nan"), sun_elevation=0.5), ValueError, "sun_azimuth"),
-        (dict(sun_azimuth=4 * np.pi + 0.01, sun_elevation=0.5), ValueError, "sun_azimuth"),
-        (dict(sun_azimuth=-4 * np.pi - 0.01, sun_elevation=0.5), ValueError, "sun_azimuth"),
+        (dict(sun_azimuth=-math.inf, sun_elevation=0.5), ValueError, "sun_azimuth"),
         (dict(sun_azimuth=math.inf, sun_elevation=0.5), ValueError, "sun_azimuth"),
         (
             dict(sun_azimuth=1.0, sun_elevation=0.5, sun_radius=np.pi / 4 + 1e-6),
@@ -260,3 +259,12 @@ def test_numpy_integer_options_are_accepted():
         GOOD, ("svf",), directions=np.int64(8), threads=np.int32(1), cell_size=np.array([1.0, 2.0])
     )
     assert out["svf"].shape == GOOD.shape
+
+
+def test_any_finite_sun_azimuth_is_taken_modulo_a_turn():
+    # An animated sun turns freely: azimuth 20 rad is 20 - 6 pi.
+    z = np.random.default_rng(4).random((24, 24)).astype(np.float32) * 5
+    turned = hfao.sun_shadow(z, azimuth=20.0, elevation=0.2, sun_radius=0.05)
+    np.testing.assert_array_equal(
+        turned, hfao.sun_shadow(z, azimuth=20.0 - 6 * np.pi, elevation=0.2, sun_radius=0.05)
+    )

@@ -125,6 +125,22 @@ def grid_mesh(rows: int, cols: int, cells: int) -> tuple[np.ndarray, np.ndarray]
     return vertices, triangles.ravel()
 
 
+#: Drawing sizes accepted, pixels a side.
+SIZE_RANGE = (16, 16384)
+
+
+def checked_size(size) -> tuple[int, int]:
+    """(width, height) as ints, or a ValueError naming what is wrong."""
+    try:
+        w, h = (int(v) for v in size)
+    except (TypeError, ValueError):
+        raise ValueError(f"size must be (width, height) in pixels, got {size!r}") from None
+    low, high = SIZE_RANGE
+    if not (low <= w <= high and low <= h <= high):
+        raise ValueError(f"size {w}x{h}: width and height must be {low}..{high} pixels")
+    return w, h
+
+
 #: The textures hfao fills each frame: name -> components (float32 each).
 PLANES = {"heights": 1, "sky": 1, "sun": 1, "bent": 3}
 

@@ -15,7 +15,7 @@ import numpy as np
 from .. import _backends, _validate
 from ._controls import Camera, ViewState, apply_key, help_lines
 from ._lighting import SKY_QUANTITY, Lighter
-from ._render import PLANES, Renderer
+from ._render import PLANES, Renderer, checked_size
 from ._terrain import Terrain
 
 PHASES = ("heights", "lighting", "upload", "draw", "frame")
@@ -63,6 +63,7 @@ class Viewer:
                  exaggeration: float | None = None, camera: Camera | None = None,
                  threads: int | None = None):  # fmt: skip
         _validate.height_field(z, z_scale)  # the same complaints as compute's, up front
+        size = checked_size(size)
         self.ctx = ctx
         self.gl_renderer = ctx.info.get("GL_RENDERER", "")
         self.backend = _backends.resolve(backend)
@@ -75,6 +76,7 @@ class Viewer:
         self.lighter = Lighter(self.backend, cell_size, z_scale, threads)
         if exaggeration is None:
             exaggeration = auto_exaggeration(self.terrain, cell_size, z_scale)
+        self.mesh_cells = mesh_cells
         self.renderer = Renderer(
             ctx, self.terrain.shape, cell_size, z_scale, (self.terrain.low, self.terrain.high),
             size, mesh_cells, exaggeration,
@@ -177,7 +179,13 @@ class Viewer:
                 if self.times["frame"] else "first frame"
             )  # fmt: skip
             self._text = (
-                f"hfao {path}   {cols} x {rows}   {s.quantity}, {s.directions} directions\n"
+                f"hfao {path}   {cols} x {rows}   "
+                + (
+                    "sun shadow"
+                    if s.quantity == "shadow"
+                    else f"{s.quantity}, {s.directions} directions"
+                )  # fmt: skip
+                + "\n"
                 f"{timing}\n"
                 f"sun {s.sun_azimuth:.0f} deg az, {s.sun_elevation:.0f} deg el   h: hide"
             )
@@ -213,6 +221,7 @@ class Viewer:
             "gl_renderer": self.gl_renderer,
             "field": [rows, cols],
             "size": list(self.renderer.size),
+            "mesh_cells": self.mesh_cells,
             "triangles": self.renderer.triangles,
             "quantity": self.state.quantity,
             "directions": self.state.directions,
@@ -238,6 +247,7 @@ def render_offscreen(z, *, frames: int = 1, **viewer_options) -> Viewer:
     `renderer.screenshot()` and `stats()` tell the result. Keywords as `Viewer`'s."""
     if frames < 1:
         raise ValueError(f"frames must be >= 1, got {frames}")
+    checked_size(viewer_options.get("size", (1280, 720)))  # before a context is made
     viewer = Viewer(egl_context(), z, **viewer_options)
     try:
         for i in range(frames):

@@ -27,22 +27,36 @@ class Terrain:
         self._east = xp.linspace(0.0, 2.0 * math.pi, cols, dtype=xp.float32)[None, :]
         self._south = xp.linspace(0.0, 2.0 * math.pi, rows, dtype=xp.float32)[:, None]
         self.heights = self.base
+        self._animated = None  # the animated heights, allocated at the first frame
 
     @property
     def shape(self) -> tuple:
         return self.base.shape
 
     def update(self, seconds: float | None) -> None:
-        """Heights at animation time `seconds` (None: the base, still)."""
+        """Heights at animation time `seconds` (None: the base, still), written into
+        one array kept for the purpose: a frame allocates nothing."""
         if seconds is None:
             self.heights = self.base
             return
-        waves = 0.0
-        for east, south, speed, share in WAVES:
-            waves = waves + share * self.xp.sin(
-                east * self._east + south * self._south - speed * seconds
-            )
-        self.heights = self.base + (WAVE_HEIGHT * self.relief) * waves
+        if self._animated is None:
+            self._animated = self.xp.empty_like(self.base)
+        shifts = [np.float32(speed * seconds) for _, _, speed, _ in WAVES]
+        amplitude = np.float32(WAVE_HEIGHT * self.relief)
+        if self.xp is np:
+            waves = np.zeros_like(self.base)
+            for (east, south, _, share), shift in zip(WAVES, shifts):
+                phase = east * self._east + south * self._south
+                phase -= shift
+                np.sin(phase, out=phase)
+                phase *= share
+                waves += phase
+            np.multiply(waves, amplitude, out=self._animated)
+            self._animated += self.base
+        else:  # one kernel, not a dozen (each a launch and a pass over the field)
+            _wave_kernel()(self.base, self._east, self._south, *shifts, amplitude,
+                           self._animated)  # fmt: skip
+        self.heights = self._animated
 
     def brush(self, row: float, col: float, radius: float, amount: float) -> None:
         """Raise the base by `amount` (height units; negative lowers) at (row, col),
@@ -60,3 +74,27 @@ class Terrain:
         self.base[r0:r1, c0:c1] += (amount * bump).astype(xp.float32)
         if self.heights is not self.base:  # the still field shows the stroke at once
             self.heights = self.base
+
+
+_WAVE_KERNEL = None
+
+
+def _wave_kernel():
+    """The heights of `Terrain.update` as one CuPy kernel: the base plus WAVES, in
+    the same float32 operations as the numpy path."""
+    global _WAVE_KERNEL
+    if _WAVE_KERNEL is None:
+        import cupy
+
+        shifts = [f"float32 shift{i}" for i in range(len(WAVES))]
+        terms = "".join(
+            f"w += {share!r}f * sinf({east!r}f * e + {south!r}f * s - shift{i});\n"
+            for i, (east, south, _, share) in enumerate(WAVES)
+        )
+        _WAVE_KERNEL = cupy.ElementwiseKernel(
+            "float32 base, float32 e, float32 s, " + ", ".join(shifts) + ", float32 amplitude",
+            "float32 heights",
+            "float w = 0.0f;\n" + terms + "heights = base + amplitude * w;",
+            "hfao_viewer_waves",
+        )
+    return _WAVE_KERNEL
