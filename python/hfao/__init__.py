@@ -22,6 +22,19 @@ from .api import (
 
 __version__ = "0.1.0"
 
+#: Submodules imported on first use (``hfao.io``, ``hfao.preview``, ``hfao.viewer``),
+#: so that ``import hfao`` stays light.
+_SUBMODULES = ("io", "preview", "viewer")
+
+
+def __getattr__(name: str):
+    if name in _SUBMODULES:
+        import importlib
+
+        return importlib.import_module(f".{name}", __name__)
+    raise AttributeError(f"module 'hfao' has no attribute {name!r}")
+
+
 __all__ = [
     "DEFAULT_NEAR_FIELD",
     "QUANTITIES",

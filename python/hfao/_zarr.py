@@ -84,7 +84,8 @@ def _variable(path: Path, ds, variable: str | None) -> str:
         return variable
     if len(names) != 1:
         raise ValueError(
-            f"{path}: holds {len(names)} data variables ({listed}); choose one (--variable NAME)"
+            f"{path}: holds {len(names)} data variables ({listed}); choose one "
+            "(variable=NAME; on the command line --variable NAME)"
         )
     return names[0]
 

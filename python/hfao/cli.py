@@ -276,7 +276,9 @@ class _CreationOption(click.ParamType):
 
 
 def _input_path(input_path, input_option) -> Path:
-    if (input_path is None) == (input_option is None):
+    if input_path is None and input_option is None:
+        raise click.UsageError("no input given: pass INPUT or -i/--input")
+    if input_path is not None and input_option is not None:
         raise click.UsageError("give the input once: as INPUT or as -i/--input")
     return input_path if input_path is not None else input_option
 
@@ -839,7 +841,8 @@ def _write_streamed(source, out, outputs, write_metas, overwrite, quiet, threads
     type=click.IntRange(min=64),
     default=None,
     help="Stream: compute in tiles of CHUNKS x CHUNKS cells with Dask, reading and "
-    "writing one tile at a time (.tif, .npy or .zarr in and out), exact at the seams with "
+    "writing one tile at a time (GDAL rasters, .npy or .zarr windows in; .tif, .npy or "
+    ".zarr out), exact at the seams with "
     f"--max-distance [default: {DEFAULT_CHUNKS} when the input would not fit in memory].",
 )
 @click.option(
@@ -1106,7 +1109,7 @@ def compute(
         click.echo(
             f"{path}: {name.replace('_', '-')} {io.stored_dtype(path, write_metas[name])} "
             f"{'x'.join(map(str, result.shape))}"
-            f" from {source} ({z.shape[1]} x {z.shape[0]} cells{dirs}, backend {resolved}, "
+            f" from {source} ({z.shape[0]} rows x {z.shape[1]} columns{dirs}, backend {resolved}, "
             f"{seconds:.2f} s)"
         )
 
@@ -1194,6 +1197,9 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, va
         click.echo(f"heights:   {heights[0]:.6g} .. {heights[1]:.6g}{how}")
     if transform is None:
         click.echo("note:      no georeference: give --cell-size and --z-scale")
+    elif cell_size is None and not geographic and units not in ("metre", "map units (no CRS)"):
+        click.echo(f"note:      heights are taken in {units} too, as the cells; for heights in "
+                   "metres give --z-scale (e.g. 3.2808 over feet)")  # fmt: skip
     click.echo(
         f"memory:    about {memory / 2**20:.0f} MiB for {', '.join(names)} at "
         f"{directions} directions"
@@ -1464,8 +1470,9 @@ def view(input_path, quantity, directions, sun_azimuth_deg, sun_elevation_deg, s
          max_size, cell_size, z_scale, backend, threads, nodata, variable, overwrite):  # fmt: skip
     """Show INPUT (default: the shipped demo tile) as a terrain lit by hfao's sky
     light and soft sun shadows, recomputed every frame. Drag to orbit, scroll to
-    zoom, right-drag to raise the terrain (shift: lower); keys: 1-5 quantity, [ ]
-    directions, arrows sun, w wireframe, a animation, h overlay, Esc quit.
+    zoom, right-drag to raise the terrain (shift: lower); keys: 1-5 quantity (q
+    cycles), [ ] directions, arrows sun, w wireframe, a animation, space pause, h
+    overlay, r camera reset, Esc quit.
 
     \b
     Examples:
