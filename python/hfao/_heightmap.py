@@ -159,8 +159,14 @@ def write_png(path: Path, array: np.ndarray, meta: dict) -> None:
     image.save(path, format="PNG")
 
 
+def _one_band(shape: tuple) -> tuple:
+    """(rows, cols) of a 2-D shape or of one band first (a one-direction horizon)."""
+    return tuple(shape[1:]) if len(shape) == 3 and shape[0] == 1 else tuple(shape)
+
+
 def check_raw16(path: Path, shape: tuple, meta: dict) -> None:
     no_creation_options(path, meta)
+    shape = _one_band(shape)
     if len(shape) != 2:
         raise ValueError(f"{path}: a raw heightmap holds one 2-D band, not shape {shape}")
     if shape[0] != shape[1] or 0 in shape:
@@ -171,7 +177,8 @@ def check_raw16(path: Path, shape: tuple, meta: dict) -> None:
 
 
 def write_raw16(path: Path, array: np.ndarray, meta: dict) -> None:
-    codes = _quantise(array, meta.get("value_range"), 16, path)
+    codes = _quantise(np.reshape(array, _one_band(np.shape(array))), meta.get("value_range"), 16,
+                      path)  # fmt: skip
     codes.astype("<u2").tofile(path)
 
 
@@ -208,6 +215,8 @@ def _exr_normal_map(shape: tuple, meta: dict) -> bool:
 
 def check_exr(path: Path, shape: tuple, meta: dict) -> None:
     no_creation_options(path, meta)
+    if not _exr_normal_map(shape, meta):
+        shape = _one_band(shape)
     if 0 in shape or not (len(shape) == 2 or _exr_normal_map(shape, meta)):
         raise ValueError(
             f"{path}: an EXR output holds one 2-D band (or bent normals as RGB), "
@@ -222,6 +231,8 @@ def write_exr(path: Path, array: np.ndarray, meta: dict) -> None:
 
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
     pixels = np.ascontiguousarray(array, dtype=np.float32)
+    if not _exr_normal_map(pixels.shape, meta):
+        pixels = pixels.reshape(_one_band(pixels.shape))
     channel = "RGB" if _exr_normal_map(pixels.shape, meta) else "Y"
     with OpenEXR.File(header, {channel: pixels}) as exr:
         exr.write(str(path))

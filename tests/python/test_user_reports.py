@@ -700,3 +700,19 @@ def test_the_viewer_api_names_a_bad_size():
 
     with pytest.raises(ValueError, match="width and height must be 16..16384"):
         render_offscreen(np.zeros((8, 8), np.float32), frames=1, backend="cpu", size=(0, 0))
+
+
+@pytest.mark.parametrize("ext", [".png", ".r16", ".exr"])
+def test_a_one_direction_horizon_goes_into_every_one_band_format(tmp_path, ext):
+    if ext not in io.WRITERS:
+        pytest.skip(f"no {ext} writer here")
+    z = _field(33, 33)
+    g = hfao.horizon_angles(z, directions=1)
+    hfao.save(g, tmp_path / f"h{ext}", quantity="horizon")
+    back, _ = io.read_height_field(tmp_path / f"h{ext}")
+    if ext == ".exr":
+        np.testing.assert_array_equal(back, g[0])
+    else:  # 16-bit codes over -pi/2..pi/2
+        np.testing.assert_allclose(back / 65535 * np.pi - np.pi / 2, g[0], atol=np.pi / 65535)
+    with pytest.raises(ValueError, match="one 2-D band|one band"):
+        hfao.save(np.zeros((2, 33, 33), np.float32), tmp_path / f"h2{ext}", quantity="horizon")
