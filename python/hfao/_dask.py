@@ -272,9 +272,10 @@ class FarField:
 
     @staticmethod
     def choose(plan, shape: tuple, chunks: tuple, near_distance=None, coarsening=None):
-        """Defaults from the chunk size: `near_distance` an eighth of the smallest
-        chunk side, coarse blocks 1/16 of it (powers of two), made coarser where
-        the far field would not fit `FAR_FIELD_BYTES`."""
+        """Defaults from the chunk size: `near_distance` an eighth of the chunk side
+        (the smaller of the two axes' largest chunks), at least 8 cells; coarse
+        blocks 1/16 of it (powers of two), made coarser where the far field would not
+        fit `FAR_FIELD_BYTES`."""
         cell = max(plan.dx, plan.dy)
         if near_distance is None:
             side = min(max(chunks[0]), max(chunks[1]))

@@ -103,7 +103,11 @@ def compute_in_strips(compute, z, quantities, dx, dy, *, progress=None, **kwargs
     if pieces:
         import dask.array as da
 
-        return {name: da.concatenate(p, axis=_row_axis(name)) for name, p in pieces.items()}
+        # Back on the input's row chunks (the strips cut them): Zarr wants them uniform.
+        return {
+            name: da.concatenate(p, axis=_row_axis(name)).rechunk({_row_axis(name): z.chunks[0]})
+            for name, p in pieces.items()
+        }
     return result
 
 

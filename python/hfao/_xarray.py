@@ -56,7 +56,15 @@ def _spacing(coord, name: str) -> float:
     values = np.asarray(coord, np.float64)
     steps = np.diff(values)
     step = float(steps.mean())
-    if step == 0 or not np.allclose(steps, step, rtol=1e-3, atol=0):
+    # Steps of stored coordinates carry their rounding: float32 longitudes near -122
+    # are good to ~8e-6, a percent of a 3" step (also once cast to float64).
+    stored = np.asarray(coord).dtype
+    if stored == np.float64 and np.array_equal(values, values.astype(np.float32)):
+        stored = np.dtype(np.float32)
+    rounding = (
+        2 * float(np.spacing(np.abs(values).max().astype(stored))) if stored.kind == "f" else 0
+    )
+    if step == 0 or not np.allclose(steps, step, rtol=1e-3, atol=rounding):
         raise ValueError(f"coordinate {name!r} is not evenly spaced; hfao needs a regular grid")
     return step
 
@@ -92,9 +100,11 @@ def grid(da, *, cell_size_given: bool = False) -> _Grid:
     ydim, xdim = da.dims
     crs = _crs(da)
     if ydim not in da.coords or xdim not in da.coords or min(da.shape) < 2:
-        return _Grid(crs, None, _geo.is_geographic(crs), False)
+        # No coordinates: rioxarray's transform (from the grid mapping) says the grid.
+        transform = _stored_transform(da)
+        return _Grid(crs, transform, _geo.is_geographic(crs), False)
     x, y = np.asarray(da[xdim], np.float64), np.asarray(da[ydim], np.float64)
-    dx, dy = _spacing(x, xdim), _spacing(y, ydim)
+    dx, dy = _spacing(da[xdim].values, xdim), _spacing(da[ydim].values, ydim)
     if dx < 0:
         raise ValueError(f"coordinate {xdim!r} decreases (column 0 east); hfao needs west to east")
     south_up = dy > 0
@@ -108,6 +118,20 @@ def grid(da, *, cell_size_given: bool = False) -> _Grid:
             "DataArray has no CRS: pass cell_size in metres, or set one (da.rio.write_crs)"
         )
     return _Grid(crs, transform, geographic, south_up)
+
+
+def _stored_transform(da):
+    """The north-up transform rioxarray keeps in the grid mapping, or None."""
+    rio = _rio(da)
+    if rio is None:
+        return None
+    try:
+        transform = rio.transform(recalc=False)
+    except Exception:  # no grid mapping, or one rioxarray cannot read
+        return None
+    if transform.is_identity or transform.b != 0 or transform.d != 0 or transform.e >= 0:
+        return None
+    return transform
 
 
 def heights(da):
@@ -181,10 +205,15 @@ def wrap(value, da, name: str):
 
 def compute_dataarray(compute, da, *args, **kwargs) -> dict:
     """`compute` of a DataArray: a dict of DataArrays named after the quantities."""
+    extra = [d for d in da.dims if da.sizes[d] == 1] if da.ndim > 2 else []
+    if da.ndim - len(extra) == 2 and extra:
+        da = da.squeeze(extra, drop=True)  # rioxarray's band=1, a time=1: the grid alone
     if da.ndim != 2:
+        many = [d for d in da.dims if da.sizes[d] > 1]
+        pick = next((d for d in many if str(d).lower() not in _X_NAMES | _Y_NAMES), many[0])
         raise ValueError(
             f"a DataArray height field must be 2-D, got dims {da.dims}; "
-            "select one band first, e.g. da.sel(band=1)"
+            f"select one first, e.g. da.isel({pick}=0)"
         )
     if args:
         quantities, args = args[0], args[1:]
@@ -314,10 +343,35 @@ def save(array, path, *, like=None, quantity=None, overwrite=False, creation_opt
         (``hfao.io.VALUE_RANGES``).
     """
     from . import io
+
+    values, georef, quantity = plain(array, quantity, like)
+    if hasattr(values, "dask"):
+        values = values.compute()
+    meta = io.write_meta(
+        georef, quantity=quantity, creation_options=creation_options, value_range=value_range
+    )
+    io.write_array(path, values, overwrite=overwrite, meta=meta)
+
+
+def plain(array, quantity=None, like=None) -> tuple:
+    """(values, georef, quantity) of a result to write: a DataArray's data (numpy or
+    Dask, not computed) with rows from north and bands first, its CRS and transform
+    from its grid; a plain array as it is, georeferenced from `like` (a DataArray,
+    a path or a reader's meta dict)."""
+    from . import io
     from .api import QUANTITIES
 
     georef = {}
     if is_dataarray(array):
+        plane = [d for d in array.dims if d not in ("azimuth", "component")]
+        if (
+            len(plane) == 2
+            and str(plane[0]).lower() in _X_NAMES
+            and str(plane[1]).lower() in _Y_NAMES
+        ):
+            # A result of an (x, y) DataArray: written as the grid it lies on, rows first.
+            order = [d for d in array.dims if d == "azimuth"] + plane[::-1]
+            array = array.transpose(*order, ...)
         if quantity is None and array.name in QUANTITIES:
             quantity = array.name
         if like is None:
@@ -326,9 +380,9 @@ def save(array, path, *, like=None, quantity=None, overwrite=False, creation_opt
             array = array.transpose(..., "component")
             if quantity is None:  # only bent normals have components
                 quantity = "bent_normals"
-        values = np.asarray(array.values)
+        values = array.data
     else:
-        values = np.asarray(array)
+        values = array if hasattr(array, "dask") else np.asarray(array)
     if quantity is not None:
         quantity = str(quantity).replace("-", "_")  # as compute takes them
     if quantity is not None and quantity not in QUANTITIES:
@@ -352,7 +406,4 @@ def save(array, path, *, like=None, quantity=None, overwrite=False, creation_opt
         georef = like
     elif like is not None:
         georef = io.read_height_field(like)[1]
-    meta = io.write_meta(
-        georef, quantity=quantity, creation_options=creation_options, value_range=value_range
-    )
-    io.write_array(path, values, overwrite=overwrite, meta=meta)
+    return values, georef, quantity

@@ -124,7 +124,8 @@ def compute(
     near_distance : float, optional
         Dask arrays without a radius only: the distance (map units) within which the
         horizons are exact (from each tile's halo); beyond it they come from a
-        coarsened copy of the whole field. Default: an eighth of the largest chunk side.
+        coarsened copy of the whole field. Default: an eighth of the chunk side
+        (the smaller of the two axes' largest chunks), at least 8 cells.
     coarsening : int, optional
         Dask arrays without a radius only: cells per side of a block of that coarsened
         copy. Default: from `near_distance` and the field's size (DESIGN.md, "Tiling").

@@ -25,7 +25,7 @@ from typing import BinaryIO, NamedTuple
 
 import numpy as np
 
-from . import _geotiff, _heightmap, _stream, _zarr
+from . import _geotiff, _heightmap, _stream, _xarray, _zarr
 from ._meta import empty_meta, no_creation_options
 
 #: The demo terrain shipped inside the package (see data/README.md).
@@ -520,6 +520,13 @@ def write_arrays(path, arrays: dict, *, meta: dict | None = None, overwrite: boo
     ['ao', 'svf']
     """
     path = Path(path)
+    if any(_xarray.is_dataarray(a) for a in arrays.values()):
+        # compute's DataArrays: their own data and grid (rows from north).
+        from .api import QUANTITIES
+
+        plain = {n: _xarray.plain(a, n if n in QUANTITIES else None) for n, a in arrays.items()}
+        arrays = {name: values for name, (values, _, _) in plain.items()}
+        meta = meta or write_meta(next(iter(plain.values()))[1])
     meta = meta or write_meta()
     if not is_store(path):
         if len(arrays) != 1:

@@ -716,3 +716,89 @@ def test_a_one_direction_horizon_goes_into_every_one_band_format(tmp_path, ext):
         np.testing.assert_allclose(back / 65535 * np.pi - np.pi / 2, g[0], atol=np.pi / 65535)
     with pytest.raises(ValueError, match="one 2-D band|one band"):
         hfao.save(np.zeros((2, 33, 33), np.float32), tmp_path / f"h2{ext}", quantity="horizon")
+
+
+def _utm_dataarray():
+    xr = pytest.importorskip("xarray")
+    pytest.importorskip("rioxarray")
+    z = np.random.default_rng(0).normal(size=(60, 80)).cumsum(0).astype(np.float32)
+    coords = {"y": 5000 - 10 * np.arange(60.0), "x": 10 * np.arange(80.0)}
+    return xr.DataArray(z, dims=("y", "x"), coords=coords).rio.write_crs(32610)
+
+
+def test_a_dataarray_without_coordinates_takes_rioxarrays_transform():
+    da = _utm_dataarray()
+    bare = da.rio.write_transform(da.rio.transform()).drop_vars(["x", "y"])
+    np.testing.assert_allclose(
+        hfao.sky_view_factor(bare, directions=8), hfao.sky_view_factor(da, directions=8), atol=1e-6
+    )
+
+
+def test_write_arrays_takes_computes_dataarrays_with_their_grid(tmp_path):
+    xr = pytest.importorskip("xarray")
+    rasterio = pytest.importorskip("rasterio")
+    pytest.importorskip("zarr")
+    da = _utm_dataarray()
+    out = hfao.compute(da, ("svf", "ao"), directions=8)
+    io.write_arrays(tmp_path / "svf.tif", {"svf": out["svf"]})
+    with rasterio.open(tmp_path / "svf.tif") as ds:
+        assert ds.crs.to_epsg() == 32610 and ds.transform.a == 10 and ds.transform.f == 5005
+    io.write_arrays(tmp_path / "out.zarr", out)
+    back = xr.open_zarr(tmp_path / "out.zarr")
+    assert back.rio.crs.to_epsg() == 32610 and float(back.x[1] - back.x[0]) == 10
+    np.testing.assert_array_equal(back.svf.values, out["svf"].values)
+    south_up = hfao.compute(da.isel(y=slice(None, None, -1)), ("svf",), directions=8)
+    io.write_arrays(tmp_path / "su.tif", {"svf": south_up["svf"]})
+    with rasterio.open(tmp_path / "su.tif") as ds:
+        assert ds.transform.e == -10
+        np.testing.assert_allclose(ds.read(1), out["svf"].values, atol=1e-6)
+
+
+def test_save_writes_the_results_of_an_x_y_dataarray(tmp_path):
+    rasterio = pytest.importorskip("rasterio")
+    da = _utm_dataarray()
+    hfao.save(hfao.sky_view_factor(da.T, directions=8), tmp_path / "t.tif")
+    with rasterio.open(tmp_path / "t.tif") as ds:
+        assert ds.shape == (60, 80)
+        np.testing.assert_allclose(ds.read(1), hfao.sky_view_factor(da, directions=8), atol=1e-6)
+
+
+def test_float32_coordinates_of_a_regular_grid_are_regular():
+    xr = pytest.importorskip("xarray")
+    z = np.random.default_rng(0).normal(size=(40, 60)).cumsum(0).astype(np.float32)
+    lat = (47 - (np.arange(40) + 0.5) / 1200).astype(np.float32)
+    lon = (-122 + (np.arange(60) + 0.5) / 1200).astype(np.float32)
+    for cast in (np.float32, np.float64):
+        grid = xr.DataArray(z, dims=("lat", "lon"), coords={"lat": lat.astype(cast),
+                                                            "lon": lon.astype(cast)})  # fmt: skip
+        assert hfao.sky_view_factor(grid, directions=4).shape == (40, 60)
+    skewed = lon.copy()
+    skewed[30:] += 0.0004
+    with pytest.raises(ValueError, match="not evenly spaced"):
+        hfao.sky_view_factor(xr.DataArray(z, dims=("lat", "lon"),
+                                          coords={"lat": lat, "lon": skewed}))  # fmt: skip
+
+
+def test_geographic_dask_results_keep_the_inputs_chunks():
+    xr = pytest.importorskip("xarray")
+    pytest.importorskip("dask")
+    z = np.random.default_rng(0).normal(size=(300, 120)).cumsum(0).astype(np.float32)
+    lat = 60 - (np.arange(300) + 0.5) / 120  # 30": many strips over 2.5 degrees
+    lon = 10 + (np.arange(120) + 0.5) / 120
+    grid = xr.DataArray(z, dims=("lat", "lon"), coords={"lat": lat, "lon": lon}).chunk(64)
+    out = hfao.compute(grid, ("svf", "bent_normals"), directions=4, max_distance=3000)
+    assert out["svf"].chunks == grid.chunks
+    assert out["bent_normals"].chunks[:2] == grid.chunks
+
+
+def test_singleton_dims_are_squeezed_and_others_named():
+    xr = pytest.importorskip("xarray")
+    z = _field(20, 30)
+    coords = {"y": np.arange(20.0)[::-1], "x": np.arange(30.0)}
+    band = xr.DataArray(z[None], dims=("band", "y", "x"), coords=coords)
+    np.testing.assert_array_equal(
+        hfao.sky_view_factor(band, directions=4), hfao.sky_view_factor(z, directions=4)
+    )
+    series = xr.DataArray(np.stack([z, z, z], -1), dims=("y", "x", "time"), coords=coords)
+    with pytest.raises(ValueError, match=r"e\.g\. da\.isel\(time=0\)"):
+        hfao.sky_view_factor(series)

@@ -126,6 +126,6 @@ def test_save_then_open_round_trips_values_and_georeference(tmp_path):
 
 
 def test_a_multiband_dataarray_asks_for_one_band():
-    da = xr.DataArray(np.zeros((1, 8, 8)), dims=("band", "y", "x"))
-    with pytest.raises(ValueError, match="select one band"):
+    da = xr.DataArray(np.zeros((2, 8, 8)), dims=("band", "y", "x"))
+    with pytest.raises(ValueError, match=r"select one first, e\.g\. da\.isel\(band=0\)"):
         hfao.sky_view_factor(da)
