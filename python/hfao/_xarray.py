@@ -187,9 +187,9 @@ def wrap(value, da, name: str):
     from .api import QUANTITIES
 
     attrs = {k: v for k, v in da.attrs.items() if k not in _VALUE_ATTRS}
-    if name in QUANTITIES:
+    if name in QUANTITIES:  # a quantity's units; other arrays (heights) keep none
         attrs["long_name"] = QUANTITIES[name]
-    attrs["units"] = _UNITS.get(name, "1")
+        attrs["units"] = _UNITS.get(name, "1")
     coords = {k: c for k, c in da.coords.items()}
     dims = _result_dims(da.dims, name)
     if name == "horizon":
@@ -350,6 +350,8 @@ def save(array, path, *, like=None, quantity=None, overwrite=False, creation_opt
     meta = io.write_meta(
         georef, quantity=quantity, creation_options=creation_options, value_range=value_range
     )
+    if is_dataarray(array) and array.name is not None:
+        meta["name"] = str(array.name)  # a store's variable, where no quantity names it
     io.write_array(path, values, overwrite=overwrite, meta=meta)
 
 

@@ -77,7 +77,7 @@ def _check_npy(path: Path, shape: tuple, meta: dict) -> None:
 
 def _write_zarr(path: Path, array, meta: dict) -> None:
     """One array as a store's one variable, named after its quantity."""
-    _zarr.create(path, {meta.get("quantity") or "value": array}, meta)
+    _zarr.create(path, {meta.get("quantity") or meta.get("name") or "value": array}, meta)
 
 
 class Writer(NamedTuple):

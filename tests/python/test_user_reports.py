@@ -802,3 +802,12 @@ def test_singleton_dims_are_squeezed_and_others_named():
     series = xr.DataArray(np.stack([z, z, z], -1), dims=("y", "x", "time"), coords=coords)
     with pytest.raises(ValueError, match=r"e\.g\. da\.isel\(time=0\)"):
         hfao.sky_view_factor(series)
+
+
+def test_a_saved_height_dataarray_keeps_its_name_and_no_false_units(tmp_path):
+    xr = pytest.importorskip("xarray")
+    pytest.importorskip("zarr")
+    da = xr.DataArray(_field(8, 8), dims=("y", "x"), name="height")
+    hfao.save(da, tmp_path / "h.zarr")
+    back = xr.open_zarr(tmp_path / "h.zarr")
+    assert list(back.data_vars) == ["height"] and "units" not in back["height"].attrs
