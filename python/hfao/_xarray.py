@@ -106,7 +106,8 @@ def grid(da, *, cell_size_given: bool = False) -> _Grid:
     x, y = np.asarray(da[xdim], np.float64), np.asarray(da[ydim], np.float64)
     dx, dy = _spacing(da[xdim].values, xdim), _spacing(da[ydim].values, ydim)
     if dx < 0:
-        raise ValueError(f"coordinate {xdim!r} decreases (column 0 east); hfao needs west to east")
+        raise ValueError(f"coordinate {xdim!r} decreases (column 0 east); hfao needs west to east "
+                         f"(da.sortby({xdim!r}) turns it round)")  # fmt: skip
     south_up = dy > 0
     north = y.max() + abs(dy) / 2
     transform = Affine(dx, 0.0, x[0] - dx / 2, 0.0, -abs(dy), north)

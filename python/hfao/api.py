@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Iterable
 from dataclasses import dataclass, replace
 
@@ -178,6 +179,9 @@ def compute(
         if plan.devices is not None:
             raise ValueError("devices= is for in-memory arrays; for Dask run one worker per GPU "
                              "with CuPy chunks (README, 'Large rasters')")  # fmt: skip
+        if progress is not None:
+            warnings.warn("progress is not called for Dask arrays (use Dask's progress bars or "
+                          "dashboard)", RuntimeWarning, stacklevel=3)  # fmt: skip
         return _dask_tiling.compute(z, plan, near_distance=near_distance, coarsening=coarsening)
     if near_distance is not None or coarsening is not None:
         raise ValueError("near_distance and coarsening apply only to Dask arrays")

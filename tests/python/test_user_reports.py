@@ -811,3 +811,13 @@ def test_a_saved_height_dataarray_keeps_its_name_and_no_false_units(tmp_path):
     hfao.save(da, tmp_path / "h.zarr")
     back = xr.open_zarr(tmp_path / "h.zarr")
     assert list(back.data_vars) == ["height"] and "units" not in back["height"].attrs
+
+
+def test_a_progress_callable_with_dask_input_is_said_to_go_uncalled():
+    da = pytest.importorskip("dask.array")
+    calls = []
+    with pytest.warns(RuntimeWarning, match="progress is not called for Dask arrays"):
+        out = hfao.compute(da.from_array(_field(32, 32), chunks=16), ("svf",), directions=4,
+                           max_distance=4, progress=lambda d, t: calls.append(d))  # fmt: skip
+    out["svf"].compute()
+    assert calls == []
