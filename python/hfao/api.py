@@ -101,7 +101,8 @@ def compute(
         Sun direction and angular radius in radians, for ``shadow``.
     near_field : int
         Texels marched exactly from each texel centre before the line hulls take
-        over (accuracy against speed; 0 uses the hulls alone; at most 32).
+        over (accuracy against speed; 0 uses the hulls alone, with the surface's slope
+        just off the centre; at most 32).
     max_distance : float, optional
         Search radius in map units: the horizon considers exactly the terrain within
         this horizontal distance along each ray (as RVT's radius, SAGA's and

@@ -805,7 +805,8 @@ def _write_streamed(source, out, outputs, write_metas, overwrite, quiet, threads
     default=api.DEFAULT_NEAR_FIELD,
     show_default=True,
     help="Cells marched exactly from each cell before the line hulls take over "
-    "(accuracy against speed; 0 uses the hulls alone).",
+    "(accuracy against speed; 0 uses the hulls alone, with the surface's slope just "
+    "off each cell's centre).",
 )
 @click.option(
     "--sun-azimuth-deg",

@@ -203,7 +203,9 @@ HFAO_HD typename L::F near_field_slope(const float* z, const SweepFrame& f, Inde
     using F = typename L::F;
     using M = typename L::M;
     F best = L::splat(kNoHorizon);
-    if (near.steps <= 0 || a + 1 >= f.n_major) return best;
+    // The limit just off the centre counts even without a near field: under a radius
+    // shorter than a step it is all the ray sees.
+    if ((near.steps <= 0 && !near.at_centre) || a + 1 >= f.n_major) return best;
     const double s = f.slope;
     const float* centre = z + f.offset(a, b0);
     if (near.at_centre) {

@@ -81,15 +81,15 @@ def first_cell_derivative(z: np.ndarray, dr: int, dc: int, step: float) -> np.nd
 @pytest.mark.parametrize("holes", [0.0, 0.1])
 def test_diagonal_rays_on_square_cells_equal_a_scan_of_every_sample(near_field, holes):
     # On square cells the 45-degree lines run through texel centres, which are then
-    # the samples the hulls hold: the horizon is the steepest of them (and, with a
-    # near field, of the surface's slope just off the centre).
+    # the samples the hulls hold: the horizon is the steepest of them and of the
+    # surface's slope just off the centre (which counts with or without a near field).
     z = terrain(2, holes=holes)
     cell = 3.0
     g = hfao.horizon_angles(z, cell_size=cell, directions=8, near_field=near_field)
     for k in (1, 3, 5, 7):
         dr, dc = STEPS[k]
-        want = scan(z, dr, dc, cell, cell)
-        if near_field > 0:
-            want = np.fmax(want, first_cell_derivative(z, dr, dc, np.hypot(cell, cell)))
-            want[np.isnan(z)] = np.nan
+        want = np.fmax(
+            scan(z, dr, dc, cell, cell), first_cell_derivative(z, dr, dc, np.hypot(cell, cell))
+        )
+        want[np.isnan(z)] = np.nan
         np.testing.assert_allclose(g[k], want, atol=1e-5, err_msg=f"azimuth {45 * k} deg")

@@ -821,3 +821,12 @@ def test_a_progress_callable_with_dask_input_is_said_to_go_uncalled():
                            max_distance=4, progress=lambda d, t: calls.append(d))  # fmt: skip
     out["svf"].compute()
     assert calls == []
+
+
+def test_without_a_near_field_a_radius_shorter_than_a_step_still_sees_the_surface():
+    # The limit just off the centre is the whole ray under such a radius: on a plane
+    # tilted east the horizon is the plane's own slope, uphill and downhill.
+    y, x = np.mgrid[0:16, 0:16].astype(np.float32)
+    z = 0.5 * x
+    g = hfao.horizon_angles(z, directions=4, near_field=0, max_distance=0.5)[:, 8, 8]
+    np.testing.assert_allclose(g, [0.0, np.arctan(0.5), 0.0, -np.arctan(0.5)], atol=1e-6)
