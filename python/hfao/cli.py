@@ -17,7 +17,7 @@ from pathlib import Path
 import click
 import numpy as _np
 
-from . import __version__, _backends, _geo, _stream, api, io, preview
+from . import __version__, _backends, _geo, _stream, _validate, api, io, preview
 
 #: CLI spellings of `hfao.QUANTITIES`, with hyphens as options usually have.
 CLI_QUANTITIES = {name.replace("_", "-"): name for name in api.QUANTITIES}
@@ -83,6 +83,21 @@ class _Group(click.Group):
         if not standalone_mode:
             return rv
         sys.exit(rv if isinstance(rv, int) else 0)
+
+
+class _Finite(click.ParamType):
+    """A finite float (an azimuth: taken modulo 360 where it is used)."""
+
+    name = "FLOAT"
+
+    def convert(self, value, param, ctx):
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            self.fail(f"{value!r} is not a number", param, ctx)
+        if not math.isfinite(number):
+            self.fail(f"{value!r} is not finite", param, ctx)
+        return number
 
 
 class _CellSize(click.ParamType):
@@ -370,6 +385,22 @@ def _grid_of(source, z, meta, cell_size):
     except ValueError as err:
         _fail(f"{source}: {err}")
     return crs, transform, geographic, dx, dy
+
+
+def _finite_or_none(value):
+    """`value` with every non-finite float (NaN nodata, an unlimited radius) as None:
+    JSON has no NaN or Infinity, and strict parsers refuse Python's extension."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite_or_none(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite_or_none(v) for v in value]
+    return value
+
+
+def _json_text(value) -> str:
+    return json.dumps(_finite_or_none(value), indent=2, allow_nan=False)
 
 
 def _cell_summary(geographic, dx, dy) -> dict:
@@ -810,7 +841,7 @@ def _write_streamed(source, out, outputs, write_metas, overwrite, quiet, threads
 )
 @click.option(
     "--sun-azimuth-deg",
-    type=float,
+    type=_Finite(),
     default=None,
     help="Sun azimuth for shadow, degrees clockwise from north (90 = east).",
 )
@@ -1102,7 +1133,7 @@ def compute(
             "peak_rss_bytes": peaks,
             "hfao_version": __version__,
         }
-        click.echo(json.dumps(summary, indent=2))
+        click.echo(_json_text(summary))
         return
     dirs = "" if names == ("shadow",) else f", {directions} directions"
     for name, path in outputs.items():
@@ -1139,7 +1170,12 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, va
     z, meta = _read(source, nodata, variable)
     crs, transform, geographic, dx, dy = _grid_of(source, z, meta, cell_size)
     finite = _np.isfinite(z)
-    nan_cells = int(z.size - finite.sum()) if z.dtype.kind == "f" else 0
+    nan_cells = int(_np.isnan(z).sum()) if z.dtype.kind == "f" else 0
+    try:  # what compute and preview would say of these cells
+        _validate.height_field(z, 1.0)
+        problem = None
+    except (ValueError, TypeError) as err:
+        problem = str(err)
     heights = [float(z[finite].min()), float(z[finite].max())] if finite.any() else None
     memory = _memory_bytes(z.shape, names, directions)
     units = "metre" if cell_size is None and geographic else _units(crs, transform)
@@ -1152,7 +1188,7 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, va
             bounds = [transform.c, transform.f + transform.e * rows,
                       transform.c + transform.a * cols, transform.f]  # fmt: skip
         click.echo(
-            json.dumps(
+            _json_text(
                 {
                     "input": str(source),
                     "format": meta["format"],
@@ -1173,8 +1209,8 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, va
                     "heights": heights,
                     "memory_bytes": memory,
                     "memory_for": {"quantities": list(names), "directions": directions},
+                    "problem": problem,
                 },
-                indent=2,
             )
         )
         return
@@ -1196,6 +1232,8 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, va
     if heights:
         how = f" (stored x {meta['scale']:.10g} + {meta['offset']:.10g})" if scaled else ""
         click.echo(f"heights:   {heights[0]:.6g} .. {heights[1]:.6g}{how}")
+    if problem:
+        click.echo(f"problem:   {problem}; compute, preview and view refuse it")
     if transform is None:
         click.echo("note:      no georeference: give --cell-size and --z-scale")
     elif cell_size is None and not geographic and units not in ("metre", "map units (no CRS)"):
@@ -1227,7 +1265,7 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, va
 )
 @click.option("--shadows", is_flag=True, help="Cast sun shadows (hfao's soft sun shadow).")
 @click.option(
-    "--sun-azimuth-deg", type=float, default=315.0, show_default=True,
+    "--sun-azimuth-deg", type=_Finite(), default=315.0, show_default=True,
     help="Light direction, degrees clockwise from north.",
 )  # fmt: skip
 @click.option(
@@ -1406,7 +1444,7 @@ def _write_view_outputs(viewer, screenshot, stats_path, overwrite) -> None:
         except OSError as err:
             _fail(f"cannot write {screenshot}: {_os_message(err)}", _EXIT_FAILURE)
     if stats_path is not None:
-        text = (json.dumps(viewer.stats(), indent=2) + "\n").encode()
+        text = (_json_text(viewer.stats()) + "\n").encode()
         try:
             io.atomic_write(stats_path, lambda f: f.write(text), overwrite=overwrite)
         except FileExistsError:
@@ -1427,7 +1465,7 @@ def _write_view_outputs(viewer, screenshot, stats_path, overwrite) -> None:
 )
 @click.option("--directions", type=click.IntRange(4, 256), default=64, show_default=True,
               help="Azimuths of the sky light ([ and ] halve and double).")  # fmt: skip
-@click.option("--sun-azimuth-deg", type=float, default=315.0, show_default=True,
+@click.option("--sun-azimuth-deg", type=_Finite(), default=315.0, show_default=True,
               help="Sun direction, degrees clockwise from north (arrow keys move it).")  # fmt: skip
 @click.option("--sun-elevation-deg", type=click.FloatRange(0.0, 90.0), default=30.0,
               show_default=True, help="Sun elevation, degrees.")  # fmt: skip

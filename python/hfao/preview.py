@@ -251,6 +251,7 @@ def save_png(path, rgb, *, overwrite: bool = False) -> None:
 
 
 _MIN_FIGURE_WIDTH = 320  # pixels: room for the colour bar's labels and the scale bar
+_MAX_GROWN_SIDE = 4096  # pixels: a narrow strip is not grown past this along its length
 
 
 def relief_figure(
@@ -284,6 +285,7 @@ def relief_figure(
     rgb = _square_pixels(_shade_and_tint(z, shade, light, sun_elevation_deg), dx, dy)
     # A small field is drawn larger (whole pixels a cell), so that its labels fit.
     grow = -(-_MIN_FIGURE_WIDTH // rgb.shape[1])
+    grow = min(grow, max(1, _MAX_GROWN_SIDE // max(rgb.shape[:2])))
     if grow > 1:
         rgb = np.repeat(np.repeat(rgb, grow, axis=0), grow, axis=1)
         dx /= grow

@@ -830,3 +830,53 @@ def test_without_a_near_field_a_radius_shorter_than_a_step_still_sees_the_surfac
     z = 0.5 * x
     g = hfao.horizon_angles(z, directions=4, near_field=0, max_distance=0.5)[:, 8, 8]
     np.testing.assert_allclose(g, [0.0, np.arctan(0.5), 0.0, -np.arctan(0.5)], atol=1e-6)
+
+
+def _strict_json(text):
+    import json
+
+    def refuse(token):
+        raise ValueError(f"not JSON: {token}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_json_outputs_are_strict_json(run, tmp_path):
+    np.save(tmp_path / "z.npy", _field(16, 16))
+    info = _strict_json(run("info", "z.npy", "--json", "--nodata", "nan").output)
+    assert info["nodata_given"] is None and info["problem"] is None
+    result = run("compute", "z.npy", "-o", "s.npy", "--max-distance", "inf", "--json",
+                 "--directions", 4)  # fmt: skip
+    assert _strict_json(result.output)["max_distance"] is None
+
+
+def test_info_says_what_compute_would_refuse(run, tmp_path):
+    z = _field(8, 8)
+    z[2, 2] = np.inf
+    np.save(tmp_path / "inf.npy", z)
+    result = run("info", "inf.npy")
+    assert result.exit_code == 0 and "problem:   height field contains infinite" in result.output
+    assert "0 cells" in result.output  # the inf cell does not become NaN
+
+
+def test_a_narrow_strip_previews_at_a_sane_size(run, tmp_path):
+    from PIL import Image
+
+    np.save(tmp_path / "thin.npy", _field(4000, 4))
+    result = run("preview", "thin.npy", "-o", "thin.png", "-q")
+    assert result.exit_code == 0, result.output
+    with Image.open(tmp_path / "thin.png") as image:
+        assert max(image.size) < 5000, image.size  # was 320 x 320040
+
+
+@pytest.mark.parametrize("command", ["preview", "view", "compute"])
+@pytest.mark.parametrize("azimuth", ["inf", "nan"])
+def test_a_non_finite_sun_azimuth_is_refused_when_parsed(run, tmp_path, command, azimuth):
+    np.save(tmp_path / "z.npy", _field(16, 16))
+    extra = {
+        "preview": ["-o", "p.png"],
+        "view": ["--offscreen"],
+        "compute": ["-o", "s.npy", "--quantity", "shadow", "--sun-elevation-deg", 10],
+    }
+    result = run(command, "z.npy", *extra[command], "--sun-azimuth-deg", azimuth)
+    assert result.exit_code == 2 and f"'{azimuth}' is not finite" in result.output, result.output
