@@ -46,7 +46,7 @@ def main(argv=None) -> int:
         frames = args.frames if n <= 2048 else max(args.frames // 4, 10)
         viewer = render_offscreen(lidar(n), frames=frames, size=(width, height),
                                   backend=args.backend, state=state, mesh_cells=mesh)  # fmt: skip
-        stats = {**viewer.stats(), "mesh_cells": mesh}
+        stats = viewer.stats()
         viewer.release()
         rows.append(stats)
     print(

@@ -7,10 +7,11 @@ import numbers
 import numpy as np
 
 
-def height_field(z, z_scale: float):
+def height_field(z, z_scale: float, cell_size: tuple | None = None):
     """Return a new C-contiguous float32 copy of `z` times `z_scale`, or raise.
 
-    numpy in, numpy out; a CuPy array is checked and copied on its device.
+    numpy in, numpy out; a CuPy array is checked and copied on its device. With
+    `cell_size` (dx, dy), slopes beyond float32 are refused too (`steepness`).
     """
     if type(z).__module__.split(".")[0] == "cupy":
         import cupy as xp
@@ -42,6 +43,8 @@ def height_field(z, z_scale: float):
     low, high = float(xp.nanmin(out)), float(xp.nanmax(out))
     if max(-low, high) > 1e30:
         raise ValueError("height field values are implausibly large, > 1e30 (undeclared nodata?)")
+    if cell_size is not None:
+        steepness(high - low, *cell_size)
     return out
 
 
@@ -51,14 +54,11 @@ def height_field(z, z_scale: float):
 MAX_SLOPE = 1e12
 
 
-def steepness(field, dx: float, dy: float) -> None:
-    """Raise if the relief of `field` (map units) over its smallest cell could make
-    slopes steeper than MAX_SLOPE: a z_scale or cell size off by many orders of
-    magnitude, which float32 would turn into silently wrong results."""
-    xp = np if isinstance(field, np.ndarray) else __import__("cupy")
-    if bool(xp.isnan(field).all()):
-        return
-    relief = float(xp.nanmax(field)) - float(xp.nanmin(field))
+def steepness(relief: float, dx: float, dy: float) -> None:
+    """Raise if `relief` (a field's highest less its lowest height, map units) over
+    its smallest cell could make slopes steeper than MAX_SLOPE: a z_scale or cell
+    size off by many orders of magnitude, which float32 would turn into silently
+    wrong results."""
     if relief / min(dx, dy) > MAX_SLOPE:
         raise ValueError(
             f"heights span {relief:.3g} map units over cells of {min(dx, dy):.3g}: slopes up to "

@@ -186,8 +186,7 @@ def compute(
         return _dask_tiling.compute(z, plan, near_distance=near_distance, coarsening=coarsening)
     if near_distance is not None or coarsening is not None:
         raise ValueError("near_distance and coarsening apply only to Dask arrays")
-    field = _validate.height_field(z, plan.z_scale)
-    _validate.steepness(field, plan.dx, plan.dy)
+    field = _validate.height_field(z, plan.z_scale, (plan.dx, plan.dy))
     shape, xp = field.shape, _backends.array_module(field)
     radius, pad = _boundary.reach(shape, plan.boundary, plan.max_distance, plan.dx, plan.dy)
     plan = replace(plan, max_distance=radius)
@@ -264,9 +263,6 @@ def _plan(quantities, cell_size, directions, z_scale, backend, threads, near_fie
           devices=None) -> Plan:  # fmt: skip
     names = _quantity_names(quantities)
     dx, dy = _validate.cell_size(cell_size)
-    unlimited = max_distance is None or (
-        isinstance(max_distance, float) and max_distance == math.inf
-    )
     if devices is not None and backend not in ("auto", "cuda"):
         raise ValueError(f"devices= needs backend='cuda' (got {backend!r})")
     sun = None
@@ -287,7 +283,7 @@ def _plan(quantities, cell_size, directions, z_scale, backend, threads, near_fie
         near_field=_validate.count(near_field, "near_field", minimum=0, maximum=MAX_NEAR_FIELD),
         max_distance=(
             math.inf
-            if unlimited
+            if max_distance is None
             else _validate.positive_number(max_distance, "max_distance", unlimited=True)
         ),
         boundary=_boundary.name(boundary),

@@ -964,10 +964,6 @@ def compute(
     _check_sun("shadow" if "shadow" in names else names[0], sun_azimuth_deg, sun_elevation_deg,
                sun_radius_deg)  # fmt: skip
     _check_z_scale(z_scale)
-    if sun_azimuth_deg is not None and not math.isfinite(sun_azimuth_deg):
-        raise click.BadParameter(
-            f"{sun_azimuth_deg!r} is not finite", param_hint="'--sun-azimuth-deg'"
-        )
     if workers is not None and scheduler is not None:
         raise click.UsageError("--workers starts a local cluster and --scheduler joins one: "
                                "give one of them")  # fmt: skip

@@ -35,7 +35,7 @@ class Terrain:
 
     def update(self, seconds: float | None) -> None:
         """Heights at animation time `seconds` (None: the base, still), written into
-        one array kept for the purpose: a frame allocates nothing."""
+        one array kept for the purpose (on the GPU by one kernel, no temporaries)."""
         if seconds is None:
             self.heights = self.base
             return
