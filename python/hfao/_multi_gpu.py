@@ -26,7 +26,7 @@ from ._horizon_sums import FRACTIONS
 #: Share of a GPU's free memory one in-memory call may plan to take.
 MEMORY_SHARE = 0.8
 #: float32 planes a call keeps on the GPU besides its outputs: the field and its
-#: transpose, gradients and normals in both layouts, sums in both layouts.
+#: transpose, and up to seven sums in both layouts.
 WORKING_PLANES = 16
 
 

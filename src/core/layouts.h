@@ -1,6 +1,6 @@
 // The two storage layouts of a sweep (the field as given, and transposed, so that
-// every direction finds its minor axis contiguous) and the per-texel steps before
-// and after the sweep that every backend shares: normals in, outputs out.
+// every direction finds its minor axis contiguous) and the per-texel step after
+// the sweep that every backend shares: sums to outputs.
 #pragma once
 
 #include <math.h>
@@ -28,13 +28,6 @@ HFAO_HD void wanted_sums(const Outputs& out, bool want[kSumPlanes]) {
 // Index in the transposed layout of texel t of a rows x cols field.
 HFAO_HD Index transposed_index(Index t, Index rows, Index cols) {
     return (t % cols) * rows + t / cols;
-}
-
-// Gradient and n_z of texel t (see surface_gradient).
-HFAO_HD void texel_normal(const float* z, Index rows, Index cols, double dx, double dy, Index t,
-                          float* g_east, float* g_north, float* n_up) {
-    surface_gradient(z, rows, cols, dx, dy, t / cols, t % cols, g_east, g_north);
-    *n_up = 1.0f / sqrtf(1.0f + *g_east * *g_east + *g_north * *g_north);
 }
 
 // Writes texel t's outputs from the sums of both layouts (`transposed[s]` null when
@@ -70,8 +63,7 @@ HFAO_HD void assemble_texel(const float* z, Index t, Index rows, Index cols,
 }
 
 // The sum planes of one layout as the accumulator sees them.
-HFAO_HD QuantityBuffers sum_buffers(float* const sums[kSumPlanes], const float* grad_east,
-                                    const float* grad_north, const float* normal_up) {
+HFAO_HD QuantityBuffers sum_buffers(float* const sums[kSumPlanes]) {
     QuantityBuffers q;
     q.sky_view = sums[kSkyView];
     q.occlusion = sums[kOcclusion];
@@ -80,9 +72,6 @@ HFAO_HD QuantityBuffers sum_buffers(float* const sums[kSumPlanes], const float* 
     q.bent_north = sums[kBentNorth];
     q.bent_up = sums[kBentUp];
     q.sun = sums[kSun];
-    q.grad_east = grad_east;
-    q.grad_north = grad_north;
-    q.normal_up = normal_up;
     return q;
 }
 

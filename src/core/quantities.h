@@ -40,33 +40,12 @@ struct QuantityBuffers {
     float* bent_north = nullptr;
     float* bent_up = nullptr;
     float* sun = nullptr;
-    const float* grad_east = nullptr;   // dz/dx (east), height units per map unit
-    const float* grad_north = nullptr;  // dz/dy (north)
-    const float* normal_up = nullptr;   // n_z = 1 / sqrt(1 + |grad|^2)
 
     HFAO_HD bool needs_normal() const { return occlusion != nullptr || bent_east != nullptr; }
     HFAO_HD bool needs_angle() const {
         return horizon != nullptr || openness != nullptr || sun != nullptr;
     }
 };
-
-// Surface gradient at (row, col) by central differences, one-sided at the border
-// and beside NaN cells, zero where neither neighbour exists. Height units per map unit.
-HFAO_HD void surface_gradient(const float* z, Index rows, Index cols, double dx, double dy,
-                              Index row, Index col, float* g_east, float* g_north) {
-    const float* c = z + row * cols + col;
-    auto diff = [](float lo, bool has_lo, float mid, float hi, bool has_hi, double h) -> float {
-        has_lo = has_lo && lo == lo;
-        has_hi = has_hi && hi == hi;
-        if (has_lo && has_hi) return static_cast<float>((hi - lo) / (2.0 * h));
-        if (has_hi) return static_cast<float>((hi - mid) / h);
-        if (has_lo) return static_cast<float>((mid - lo) / h);
-        return 0.0f;
-    };
-    const bool w = col > 0, e = col < cols - 1, n = row > 0, s = row < rows - 1;
-    *g_east = diff(w ? c[-1] : 0.f, w, c[0], e ? c[1] : 0.f, e, dx);
-    *g_north = diff(s ? c[cols] : 0.f, s, c[0], n ? c[-cols] : 0.f, n, dy);
-}
 
 // atan in float32 to within 2e-7 rad: an odd minimax polynomial on [0, 1] (fitted
 // for hfao), with atan(x) = pi/2 - atan(1/x) beyond. atan(-inf) = -pi/2.
@@ -89,11 +68,19 @@ HFAO_HD typename L::F fast_atan(typename L::F m) {
     return L::copysign(L::select(big, L::splat(kHalfPi) - r, r), m);
 }
 
+// The surface at a texel as the accumulator sees it in one azimuth: the slope of
+// the tangent plane along u (height units per map unit) and n_z of the unit normal.
+template <class L>
+struct TexelSurface {
+    typename L::F tangent, up;
+};
+
 // Adds one direction's contribution at the texels texel + l * step (lanes `valid`),
-// m = tan(g) the horizon slope (kNoHorizon: nothing blocks).
+// m = tan(g) the horizon slope (kNoHorizon: nothing blocks). `surface` is read only
+// where q.needs_normal().
 template <class L>
 HFAO_HD void accumulate(const QuantityBuffers& q, const DirectionTerms& d, Index texel, Index step,
-                        typename L::M valid, typename L::F m) {
+                        typename L::M valid, typename L::F m, const TexelSurface<L>& surface) {
     using F = typename L::F;
     const F zero = L::splat(0.0f), one = L::splat(1.0f), w = L::splat(d.weight);
     auto add = [&](float* plane, F v) { L::add(plane + texel, step, valid, v); };
@@ -106,10 +93,7 @@ HFAO_HD void accumulate(const QuantityBuffers& q, const DirectionTerms& d, Index
     }
     if (q.openness) add(q.openness, w * (L::splat(kHalfPi) - g));
     if (q.needs_normal()) {
-        const F gx = L::load(q.grad_east + texel, step, valid, 0.0f);
-        const F gy = L::load(q.grad_north + texel, step, valid, 0.0f);
-        const F nz = L::load(q.normal_up + texel, step, valid, 1.0f);
-        const F tangent = gx * L::splat(d.east) + gy * L::splat(d.north);  // along u
+        const F nz = surface.up, tangent = surface.tangent;
         const F ma = L::max(m, tangent);
         const F inv = one / (one + ma * ma);  // cos^2 a
         const F nhu = -(tangent * nz);        // n_h . u

@@ -12,6 +12,7 @@
 
 #include "hd.h"
 #include "hull_stack.h"
+#include "quantities.h"
 #include "sweep_frame.h"
 
 HFAO_CORE_BEGIN
@@ -277,6 +278,42 @@ HFAO_HD typename L::F query_height(const float* z, const SweepFrame& f, Index a,
     const F rise = L::select(toward, L::select(away, limited, rise_toward),
                              L::select(away, rise_away, L::splat(0.0f)));
     return zt + L::splat(offset * static_cast<float>(side)) * rise;
+}
+
+// The surface of texels (a, b0 + l) at heights zt in this frame's azimuth, from
+// central differences along the grid's axes (one-sided at the border and beside NaN
+// cells, zero where neither neighbour exists). Computed from the heights the sweep
+// reads anyway, not from stored planes: a texel-direction would otherwise read 12
+// more bytes, most of them from memory.
+template <class L>
+HFAO_HD TexelSurface<L> texel_surface(const float* z, const SweepFrame& f, Index a, Index b0,
+                                      typename L::F zt, typename L::M texels) {
+    using F = typename L::F;
+    using M = typename L::M;
+    const float* centre = z + f.offset(a, b0);
+    // Height change per texel along an axis of element step `step`.
+    auto difference = [&](Index step, M has_lo, M has_hi) {
+        const F lo = L::load(centre - step, f.stride_minor, has_lo, 0.0f);
+        const F hi = L::load(centre + step, f.stride_minor, has_hi, 0.0f);
+        has_lo = L::mask_and(has_lo, L::is_valid(lo));
+        has_hi = L::mask_and(has_hi, L::is_valid(hi));
+        const F one_sided = L::select(has_hi, hi - zt, L::select(has_lo, zt - lo, L::splat(0.0f)));
+        return L::select(L::mask_and(has_lo, has_hi), (hi - lo) * L::splat(0.5f), one_sided);
+    };
+    const M none = L::lane_range(1, 0);
+    const F along_a =
+        difference(f.stride_major, a > 0 ? texels : none, a + 1 < f.n_major ? texels : none);
+    const F along_b =
+        difference(f.stride_minor, L::mask_and(texels, minor_range<L>(b0 - 1, 0, f.n_minor - 1)),
+                   L::mask_and(texels, minor_range<L>(b0 + 1, 0, f.n_minor - 1)));
+    // A ray moves one texel along a and s along b per step_length map units.
+    TexelSurface<L> s;
+    s.tangent = (along_a + L::splat(static_cast<float>(f.slope)) * along_b) *
+                L::splat(static_cast<float>(1.0 / f.step_length));
+    const F ga = along_a * L::splat(static_cast<float>(1.0 / f.cell_major));
+    const F gb = along_b * L::splat(static_cast<float>(1.0 / f.cell_minor));
+    s.up = L::splat(1.0f) / L::sqrt(L::splat(1.0f) + ga * ga + gb * gb);
+    return s;
 }
 
 // Horizon slope per major step of texels (a, b0 + l) at heights zt: the larger of

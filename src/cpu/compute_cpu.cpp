@@ -33,7 +33,7 @@ class Plane {
 
 // The per-texel planes of one storage layout.
 struct LayoutPlanes {
-    Plane z, grad_east, grad_north, normal_up;
+    Plane z;
     Plane sums[kSumPlanes];
     float* sum_ptrs[kSumPlanes] = {};
 };
@@ -94,16 +94,12 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
     }
     bool want[kSumPlanes];
     wanted_sums(out, want);
-    const bool normals = out.ambient_occlusion || out.bent_normals;
 
     // layout 0: as given (major axis = rows); layout 1: transposed (major axis = cols).
     const int n_layouts = any_transposed ? 2 : 1;
     LayoutPlanes layout[2];
     for (int l = 0; l < n_layouts; ++l) {
         if (l == 1) layout[l].z = Plane(plane);  // layout 0 reads the input itself
-        if (normals)
-            for (Plane* v : {&layout[l].grad_east, &layout[l].grad_north, &layout[l].normal_up})
-                *v = Plane(plane);
         for (int s = 0; s < kSumPlanes; ++s)
             if (want[s]) {
                 layout[l].sums[s] = Plane(plane);
@@ -131,8 +127,7 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
         LayoutPlanes& lp = layout[l];
         DirectionWork& w = work[d];
         w.z = l == 1 ? lp.z.data() : z;
-        w.q = sum_buffers(lp.sum_ptrs, lp.grad_east.data(), lp.grad_north.data(),
-                          lp.normal_up.data());
+        w.q = sum_buffers(lp.sum_ptrs);
         if (out.horizon) w.q.horizon = l == 1 ? horizon_transposed.data() : out.horizon + d * plane;
         w.terms = direction_terms(f, directions[d]);
         w.first_gap = first_gap(f);
@@ -160,18 +155,8 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
             for (int l = 0; l < n_layouts; ++l)
                 for (float* sum : layout[l].sum_ptrs)
                     if (sum) sum[t] = 0.0f;
-            if (normals)
-                texel_normal(z, rows, cols, field.dx, field.dy, t, &layout[0].grad_east[t],
-                             &layout[0].grad_north[t], &layout[0].normal_up[t]);
         }
-        if (any_transposed) {
-            transpose(z, rows, cols, layout[1].z.data());
-            if (normals) {
-                transpose(layout[0].grad_east.data(), rows, cols, layout[1].grad_east.data());
-                transpose(layout[0].grad_north.data(), rows, cols, layout[1].grad_north.data());
-                transpose(layout[0].normal_up.data(), rows, cols, layout[1].normal_up.data());
-            }
-        }
+        if (any_transposed) transpose(z, rows, cols, layout[1].z.data());
 #pragma omp barrier
 
         // Hull storage for one band, per thread, for the whole call.

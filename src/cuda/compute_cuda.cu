@@ -30,9 +30,6 @@ constexpr int kWarpsPerBlock = 4;
 // The planes of one storage layout, on the device.
 struct DeviceLayout {
     const float* z = nullptr;
-    const float* grad_east = nullptr;
-    const float* grad_north = nullptr;
-    const float* normal_up = nullptr;
     float* sums[kSumPlanes] = {};
 };
 
@@ -83,7 +80,7 @@ __global__ void __launch_bounds__(kWarp* kWarpsPerBlock, 8)
     const SweepFrame& f = dl.frame;
     const Index start = dl.near.far_start;  // columns from a texel to its far field
     const DeviceLayout& lay = dl.planes;
-    QuantityBuffers q = sum_buffers(lay.sums, lay.grad_east, lay.grad_north, lay.normal_up);
+    QuantityBuffers q = sum_buffers(lay.sums);
     q.horizon = dl.horizon;
     const float* z = lay.z;
 
@@ -127,13 +124,6 @@ __global__ void __launch_bounds__(kWarp* kWarpsPerBlock, 8)
         finish_column<L>(z, f, dl.terms, q, dl.near, ap, column_step(f, ap), k, owner, hull,
                          per_step_to_slope, from_lane_below);
     }
-}
-
-__global__ void normal_kernel(const float* __restrict__ z, int64_t rows, int64_t cols, double dx,
-                              double dy, float* grad_east, float* grad_north, float* normal_up) {
-    const int64_t t = static_cast<int64_t>(blockIdx.x) * blockDim.x + threadIdx.x;
-    if (t < rows * cols)
-        texel_normal(z, rows, cols, dx, dy, t, &grad_east[t], &grad_north[t], &normal_up[t]);
 }
 
 // dst (cols x rows) = transpose of src (rows x cols), through a shared tile.
@@ -284,7 +274,6 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
     const int near = std::max(0, options.near_field);
     bool want[kSumPlanes];
     wanted_sums(out, want);
-    const bool normals = out.ambient_occlusion || out.bent_normals;
 
     std::vector<DirectionLaunch> launches(n_directions);
     bool any_transposed = false;
@@ -333,10 +322,9 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
     for (bool w : want) n_sums += w;
     const size_t plane_floats = static_cast<size_t>(plane);
     // The hull pool follows the planes, 256-byte aligned (it holds float2 vertices).
-    const size_t fixed_floats =
-        ((any_transposed ? plane_floats : 0) + (normals ? 3 * n_layouts * plane_floats : 0) +
-         static_cast<size_t>(n_sums) * n_layouts * plane_floats + 63) /
-        64 * 64;
+    const size_t fixed_floats = ((any_transposed ? plane_floats : 0) +
+                                 static_cast<size_t>(n_sums) * n_layouts * plane_floats + 63) /
+                                64 * 64;
     const size_t horizon_floats = out.horizon && any_transposed ? plane_floats : 0;
     std::lock_guard<std::mutex> hold(workspace().mutex());
     size_t free_bytes = 0, total_bytes = 0;
@@ -357,9 +345,7 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
     const size_t launch_floats = (sizeof(DirectionLaunch) * batch + 255) / 256 * 64;
     float* scratch = workspace().acquire(launch_at + launch_floats);
     float* z_t = any_transposed ? scratch : nullptr;
-    float* grads = normals ? scratch + (any_transposed ? plane_floats : 0) : nullptr;
-    float* sums = scratch + (any_transposed ? plane_floats : 0) +
-                  (normals ? 3 * n_layouts * plane_floats : 0);
+    float* sums = scratch + (any_transposed ? plane_floats : 0);
     float* hull_pool = scratch + fixed_floats;
     float* horizon_t = out.horizon && any_transposed
                            ? hull_pool + static_cast<size_t>(batch) * hull_floats_per_direction
@@ -368,29 +354,13 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
     lay[0].z = field.z;
     lay[1].z = z_t;
     for (int l = 0, used = 0; l < n_layouts; ++l) {
-        if (normals) {
-            float* g = grads + 3 * l * plane;
-            lay[l].grad_east = g;
-            lay[l].grad_north = g + plane;
-            lay[l].normal_up = g + 2 * plane;
-        }
         for (int s = 0; s < kSumPlanes; ++s)
             if (want[s]) lay[l].sums[s] = sums + (used++) * plane;
     }
     if (n_sums)
         check(cudaMemsetAsync(sums, 0, n_sums * n_layouts * plane * sizeof(float), stream),
               "memset");
-    if (normals) {
-        normal_kernel<<<blocks_for(plane, 256), 256, 0, stream>>>(
-            field.z, rows, cols, field.dx, field.dy, const_cast<float*>(lay[0].grad_east),
-            const_cast<float*>(lay[0].grad_north), const_cast<float*>(lay[0].normal_up));
-    }
-    if (any_transposed) {
-        transpose(field.z, rows, cols, z_t, stream);
-        if (normals)
-            for (int i = 0; i < 3; ++i)
-                transpose(grads + i * plane, rows, cols, grads + (3 + i) * plane, stream);
-    }
+    if (any_transposed) transpose(field.z, rows, cols, z_t, stream);
 
     DirectionLaunch* launches_dev = reinterpret_cast<DirectionLaunch*>(scratch + launch_at);
     std::vector<DirectionLaunch> chunk(batch);

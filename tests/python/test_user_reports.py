@@ -284,8 +284,9 @@ def test_errors_name_the_file_asked_for_not_a_temporary_one(run, tmp_path):
 @pytest.mark.parametrize(
     ("output", "options"),
     [
-        ("out.zarr", ["--chunks", "256", "--workers", "2"]),
-        ("out.tif", ["--chunks", "1024", "--directions", "16", "--max-distance", "50"]),
+        # Enough directions that the run cannot end between the check and the signal.
+        ("out.zarr", ["--chunks", "256", "--workers", "2", "--directions", "1024"]),
+        ("out.tif", ["--chunks", "1024", "--directions", "256", "--max-distance", "50"]),
     ],
     ids=["zarr-on-local-workers", "geotiff-on-threads"],
 )
