@@ -37,7 +37,7 @@ HFAO_HD Index transposed_index(Index t, Index rows, Index cols) {
 // (bent normals unnormalised).
 HFAO_HD float unit_fraction(float v) { return v < 0.0f ? 0.0f : (v > 1.0f ? 1.0f : v); }
 
-HFAO_HD void assemble_texel(const float* z, Index t, Index rows, Index cols,
+HFAO_HD void assemble_texel(const float* z, Index t, Index rows, Index cols, double dx, double dy,
                             const float* const given[kSumPlanes],
                             const float* const transposed[kSumPlanes], const Outputs& out,
                             int n_directions, bool bent_sums = false) {
@@ -50,11 +50,15 @@ HFAO_HD void assemble_texel(const float* z, Index t, Index rows, Index cols,
         for (int d = 0; d < n_directions; ++d) out.horizon[d * plane + t] = nan;
     auto fraction = [&](float v) { return nodata ? nan : (bent_sums ? v : unit_fraction(v)); };
     if (out.sky_view_factor) out.sky_view_factor[t] = fraction(1.0f - total(kSkyView));
-    if (out.ambient_occlusion) out.ambient_occlusion[t] = fraction(total(kOcclusion));
+    // The normal-weighted sums leave out n_z (accumulate).
+    const float up = out.ambient_occlusion || out.bent_normals
+                         ? normal_up(z, rows, cols, dx, dy, t / cols, t % cols)
+                         : 1.0f;
+    if (out.ambient_occlusion) out.ambient_occlusion[t] = fraction(up * total(kOcclusion));
     if (out.openness) out.openness[t] = nodata ? nan : total(kOpenness);
     if (out.sun_visibility) out.sun_visibility[t] = fraction(total(kSun));
     if (out.bent_normals) {
-        const float b[3] = {total(kBentEast), total(kBentNorth), total(kBentUp)};
+        const float b[3] = {up * total(kBentEast), up * total(kBentNorth), up * total(kBentUp)};
         const float len = sqrtf(b[0] * b[0] + b[1] * b[1] + b[2] * b[2]);
         for (int c = 0; c < 3; ++c)
             out.bent_normals[3 * t + c] =

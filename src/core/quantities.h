@@ -68,19 +68,42 @@ HFAO_HD typename L::F fast_atan(typename L::F m) {
     return L::copysign(L::select(big, L::splat(kHalfPi) - r, r), m);
 }
 
-// The surface at a texel as the accumulator sees it in one azimuth: the slope of
-// the tangent plane along u (height units per map unit) and n_z of the unit normal.
+// Height change per texel at `mid` along one grid axis, from its neighbours lo and hi
+// (present where has_lo / has_hi): central, one-sided at the border and beside NaN
+// cells, zero where neither neighbour exists.
 template <class L>
-struct TexelSurface {
-    typename L::F tangent, up;
-};
+HFAO_HD typename L::F height_difference(typename L::F lo, typename L::M has_lo, typename L::F mid,
+                                        typename L::F hi, typename L::M has_hi) {
+    has_lo = L::mask_and(has_lo, L::is_valid(lo));
+    has_hi = L::mask_and(has_hi, L::is_valid(hi));
+    const typename L::F one_sided =
+        L::select(has_hi, hi - mid, L::select(has_lo, mid - lo, L::splat(0.0f)));
+    return L::select(L::mask_and(has_lo, has_hi), (hi - lo) * L::splat(0.5f), one_sided);
+}
+
+// n_z of the unit surface normal at texel (row, col), from height_difference along
+// the rows and the columns (cells dx by dy). Direction-independent: the sweep's sums
+// leave it out (accumulate) and the texel's outputs take it once (assemble_texel).
+HFAO_HD float normal_up(const float* z, Index rows, Index cols, double dx, double dy, Index row,
+                        Index col) {
+    using S = ScalarLanes;
+    const float* c = z + row * cols + col;
+    const bool w = col > 0, e = col < cols - 1, n = row > 0, s = row < rows - 1;
+    const float along_row = height_difference<S>(w ? c[-1] : 0.f, w, c[0], e ? c[1] : 0.f, e);
+    const float along_col = height_difference<S>(n ? c[-cols] : 0.f, n, c[0], s ? c[cols] : 0.f, s);
+    const float gx = along_row * static_cast<float>(1.0 / dx);
+    const float gy = along_col * static_cast<float>(1.0 / dy);
+    return 1.0f / sqrtf(1.0f + gx * gx + gy * gy);
+}
 
 // Adds one direction's contribution at the texels texel + l * step (lanes `valid`),
-// m = tan(g) the horizon slope (kNoHorizon: nothing blocks). `surface` is read only
-// where q.needs_normal().
+// m = tan(g) the horizon slope (kNoHorizon: nothing blocks). `tangent` is the slope
+// of the tangent plane along u (height units per map unit), read only where
+// q.needs_normal(). The normal-weighted sums (AO, bent normal) are those of the
+// normal (-grad, 1), i.e. divided by n_z: assemble_texel multiplies n_z back in.
 template <class L>
 HFAO_HD void accumulate(const QuantityBuffers& q, const DirectionTerms& d, Index texel, Index step,
-                        typename L::M valid, typename L::F m, const TexelSurface<L>& surface) {
+                        typename L::M valid, typename L::F m, typename L::F tangent) {
     using F = typename L::F;
     const F zero = L::splat(0.0f), one = L::splat(1.0f), w = L::splat(d.weight);
     auto add = [&](float* plane, F v) { L::add(plane + texel, step, valid, v); };
@@ -93,21 +116,20 @@ HFAO_HD void accumulate(const QuantityBuffers& q, const DirectionTerms& d, Index
     }
     if (q.openness) add(q.openness, w * (L::splat(kHalfPi) - g));
     if (q.needs_normal()) {
-        const F nz = surface.up, tangent = surface.tangent;
         const F ma = L::max(m, tangent);
         const F inv = one / (one + ma * ma);  // cos^2 a
-        const F nhu = -(tangent * nz);        // n_h . u
+        const F nhu = -tangent;               // n_h . u / n_z
         if (q.occlusion) {
             const F a = fast_atan<L>(ma);
-            add(q.occlusion, w * (nhu * (L::splat(kHalfPi) - a - ma * inv) + nz * inv));
+            add(q.occlusion, w * (nhu * (L::splat(kHalfPi) - a - ma * inv) + inv));
         }
         if (q.bent_east) {
             const F ca = L::sqrt(inv), sa = ma * ca;
             const F c3 = ca * ca * ca, s3 = sa * sa * sa;
             const F third = L::splat(1.0f / 3.0f);
             // integral over e in [a, pi/2] of omega (n.omega) cos e de
-            const F horiz = nhu * (L::splat(2.0f / 3.0f) - sa + s3 * third) + nz * c3 * third;
-            const F up = nhu * c3 * third + nz * (one - s3) * third;
+            const F horiz = nhu * (L::splat(2.0f / 3.0f) - sa + s3 * third) + c3 * third;
+            const F up = nhu * c3 * third + (one - s3) * third;
             add(q.bent_east, w * L::splat(d.east) * horiz);
             add(q.bent_north, w * L::splat(d.north) * horiz);
             add(q.bent_up, w * up);

@@ -49,10 +49,9 @@ HFAO_HD void finish_column(const float* z, const SweepFrame& f, const DirectionT
     }
     if (!L::any(texels)) return;
     const F m = texel_slope<L>(z, f, near, ap, b, zt, texels, far);
-    TexelSurface<L> surface{L::splat(0.0f), L::splat(1.0f)};
-    if (q.needs_normal()) surface = texel_surface<L>(z, f, ap, b, zt, texels);
+    const F tangent = q.needs_normal() ? tangent_slope<L>(z, f, ap, b, zt, texels) : L::splat(0.0f);
     accumulate<L>(q, terms, f.offset(ap, b), f.stride_minor, texels,
-                  m * L::splat(per_step_to_slope), surface);
+                  m * L::splat(per_step_to_slope), tangent);
 }
 
 HFAO_CORE_END

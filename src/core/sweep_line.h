@@ -280,25 +280,20 @@ HFAO_HD typename L::F query_height(const float* z, const SweepFrame& f, Index a,
     return zt + L::splat(offset * static_cast<float>(side)) * rise;
 }
 
-// The surface of texels (a, b0 + l) at heights zt in this frame's azimuth, from
-// central differences along the grid's axes (one-sided at the border and beside NaN
-// cells, zero where neither neighbour exists). Computed from the heights the sweep
-// reads anyway, not from stored planes: a texel-direction would otherwise read 12
-// more bytes, most of them from memory.
+// The slope along the ray of the tangent plane of texels (a, b0 + l) at heights zt
+// (height units per map unit), from height_difference along the grid's axes. Taken
+// from the heights the sweep reads anyway, not from stored planes: a texel-direction
+// would otherwise read more bytes, most of them from memory.
 template <class L>
-HFAO_HD TexelSurface<L> texel_surface(const float* z, const SweepFrame& f, Index a, Index b0,
-                                      typename L::F zt, typename L::M texels) {
+HFAO_HD typename L::F tangent_slope(const float* z, const SweepFrame& f, Index a, Index b0,
+                                    typename L::F zt, typename L::M texels) {
     using F = typename L::F;
     using M = typename L::M;
     const float* centre = z + f.offset(a, b0);
-    // Height change per texel along an axis of element step `step`.
     auto difference = [&](Index step, M has_lo, M has_hi) {
         const F lo = L::load(centre - step, f.stride_minor, has_lo, 0.0f);
         const F hi = L::load(centre + step, f.stride_minor, has_hi, 0.0f);
-        has_lo = L::mask_and(has_lo, L::is_valid(lo));
-        has_hi = L::mask_and(has_hi, L::is_valid(hi));
-        const F one_sided = L::select(has_hi, hi - zt, L::select(has_lo, zt - lo, L::splat(0.0f)));
-        return L::select(L::mask_and(has_lo, has_hi), (hi - lo) * L::splat(0.5f), one_sided);
+        return height_difference<L>(lo, has_lo, zt, hi, has_hi);
     };
     const M none = L::lane_range(1, 0);
     const F along_a =
@@ -307,13 +302,8 @@ HFAO_HD TexelSurface<L> texel_surface(const float* z, const SweepFrame& f, Index
         difference(f.stride_minor, L::mask_and(texels, minor_range<L>(b0 - 1, 0, f.n_minor - 1)),
                    L::mask_and(texels, minor_range<L>(b0 + 1, 0, f.n_minor - 1)));
     // A ray moves one texel along a and s along b per step_length map units.
-    TexelSurface<L> s;
-    s.tangent = (along_a + L::splat(static_cast<float>(f.slope)) * along_b) *
-                L::splat(static_cast<float>(1.0 / f.step_length));
-    const F ga = along_a * L::splat(static_cast<float>(1.0 / f.cell_major));
-    const F gb = along_b * L::splat(static_cast<float>(1.0 / f.cell_minor));
-    s.up = L::splat(1.0f) / L::sqrt(L::splat(1.0f) + ga * ga + gb * gb);
-    return s;
+    return (along_a + L::splat(static_cast<float>(f.slope)) * along_b) *
+           L::splat(static_cast<float>(1.0 / f.step_length));
 }
 
 // Horizon slope per major step of texels (a, b0 + l) at heights zt: the larger of

@@ -205,7 +205,7 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
         if (!cancelled) {  // the same for every thread
 #pragma omp for schedule(static)
             for (int64_t t = 0; t < plane; ++t)
-                assemble_texel(z, t, rows, cols, layout[0].sum_ptrs,
+                assemble_texel(z, t, rows, cols, field.dx, field.dy, layout[0].sum_ptrs,
                                any_transposed ? layout[1].sum_ptrs : none, out, n_directions,
                                options.bent_sums);
         }

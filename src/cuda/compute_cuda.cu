@@ -153,12 +153,13 @@ struct SumPointers {
     const float* p[kSumPlanes];
 };
 
-__global__ void assemble_kernel(const float* __restrict__ z, int64_t rows, int64_t cols,
-                                SumPointers given, SumPointers transposed, Outputs out,
+__global__ void assemble_kernel(const float* __restrict__ z, int64_t rows, int64_t cols, double dx,
+                                double dy, SumPointers given, SumPointers transposed, Outputs out,
                                 int n_directions, bool bent_sums) {
     const int64_t t = static_cast<int64_t>(blockIdx.x) * blockDim.x + threadIdx.x;
     if (t < rows * cols)
-        assemble_texel(z, t, rows, cols, given.p, transposed.p, out, n_directions, bent_sums);
+        assemble_texel(z, t, rows, cols, dx, dy, given.p, transposed.p, out, n_directions,
+                       bent_sums);
 }
 
 // Device memory for the duration of one call.
@@ -402,8 +403,9 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
         given.p[s] = lay[0].sums[s];
         transposed.p[s] = any_transposed ? lay[1].sums[s] : nullptr;
     }
-    assemble_kernel<<<blocks_for(plane, 256), 256, 0, stream>>>(
-        field.z, rows, cols, given, transposed, out, n_directions, options.bent_sums);
+    assemble_kernel<<<blocks_for(plane, 256), 256, 0, stream>>>(field.z, rows, cols, field.dx,
+                                                                field.dy, given, transposed, out,
+                                                                n_directions, options.bent_sums);
     check(cudaGetLastError(), "assemble_kernel launch");
     check(cudaStreamSynchronize(stream), "assemble");
     if (stats) {
