@@ -51,22 +51,33 @@ class Sweep:
 
     @staticmethod
     def sun_disk(azimuth: float, elevation: float, radius: float, strips: int = 16) -> Sweep:
-        """Vertical strips of the sun disk, each an azimuth with its chord and area share."""
+        """The sun disk (a spherical cap of angular `radius`) as `strips` azimuths of
+        equal width across its azimuth span, each with the exact elevation chord the
+        cap has there and its share of the cap's solid angle. A disk over the zenith
+        spans every azimuth."""
         if radius == 0.0:
             one = np.ones(1, np.float32)
             e = np.full(1, elevation, np.float32)
             return Sweep(np.array([azimuth]), np.zeros(1, np.float32), e, e, one)
-        x = -radius + (np.arange(strips) + 0.5) * (2.0 * radius / strips)
-        half = np.sqrt(np.maximum(radius**2 - x**2, 0.0))
-        # Azimuth spread of a horizontal angle x at this elevation (bounded near zenith).
-        az = azimuth + x / max(np.cos(elevation), 1e-3)
-        weight = (half / half.sum()).astype(np.float32)
+        if elevation + radius >= np.pi / 2:
+            span = np.pi
+        else:  # the cap's widest azimuth offset
+            span = np.arcsin(min(1.0, np.sin(radius) / np.cos(elevation)))
+        offset = -span + (np.arange(strips) + 0.5) * (2.0 * span / strips)
+        # In azimuth offset d, the cap is where sin e sin E + cos e cos E cos d >= cos r:
+        # R cos(e - c) >= cos r with R, c the polar form of (cos E cos d, sin E).
+        a, b = np.sin(elevation), np.cos(elevation) * np.cos(offset)
+        length, centre = np.hypot(a, b), np.arctan2(a, b)
+        half = np.arccos(np.clip(np.cos(radius) / length, -1.0, 1.0))
+        low = np.clip(centre - half, -np.pi / 2, np.pi / 2)
+        high = np.clip(centre + half, -np.pi / 2, np.pi / 2)
+        area = np.sin(high) - np.sin(low)  # the strip's solid angle over its width
         return Sweep(
-            az % (2 * np.pi),
+            (azimuth + offset) % (2 * np.pi),
             np.zeros(strips, np.float32),
-            (elevation - half).astype(np.float32),
-            (elevation + half).astype(np.float32),
-            weight,
+            low.astype(np.float32),
+            high.astype(np.float32),
+            (area / area.sum()).astype(np.float32),
         )
 
 

@@ -66,10 +66,12 @@ class HorizonSums:
             low, high, weight = (
                 xp.asarray(v[first:stop, None, None]) for v in (s.sun_low, s.sun_high, s.sun_weight)
             )
-            span = high - low
+            # The solid angle of each strip's chord above the horizon (quantities.h).
+            span = xp.sin(high) - xp.sin(low)
             with np.errstate(invalid="ignore", divide="ignore"):
-                chord = xp.clip((high - xp.maximum(g, low)) / xp.where(span > 0, span, 1), 0, 1)
-            visible = xp.where(span > 0, chord, (low > g).astype(xp.float32))
+                above = xp.sin(high) - xp.sin(xp.maximum(g, low))
+                chord = xp.clip(above / xp.where(span > 0, span, 1), 0, 1)
+            visible = xp.where(high > low, chord, (low > g).astype(xp.float32))
             self.sums["sun"] += (weight * visible).sum(axis=0)
 
     def _add_direction(self, g, d: int, weight: float, azimuth: float) -> None:

@@ -76,10 +76,12 @@ def quantities(
 
 
 def sun_visibility(g: np.ndarray, low: np.ndarray, high: np.ndarray, weight: np.ndarray):
-    """Visible sun-disk fraction from horizons g (K, H, W) of the disk's K strips."""
+    """Visible sun-disk fraction from horizons g (K, H, W) of the disk's K strips: of
+    each strip's chord, the solid angle above the horizon (cos e de, so sines)."""
     low, high, weight = (x[:, None, None].astype(np.float64) for x in (low, high, weight))
-    span = high - low
+    span = np.sin(high) - np.sin(low)
     with np.errstate(invalid="ignore", divide="ignore"):
-        chord = np.clip((high - np.maximum(g, low)) / np.where(span > 0, span, 1.0), 0.0, 1.0)
-    visible = np.where(span > 0, chord, (low > g).astype(np.float64))
+        above = np.sin(high) - np.sin(np.maximum(g, low))
+        chord = np.clip(above / np.where(span > 0, span, 1.0), 0.0, 1.0)
+    visible = np.where(high > low, chord, (low > g).astype(np.float64))
     return np.sum(weight * visible, axis=0)

@@ -87,6 +87,8 @@ HFAO_HD DirectionTerms direction_terms(const SweepFrame& f, const Direction& dir
     t.weight = dir.weight;
     t.sun_low = dir.sun_low;
     t.sun_high = dir.sun_high;
+    t.sun_sin_low = static_cast<float>(sin(static_cast<double>(dir.sun_low)));
+    t.sun_sin_high = static_cast<float>(sin(static_cast<double>(dir.sun_high)));
     t.sun_weight = dir.sun_weight;
     return t;
 }

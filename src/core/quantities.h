@@ -26,7 +26,9 @@ struct DirectionTerms {
     float weight = 0.f;             // this direction's share of the azimuth integral
     float sun_low = 0.f;            // sun-disk chord in this azimuth: lowest elevation (rad)
     float sun_high = 0.f;           // highest elevation (rad); equal to sun_low for a point sun
-    float sun_weight = 0.f;         // share of the disk area in this azimuth strip
+    float sun_sin_low = 0.f;        // their sines: the chord's solid angle runs with sin e
+    float sun_sin_high = 0.f;
+    float sun_weight = 0.f;  // share of the disk area in this azimuth strip
 };
 
 // Per-texel planes in the layout of the sweep frame (so that a group of lanes finds
@@ -138,8 +140,11 @@ HFAO_HD void accumulate(const QuantityBuffers& q, const DirectionTerms& d, Index
     if (q.sun) {
         F visible;
         if (d.sun_high > d.sun_low) {
-            const F lo = L::splat(d.sun_low), hi = L::splat(d.sun_high);
-            visible = (hi - L::max(g, lo)) / (hi - lo);
+            // Of the chord's solid angle (cos e de), the part above the horizon.
+            const F lo = L::splat(d.sun_sin_low), hi = L::splat(d.sun_sin_high);
+            const F sine = L::select(L::abs(m) > L::splat(1e15f), L::copysign(one, m),
+                                     m / L::sqrt(one + m * m));  // sin g; -1 for m = -inf
+            visible = (hi - L::max(sine, lo)) / (hi - lo);
             visible = L::min(L::max(visible, zero), one);
         } else {
             visible = L::select(L::splat(d.sun_low) > g, one, zero);

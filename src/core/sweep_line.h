@@ -116,12 +116,28 @@ struct NearSample {
     Index second = 0;           // element offset of the second texel from the first
 };
 
+// The point at the radius, where it ends inside the near field, on the bilinear
+// surface of its cell (texels (major, minor) .. (major+1, minor+1) from the centre).
+// Its rise counts only up to the rise of the crossing after it: every longer radius
+// sees that crossing and those before, so no horizon drops as the radius grows
+// (between crossings the near field reads the ray as a line).
+struct RadiusEnd {
+    bool present = false;
+    NearSample after;                       // the crossing after the point
+    int32_t last_major = 0, top_minor = 0;  // as NearSample's, for the cell
+    float inv_distance = 0.0f;
+    Index first = 0;              // element offset of texel (major, minor)
+    Index across = 0, along = 0;  // element steps to minor+1 and to major+1
+    float weights[4] = {};        // bilinear weights of texels 00, 01, 10, 11
+};
+
 struct NearField {
     int steps = 0;          // major steps covered (from the minimum distance on)
     int far_start = 1;      // major steps ahead where the far field begins
     bool at_centre = true;  // the limit just off the centre counts (no minimum distance)
     int count = 0;
     NearSample samples[2 * kMaxNearField];
+    RadiusEnd end;
 };
 
 // Plans the near field of frame f: in order of distance, each minor-line crossing
@@ -129,12 +145,17 @@ struct NearField {
 // the column) from `min_distance` to `max_distance` (map units) from the centre;
 // crossings within kOnTexel of a texel centre are on it. Under a minimum distance
 // the near field covers `steps` major steps from it: the annulus's inner edge is
-// as exact as the centre's surroundings are without one.
+// as exact as the centre's surroundings are without one. Where the radius ends
+// inside the near field, or before the far field's first column, the crossings run
+// on to it and the point at the radius itself closes the plan (between crossings
+// the surface along the ray is taken as linear, so the steepest point of the last
+// stretch is one of its ends).
 HFAO_HD NearField make_near_field(const SweepFrame& f, int steps, double max_distance = INFINITY,
                                   double min_distance = 0.0) {
     NearField nf;
     nf.steps = steps < 0 ? 0 : (steps > kMaxNearField ? kMaxNearField : steps);
-    const double reach = max_distance / f.step_length + kOnTexel;  // in major steps
+    const double end = max_distance / f.step_length;  // the radius in major steps
+    const double reach = end + kOnTexel;
     const double from = min_distance / f.step_length - kOnTexel;
     nf.at_centre = !(min_distance > 0.0);
     // The last column the near field covers; the far field starts after it.
@@ -146,37 +167,71 @@ HFAO_HD NearField make_near_field(const SweepFrame& f, int steps, double max_dis
     }
     const int last = static_cast<int>(skipped) + nf.steps;
     nf.far_start = last + 1;
+    if (nf.steps == 0) return nf;
     const double s = f.slope;
-    Index m = 1;  // the next minor line lies at b + m, after m / s major steps
-    double t_cross = s > 0.0 ? 1.0 / s : INFINITY;
-    for (int j = 1; j <= last; ++j) {
-        for (; t_cross < j - kOnTexel; t_cross = static_cast<double>(++m) / s) {
-            if (t_cross > reach) return nf;
-            if (t_cross < from) continue;
-            NearSample& r = nf.samples[nf.count++];
-            r.weight = static_cast<float>(t_cross - (j - 1));
-            r.last_major = j - 1 + (r.weight != 0.0f ? 1 : 0);
-            r.top_minor = static_cast<int32_t>(m);
-            r.inv_distance = static_cast<float>(1.0 / t_cross);
-            r.first = (j - 1) * f.stride_major + static_cast<Index>(m) * f.stride_minor;
-            r.second = f.stride_major;
+    // The crossings in order of distance: column j (t = j), and minor line m after
+    // t = m / s, on the row between columns ceil(t) - 1 and ceil(t).
+    int j = 1;
+    Index m = 1;
+    double t_minor = s > 0.0 ? 1.0 / s : INFINITY;
+    double t_before = 0.0;               // distance of the sample before
+    bool before_planned = nf.at_centre;  // ... and whether the plan reads it (or the centre)
+    for (;;) {
+        NearSample c;
+        double t;
+        if (t_minor < j - kOnTexel) {  // a minor line first
+            t = t_minor;
+            const int column = static_cast<int>(ceil(t - kOnTexel));  // the crossing's far column
+            c.weight = static_cast<float>(t - (column - 1));
+            c.last_major = column - 1 + (c.weight != 0.0f ? 1 : 0);
+            c.top_minor = static_cast<int32_t>(m);
+            c.first = (column - 1) * f.stride_major + m * f.stride_minor;
+            c.second = f.stride_major;
+            c.inv_distance = static_cast<float>(1.0 / t);
+            t_minor = static_cast<double>(++m) / s;
+        } else {  // column j (a minor line through its texel centre is on it)
+            t = j;
+            if (t_minor <= j + kOnTexel) t_minor = static_cast<double>(++m) / s;
+            double sj = s * j;
+            const double on = floor(sj + 0.5);
+            if (fabs(sj - on) < kOnTexel) sj = on;
+            const Index minor = static_cast<Index>(floor(sj));
+            c.weight = static_cast<float>(sj - floor(sj));
+            c.last_major = j;
+            c.top_minor = static_cast<int32_t>(minor) + (c.weight != 0.0f ? 1 : 0);
+            c.first = j * f.stride_major + minor * f.stride_minor;
+            c.second = f.stride_minor;
+            c.inv_distance = 1.0f / static_cast<float>(j);
+            ++j;
         }
-        if (j > reach) return nf;
-        if (t_cross <= j + kOnTexel) t_cross = static_cast<double>(++m) / s;
-        if (j < from) continue;
-        double sj = s * j;
-        const double on = floor(sj + 0.5);
-        if (fabs(sj - on) < kOnTexel) sj = on;
-        NearSample& c = nf.samples[nf.count++];
-        const Index minor = static_cast<Index>(floor(sj));
-        c.weight = static_cast<float>(sj - floor(sj));
-        c.last_major = j;
-        c.top_minor = static_cast<int32_t>(minor) + (c.weight != 0.0f ? 1 : 0);
-        c.inv_distance = 1.0f / static_cast<float>(j);
-        c.first = j * f.stride_major + minor * f.stride_minor;
-        c.second = f.stride_minor;
+        if (t > reach) {  // beyond the radius: the point at it, where it falls short
+            // Where the crossing after it lies in the near field (before the far
+            // field's first column, the point adds nothing that longer radii see).
+            if (before_planned && end > t_before + kOnTexel && t <= last + kOnTexel) {
+                const double major = floor(end), minor = floor(s * end);
+                const double fa = end - major, fb = s * end - minor;
+                RadiusEnd& e = nf.end;
+                e.present = true;
+                e.after = c;
+                e.last_major = static_cast<int32_t>(major) + 1;
+                e.top_minor = static_cast<int32_t>(minor) + (s > 0.0 ? 1 : 0);
+                e.inv_distance = static_cast<float>(1.0 / end);
+                e.first = static_cast<Index>(major) * f.stride_major +
+                          static_cast<Index>(minor) * f.stride_minor;
+                e.along = f.stride_major;
+                e.across = s > 0.0 ? f.stride_minor : 0;  // along an axis: one texel wide
+                const double w[4] = {(1.0 - fa) * (1.0 - fb), (1.0 - fa) * fb, fa * (1.0 - fb),
+                                     fa * fb};
+                for (int i = 0; i < 4; ++i) e.weights[i] = static_cast<float>(w[i]);
+            }
+            return nf;
+        }
+        if (t > last + kOnTexel) return nf;  // the far field takes over
+        before_planned = t >= from;
+        t_before = t;
+        if (!before_planned) continue;
+        nf.samples[nf.count++] = c;
     }
-    return nf;
 }
 
 // The far field's window under a radius: a line's samples far_start .. floor(R /
@@ -229,9 +284,8 @@ HFAO_HD typename L::F near_field_slope(const float* z, const SweepFrame& f, Inde
     // lie on the grid, so only the top needs a test.
     const Index columns_left = f.n_major - a;
     const Index room = f.n_minor - 1 - b0;  // minor texels above lane 0's texel
-    for (int i = 0; i < near.count; ++i) {
-        const NearSample& r = near.samples[i];
-        if (r.last_major >= columns_left) break;  // off the end
+    // The rise to sample r, and the lanes where it counts.
+    auto rise_to = [&](const NearSample& r, M* counts) {
         const M ok = L::mask_and(texels, L::lane_range(0, room - r.top_minor));
         const float* p = centre + r.first;
         const F v0 = L::load(p, f.stride_minor, ok, 0.0f);
@@ -241,7 +295,31 @@ HFAO_HD typename L::F near_field_slope(const float* z, const SweepFrame& f, Inde
             v = v0 + L::splat(r.weight) * (v1 - v0);
         }
         const F rise = (v - zt) * L::splat(r.inv_distance);
-        best = L::select(L::mask_and(ok, L::is_valid(rise)), L::max(best, rise), best);
+        *counts = L::mask_and(ok, L::is_valid(rise));
+        return rise;
+    };
+    for (int i = 0; i < near.count; ++i) {
+        const NearSample& r = near.samples[i];
+        if (r.last_major >= columns_left) break;  // off the end
+        M counts;
+        const F rise = rise_to(r, &counts);
+        best = L::select(counts, L::max(best, rise), best);
+    }
+    const RadiusEnd& e = near.end;
+    if (e.present && e.last_major < columns_left && e.after.last_major < columns_left) {
+        M counts;
+        const F after = rise_to(e.after, &counts);
+        const M ok = L::mask_and(counts, L::lane_range(0, room - e.top_minor));
+        const float* p = centre + e.first;
+        const F c00 = L::load(p, f.stride_minor, ok, 0.0f);
+        const F c01 = L::load(p + e.across, f.stride_minor, ok, 0.0f);
+        const F c10 = L::load(p + e.along, f.stride_minor, ok, 0.0f);
+        const F c11 = L::load(p + e.along + e.across, f.stride_minor, ok, 0.0f);
+        const F v = L::splat(e.weights[0]) * c00 + L::splat(e.weights[1]) * c01 +
+                    L::splat(e.weights[2]) * c10 + L::splat(e.weights[3]) * c11;
+        const F rise = (v - zt) * L::splat(e.inv_distance);
+        best =
+            L::select(L::mask_and(ok, L::is_valid(rise)), L::max(best, L::min(rise, after)), best);
     }
     return best;
 }

@@ -64,9 +64,13 @@ void horizon_reference(const HeightField& field, const double* azimuths, int n_d
             double best = -std::numeric_limits<double>::infinity();
             // The first sample sits just off the centre: there the slope tends to the
             // surface's own derivative in this direction, often the steepest of all.
+            // The last one sits at the radius itself.
             for (int64_t i = 0;; ++i) {
-                const double dist = i == 0 ? 1e-6 * step : i * step;
-                if (dist > reach) break;
+                double dist = i == 0 ? std::fmin(1e-6 * step, max_distance) : i * step;
+                if (dist > reach) {
+                    if ((i - 1) * step >= max_distance - 1e-9 * step * substeps) break;
+                    dist = max_distance;  // after the last whole step
+                }
                 if (dist < min_distance - 1e-9 * step * substeps) continue;
                 double v;
                 const double r = row + drow * dist, c = col + dcol * dist;

@@ -87,15 +87,19 @@ def test_a_small_radius_changes_the_answer(crop, radius_results):
     assert np.nanmean(np.abs(at_10["openness"] - unlimited["openness"])) > 0.01
 
 
-@pytest.mark.parametrize("backend", ["cpu", "reference"])
-def test_horizon_never_drops_as_the_radius_grows(backend):
+@pytest.mark.parametrize("near_field", [0, 4])
+def test_horizon_never_drops_as_the_radius_grows(near_field):
+    # The sweep's point at the radius counts only up to the crossing after it, which
+    # every longer radius sees: nested windows, so exactly. (The reference's march
+    # samples the radius itself, which a longer march steps past: nested only to
+    # within its step.)
     rng = np.random.default_rng(3)
     z = rng.normal(size=(48, 56)).cumsum(axis=0).cumsum(axis=1).astype(np.float32) / 10
-    radii = [0.5, 1.0, 3.0, 4.5, 7.0, 12.0, 30.0, None]
-    kw = dict(directions=12, cell_size=(1.0, 1.3), backend=backend)
+    radii = [0.5, 1.0, 1.7, 3.0, 4.5, 7.0, 12.0, 30.0, None]
+    kw = dict(directions=12, cell_size=(1.0, 1.3), near_field=near_field)
     horizons = [hfao.horizon_angles(z, max_distance=r, **kw) for r in radii]
     for near, far in zip(horizons, horizons[1:]):
-        assert (far >= near).all()  # the windows are nested, so exactly
+        assert (far >= near).all()
     assert (horizons[-1] > horizons[0]).any()
 
 
@@ -108,7 +112,7 @@ def test_a_radius_longer_than_the_field_is_unlimited():
     )
 
 
-@pytest.mark.parametrize("near_field", [0, 1, 4, 12])
+@pytest.mark.parametrize("near_field", [0, 1, 4, 12, 24])
 @pytest.mark.parametrize("azimuth", [0, 90, 180, 270])
 def test_a_wall_is_seen_exactly_from_within_reach(near_field, azimuth):
     # A wall 5 high at 20 cells from texel (30, 30) in the direction of `azimuth`.
@@ -116,9 +120,14 @@ def test_a_wall_is_seen_exactly_from_within_reach(near_field, azimuth):
     step = {0: (-1, 0), 90: (0, 1), 180: (1, 0), 270: (0, -1)}[azimuth]
     z[30 + 20 * step[0], 30 + 20 * step[1]] = 5.0
     d = {0: 0, 90: 1, 180: 2, 270: 3}[azimuth]  # index of the azimuth among 4
-    for radius, seen in [(19.0, False), (19.999, False), (20.0, True), (25.0, True)]:
+    for radius in (19.0, 19.999, 20.0, 25.0):
         g = hfao.horizon_angles(z, directions=4, max_distance=radius, near_field=near_field)
-        expected = np.arctan(5.0 / 20) if seen else 0.0
+        if radius >= 20:
+            expected = np.arctan(5.0 / 20)
+        elif near_field >= 20:  # the radius ends in the near field: the surface there
+            expected = np.arctan(5.0 * (radius - 19) / radius)
+        else:  # the far field's window counts whole steps
+            expected = 0.0
         np.testing.assert_allclose(g[d, 30, 30], expected, atol=1e-6, err_msg=f"R={radius}")
 
 
@@ -209,3 +218,28 @@ def test_an_annulus_of_distances_agrees_with_the_reference(crop, window):
     if lo > 0:  # the nearer terrain is ignored: horizons drop where it rose highest
         full = _backends.cpu(z, *cell, sweep, {"horizon"}, **{**options, "min_distance": 0.0})
         assert np.mean(got["horizon"] < full["horizon"] - 0.01) > 0.05
+
+
+def test_a_radius_between_samples_sees_the_surface_up_to_it():
+    # A post two cells east: the surface rises towards it from one cell on, so any
+    # radius past one cell sees part of the rise (the sweep counted whole steps only).
+    z = np.zeros((5, 9), np.float32)
+    z[2, 6] = 10.0
+    for radius in (1.5, 1.9, 1.99):
+        expected = np.arctan(10.0 * (radius - 1) / radius)
+        for backend in ("cpu", "reference"):
+            g = hfao.horizon_angles(z, directions=4, max_distance=radius, backend=backend)
+            np.testing.assert_allclose(g[1, 2, 4], expected, rtol=1e-6, err_msg=backend)
+
+
+@pytest.mark.parametrize("radius", [1e-9, 0.5, 1.5, 2.5, 3.7])
+def test_short_radii_agree_with_the_reference(crop, radius):
+    # Radii that end inside the near field: the point at the radius itself counts.
+    # (Before: SVF mean 0.0007-0.0011 off at 0.5-2.5 cells on this crop.)
+    z, cell = crop("slovenia_lidar")
+    z = z[:40, :40]
+    kw = dict(directions=16, max_distance=radius, cell_size=cell)
+    svf = hfao.sky_view_factor(z, **kw)
+    ref = hfao.sky_view_factor(z, backend="reference", **kw)
+    diff = np.abs(svf - ref)[2:-2, 2:-2]
+    assert diff.mean() <= 2e-4 and diff.max() <= 0.005, (diff.mean(), diff.max())

@@ -174,3 +174,59 @@ def test_shadow_with_sky_quantities_in_one_sweep_equals_separate_calls(crop, nam
     apart = {**hfao.compute(z, names[:-1], **kw), **hfao.compute(z, ("shadow",), **kw)}
     for q in names:
         np.testing.assert_array_equal(together[q], apart[q], err_msg=q)
+
+
+def smooth_bowl(side: int) -> np.ndarray:
+    """A deep round bowl: high horizons (about 75 degrees from its floor), smooth in
+    azimuth, so that 16 strips sample them well."""
+    r, c = np.mgrid[0:side, 0:side] - (side - 1) / 2
+    return (30.0 * (1 - np.exp(-(r**2 + c**2) / (2 * (side / 6) ** 2)))).astype(np.float32)
+
+
+def cap_fraction_visible(horizons: np.ndarray, azimuth, elevation, radius, samples=20000):
+    """Monte-Carlo share of the sun's cap above horizons (D, H, W) of D even
+    azimuths, sampled uniformly on the sphere: independent of the strips."""
+    rng = np.random.default_rng(11)
+    cos_a = 1 - rng.random(samples) * (1 - np.cos(radius))
+    a, b = np.arccos(cos_a), 2 * np.pi * rng.random(samples)
+
+    def unit(az, e):
+        return np.array([np.cos(e) * np.sin(az), np.cos(e) * np.cos(az), np.sin(e)])
+
+    s = unit(azimuth, elevation)
+    t1 = np.cross(s, [0.0, 0.0, 1.0])
+    t1 = t1 / np.linalg.norm(t1) if np.linalg.norm(t1) > 1e-9 else np.array([1.0, 0, 0])
+    t2 = np.cross(s, t1)
+    p = np.cos(a)[:, None] * s + np.sin(a)[:, None] * (
+        np.cos(b)[:, None] * t1 + np.sin(b)[:, None] * t2
+    )
+    e = np.arcsin(np.clip(p[:, 2], -1, 1))
+    d = horizons.shape[0]
+    k = np.round(np.arctan2(p[:, 0], p[:, 1]) % (2 * np.pi) / (2 * np.pi) * d).astype(int) % d
+    return (e[:, None, None] > horizons[k]).mean(axis=0)
+
+
+@pytest.mark.parametrize(("elevation", "radius"), [(np.pi / 2, 0.3), (1.3, 0.3), (1.2, 0.3),
+                                                   (1.0, 0.2), (0.5, 0.4)])  # fmt: skip
+def test_a_large_or_high_sun_disk_is_seen_as_its_cap(elevation, radius):
+    # The strips used to spread over radius / cos(elevation) of azimuth, flat: near
+    # the zenith 0.47 for 0.35 at 1.3 rad, and a zenith sun's shadow depended on its
+    # azimuth. Now each strip is the cap's exact chord, weighed by solid angle.
+    z = smooth_bowl(24)
+    horizons = hfao.horizon_angles(z, directions=360, backend="reference")
+    for azimuth in (0.7, 2.9):
+        want = cap_fraction_visible(horizons, azimuth, elevation, radius)
+        for backend in ("cpu", "reference"):
+            got = hfao.sun_shadow(z, azimuth, elevation, radius, backend=backend)
+            # 16 strips against 20000 samples: measured mean 0.0009-0.0017, max
+            # 0.008-0.053 (before: mean 0.0034-0.016, max 0.05-0.125).
+            diff = np.abs(got - want)
+            assert diff.mean() <= 0.0025 and diff.max() <= 0.06, (backend, diff.mean(), diff.max())
+
+
+def test_a_sun_at_the_zenith_casts_the_same_shadow_from_every_azimuth():
+    z = smooth_bowl(30)
+    shadows = [hfao.sun_shadow(z, az, np.pi / 2, 0.3) for az in (0.0, 1.0, np.pi)]
+    for s in shadows[1:]:  # the strips turn with the azimuth: measured 0.006 (before: 0.07)
+        np.testing.assert_allclose(s, shadows[0], rtol=0, atol=0.01)
+    np.testing.assert_allclose(shadows[0], shadows[0][::-1, ::-1], rtol=0, atol=1e-6)
