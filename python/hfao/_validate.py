@@ -89,13 +89,26 @@ def finite_number(value, name: str) -> float:
     return value
 
 
+#: The largest cell size: the core works in float32, where the reciprocal of a cell
+#: of 1e45 underflows to 0 and the edges' outputs came out NaN; 1e30 leaves room.
+MAX_CELL_SIZE = 1e30
+
+
+def _one_cell_size(value, name: str) -> float:
+    size = positive_number(value, name)
+    if size > MAX_CELL_SIZE:
+        raise ValueError(f"{name} must be at most {MAX_CELL_SIZE:.0e} map units (float32 "
+                         f"arithmetic), got {size!r}")  # fmt: skip
+    return size
+
+
 def cell_size(value) -> tuple[float, float]:
     """(dx, dy) in map units from a number or a pair."""
     if isinstance(value, (tuple, list, np.ndarray)):
         if len(value) != 2:
             raise ValueError(f"cell_size must be a number or a pair (dx, dy), got {value!r}")
-        return positive_number(value[0], "cell_size dx"), positive_number(value[1], "cell_size dy")
-    size = positive_number(value, "cell_size")
+        return _one_cell_size(value[0], "cell_size dx"), _one_cell_size(value[1], "cell_size dy")
+    size = _one_cell_size(value, "cell_size")
     return size, size
 
 

@@ -881,3 +881,14 @@ def test_a_non_finite_sun_azimuth_is_refused_when_parsed(run, tmp_path, command,
     }
     result = run(command, "z.npy", *extra[command], "--sun-azimuth-deg", azimuth)
     assert result.exit_code == 2 and f"'{azimuth}' is not finite" in result.output, result.output
+
+
+@pytest.mark.parametrize("cell_size", [1e46, (1.0, 1e300), 1e31])
+def test_cell_sizes_too_large_for_float32_are_refused(cell_size):
+    # Their reciprocal underflowed float32: NaN along the edges, and no error.
+    with pytest.raises(ValueError, match=r"cell_size.* at most 1e\+30"):
+        hfao.sky_view_factor(np.random.default_rng(0).random((20, 24)), directions=8,
+                             cell_size=cell_size)  # fmt: skip
+    z = _field(20, 24) / 5  # heights below 1, so below 1e30 once scaled
+    large = hfao.sky_view_factor(z * np.float32(1e30), directions=8, cell_size=1e30)
+    np.testing.assert_allclose(large, hfao.sky_view_factor(z, directions=8), atol=1e-6)
