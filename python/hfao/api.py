@@ -29,6 +29,9 @@ QUANTITIES = {
 DEFAULT_NEAR_FIELD = 4
 #: The most the core plans (src/core/sweep_line.h, kMaxNearField).
 MAX_NEAR_FIELD = 32
+#: CPU threads at most: far beyond any machine's cores (each is an OS thread; 10000
+#: took seconds to start for nothing, and 2**31 is more than the core's int holds).
+MAX_THREADS = 4096
 #: Azimuths at most: far beyond any use (at 65536 a texel's azimuth step is 1e-4 rad),
 #: and the sweep holds ~2 KB of plan per direction.
 MAX_DIRECTIONS = 65536
@@ -279,7 +282,7 @@ def _plan(quantities, cell_size, directions, z_scale, backend, threads, near_fie
         directions=_validate.count(directions, "directions", maximum=MAX_DIRECTIONS),
         z_scale=_validate.positive_number(z_scale, "z_scale"),
         backend=backend,
-        threads=0 if threads is None else _validate.count(threads, "threads"),
+        threads=0 if threads is None else _validate.count(threads, "threads", maximum=MAX_THREADS),
         near_field=_validate.count(near_field, "near_field", minimum=0, maximum=MAX_NEAR_FIELD),
         max_distance=(
             math.inf

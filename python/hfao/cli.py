@@ -156,7 +156,7 @@ _directions_option = click.option(
 )
 _threads_option = click.option(
     "--threads",
-    type=click.IntRange(min=1),
+    type=click.IntRange(1, api.MAX_THREADS),
     default=None,
     help="CPU threads [default: the OpenMP default, OMP_NUM_THREADS].",
 )

@@ -892,3 +892,12 @@ def test_cell_sizes_too_large_for_float32_are_refused(cell_size):
     z = _field(20, 24) / 5  # heights below 1, so below 1e30 once scaled
     large = hfao.sky_view_factor(z * np.float32(1e30), directions=8, cell_size=1e30)
     np.testing.assert_allclose(large, hfao.sky_view_factor(z, directions=8), atol=1e-6)
+
+
+def test_threads_beyond_any_machine_are_refused_by_name(run, tmp_path):
+    # 2**31 reached nanobind, whose TypeError listed the binding's whole signature.
+    with pytest.raises(ValueError, match=r"threads must be <= \d+, got 2147483648"):
+        hfao.sky_view_factor(_field(8, 8), directions=4, threads=2**31)
+    np.save(tmp_path / "z.npy", _field(8, 8))
+    result = run("compute", "z.npy", "-o", "s.npy", "--threads", 2**31)
+    assert result.exit_code == 2 and "'--threads'" in result.output, result.output
