@@ -104,6 +104,8 @@ def _one_cell_size(value, name: str) -> float:
 
 def cell_size(value) -> tuple[float, float]:
     """(dx, dy) in map units from a number or a pair."""
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value[()]  # a 0-d array is a number, not a pair
     if isinstance(value, (tuple, list, np.ndarray)):
         if len(value) != 2:
             raise ValueError(f"cell_size must be a number or a pair (dx, dy), got {value!r}")

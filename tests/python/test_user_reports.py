@@ -901,3 +901,11 @@ def test_threads_beyond_any_machine_are_refused_by_name(run, tmp_path):
     np.save(tmp_path / "z.npy", _field(8, 8))
     result = run("compute", "z.npy", "-o", "s.npy", "--threads", 2**31)
     assert result.exit_code == 2 and "'--threads'" in result.output, result.output
+
+
+def test_a_0d_array_is_a_cell_size():
+    z = _field(8, 8)
+    np.testing.assert_array_equal(
+        hfao.sky_view_factor(z, directions=4, cell_size=np.array(2.0)),
+        hfao.sky_view_factor(z, directions=4, cell_size=2.0),
+    )
