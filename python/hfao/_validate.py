@@ -37,6 +37,8 @@ def height_field(z, z_scale: float, cell_size: tuple | None = None):
     if bool(xp.isinf(out).any()):
         if arr.dtype.kind == "f" and bool(xp.isinf(arr).any()):
             raise ValueError("height field contains infinite values (use NaN for nodata)")
+        if z_scale != 1.0:
+            raise ValueError(f"height field values times z_scale {z_scale:g} overflow float32")
         raise ValueError("height field values overflow float32 (undeclared nodata value?)")
     if bool(xp.isnan(out).all()):
         raise ValueError("height field has no valid cells (all NaN)")
@@ -112,6 +114,22 @@ def cell_size(value) -> tuple[float, float]:
         return _one_cell_size(value[0], "cell_size dx"), _one_cell_size(value[1], "cell_size dy")
     size = _one_cell_size(value, "cell_size")
     return size, size
+
+
+#: float32's largest and smallest normal magnitudes.
+_FLOAT32 = np.finfo(np.float32)
+
+
+def z_scale(value) -> float:
+    """A positive z_scale that float32 holds as a normal number: heights are scaled in
+    float32, where 1e40 is inf (every cell NaN) and 1e-50 is 0 (a flat field)."""
+    value = positive_number(value, "z_scale")
+    if not (float(_FLOAT32.tiny) <= value <= float(_FLOAT32.max)):
+        raise ValueError(
+            f"z_scale must lie within float32's normal range ({float(_FLOAT32.tiny):.3g} .. "
+            f"{float(_FLOAT32.max):.3g}), got {value!r}"
+        )
+    return value
 
 
 def count(value, name: str, minimum: int = 1, maximum: int | None = None) -> int:

@@ -280,7 +280,7 @@ def _plan(quantities, cell_size, directions, z_scale, backend, threads, near_fie
         dx=dx,
         dy=dy,
         directions=_validate.count(directions, "directions", maximum=MAX_DIRECTIONS),
-        z_scale=_validate.positive_number(z_scale, "z_scale"),
+        z_scale=_validate.z_scale(z_scale),
         backend=backend,
         threads=0 if threads is None else _validate.count(threads, "threads", maximum=MAX_THREADS),
         near_field=_validate.count(near_field, "near_field", minimum=0, maximum=MAX_NEAR_FIELD),

@@ -559,6 +559,10 @@ _boundary_option = click.option(
 def _check_z_scale(z_scale: float) -> None:
     if not (math.isfinite(z_scale) and z_scale > 0):
         raise click.BadParameter(f"{z_scale!r} is not a positive number", param_hint="'--z-scale'")
+    try:  # compute's own check, before the input is read
+        _validate.z_scale(z_scale)
+    except ValueError as err:
+        raise click.BadParameter(str(err), param_hint="'--z-scale'") from None
 
 
 def _compute_on_file(source, z, grid, names, progress_label, quiet, **kwargs):

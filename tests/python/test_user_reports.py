@@ -909,3 +909,15 @@ def test_a_0d_array_is_a_cell_size():
         hfao.sky_view_factor(z, directions=4, cell_size=np.array(2.0)),
         hfao.sky_view_factor(z, directions=4, cell_size=2.0),
     )
+
+
+@pytest.mark.parametrize("z_scale", [1e40, 1e-50])
+def test_a_z_scale_beyond_float32_is_refused_by_name(run, tmp_path, z_scale):
+    # 1e40 said "no valid cells (all NaN)"; 1e-50 flattened the field (every SVF 1).
+    with pytest.raises(ValueError, match="z_scale must lie within float32's normal range"):
+        hfao.sky_view_factor(_field(8, 8), directions=4, z_scale=z_scale)
+    np.save(tmp_path / "z.npy", _field(8, 8))
+    result = run("compute", "z.npy", "-o", "s.npy", "--z-scale", z_scale)
+    assert result.exit_code == 2 and "z_scale must lie within" in result.output, result.output
+    with pytest.raises(ValueError, match="values times z_scale 1e\\+30 overflow float32"):
+        hfao.sky_view_factor(np.full((4, 4), 1e10), directions=4, z_scale=1e30)
