@@ -40,10 +40,15 @@ MAX_DIRECTIONS = 65536
 def _quantity_names(quantities) -> tuple:
     if isinstance(quantities, str):
         quantities = (quantities,)
-    if not isinstance(quantities, Iterable):
-        raise TypeError(f"quantities must be a name or a sequence of names, got {quantities!r}")
+    # bytes iterate as integers ("unknown quantity 115" for b"svf").
+    if isinstance(quantities, (bytes, bytearray)) or not isinstance(quantities, Iterable):
+        raise TypeError(
+            f"quantities must be a name (str) or a sequence of names, got {quantities!r}"
+        )
     names = []
     for q in quantities:
+        if isinstance(q, (bytes, bytearray)):
+            raise TypeError(f"quantities must be names (str), got {q!r}")
         name = str(q).replace("-", "_")
         if name not in QUANTITIES:
             raise ValueError(f"unknown quantity {q!r}; choose from {', '.join(QUANTITIES)}")

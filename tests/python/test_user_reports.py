@@ -921,3 +921,11 @@ def test_a_z_scale_beyond_float32_is_refused_by_name(run, tmp_path, z_scale):
     assert result.exit_code == 2 and "z_scale must lie within" in result.output, result.output
     with pytest.raises(ValueError, match="values times z_scale 1e\\+30 overflow float32"):
         hfao.sky_view_factor(np.full((4, 4), 1e10), directions=4, z_scale=1e30)
+
+
+@pytest.mark.parametrize("quantities", [b"svf", bytearray(b"svf"), [b"svf"]])
+def test_bytes_are_no_quantity_names(quantities):
+    # b"svf" was iterated as integers: "unknown quantity 115".
+    with pytest.raises(TypeError, match="quantities must be"):
+        hfao.compute(_field(8, 8), quantities, directions=4)
+    assert list(hfao.compute(_field(8, 8), "svf", directions=4)) == ["svf"]
