@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import _validate
 from ._meta import as_bands, band_count, empty_meta, no_creation_options
 
 _GRAY_MODES = {"L": 8, "I;16": 16, "I;16L": 16, "I;16B": 16, "I": 16}
@@ -95,7 +96,7 @@ def _quantise(array: np.ndarray, value_range, bits: int, path: Path,
             f"{path}: a {bits}-bit file needs a fixed value range to map onto 0..{2**bits - 1}"
             " (pass value_range=(low, high))"
         )
-    low, high = (float(v) for v in value_range)
+    low, high = _validate.value_range(value_range)
     top = 2**bits - 1
     dtype = np.uint16 if bits == 16 else np.uint8
     values = np.asarray(array, np.float64)
@@ -131,7 +132,18 @@ def stored_dtype(path: Path, meta: dict) -> str | None:
     return "uint16" if ext in (".r16", ".raw") else None
 
 
+def _check_value_range(path: Path, meta: dict) -> None:
+    """A value range given by hand in `meta` (write_meta checks its own) refused before
+    anything is written."""
+    if meta.get("value_range") is not None:
+        try:
+            _validate.value_range(meta["value_range"])
+        except ValueError as err:
+            raise ValueError(f"{path}: {err}") from None
+
+
 def check_png(path: Path, shape: tuple, meta: dict) -> None:
+    _check_value_range(path, meta)
     bits = _png_bits(path, meta)
     count = band_count(shape, meta.get("quantity"))
     if count == 3 and meta.get("quantity") == "bent_normals":
@@ -166,6 +178,7 @@ def _one_band(shape: tuple) -> tuple:
 
 def check_raw16(path: Path, shape: tuple, meta: dict) -> None:
     no_creation_options(path, meta)
+    _check_value_range(path, meta)
     shape = _one_band(shape)
     if len(shape) != 2:
         raise ValueError(f"{path}: a raw heightmap holds one 2-D band, not shape {shape}")

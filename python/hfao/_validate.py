@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import numbers
 
 import numpy as np
@@ -130,6 +131,20 @@ def z_scale(value) -> float:
             f"{float(_FLOAT32.max):.3g}), got {value!r}"
         )
     return value
+
+
+def value_range(value) -> tuple[float, float]:
+    """(low, high) that 8/16-bit formats map onto their lowest and highest codes: two
+    finite numbers, low < high (equal ends divided by zero, NaN wrote zeros)."""
+    if isinstance(value, np.ndarray) and value.ndim == 1:
+        value = tuple(value)
+    ends = value if isinstance(value, (tuple, list)) and len(value) == 2 else ()
+    if not ends or any(isinstance(v, bool) or not isinstance(v, numbers.Real) for v in ends):
+        raise ValueError(f"value_range must be two numbers (low, high), got {value!r}")
+    low, high = float(ends[0]), float(ends[1])
+    if not (math.isfinite(low) and math.isfinite(high) and low < high):
+        raise ValueError(f"value_range must be finite with low < high, got {value!r}")
+    return low, high
 
 
 def count(value, name: str, minimum: int = 1, maximum: int | None = None) -> int:

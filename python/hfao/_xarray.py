@@ -340,8 +340,8 @@ def save(array, path, *, like=None, quantity=None, overwrite=False, creation_opt
         GDAL creation options for GeoTIFF (e.g. ``{"COMPRESS": "DEFLATE"}``);
         ``{"NBITS": 8}`` for an 8-bit PNG.
     value_range : (low, high), optional
-        The values 8/16-bit formats map onto 0 and the top code; default by quantity
-        (``hfao.io.VALUE_RANGES``).
+        The values 8/16-bit formats map onto 0 and the top code, finite with low <
+        high; default by quantity (``hfao.io.VALUE_RANGES``).
     """
     from . import io
 

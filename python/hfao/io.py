@@ -25,7 +25,7 @@ from typing import BinaryIO, NamedTuple
 
 import numpy as np
 
-from . import _geotiff, _heightmap, _stream, _xarray, _zarr
+from . import _geotiff, _heightmap, _stream, _validate, _xarray, _zarr
 from ._meta import empty_meta, no_creation_options
 
 #: The demo terrain shipped inside the package (see data/README.md).
@@ -423,9 +423,12 @@ def write_meta(
     value_range: tuple | None = None,
 ) -> dict:
     """The meta a writer takes: the georeference of `like` (a reader's meta) plus
-    what to write. `value_range` overrides `VALUE_RANGES` for 8/16-bit formats."""
+    what to write. `value_range` (low, high), finite with low < high, overrides
+    `VALUE_RANGES` for 8/16-bit formats."""
     like = like or {}
-    if value_range is None and quantity is not None:
+    if value_range is not None:
+        value_range = _validate.value_range(value_range)
+    elif quantity is not None:
         value_range = VALUE_RANGES.get(quantity)
     return {
         "crs": like.get("crs"),

@@ -929,3 +929,21 @@ def test_bytes_are_no_quantity_names(quantities):
     with pytest.raises(TypeError, match="quantities must be"):
         hfao.compute(_field(8, 8), quantities, directions=4)
     assert list(hfao.compute(_field(8, 8), "svf", directions=4)) == ["svf"]
+
+
+@pytest.mark.parametrize("value_range", [(0.5, 0.5), (0.0, np.nan), "ab", (1.0, 0.0), (0, 1, 2)])
+def test_a_value_range_that_maps_nothing_is_refused_by_name(tmp_path, value_range):
+    # (0.5, 0.5) divided by zero and wrote codes 0 and 65535 alone, (0, nan) zeros,
+    # "ab" said "could not convert string to float: 'a'".
+    z = _field(8, 8) / 5
+    with pytest.raises(ValueError, match="value_range must be"):
+        hfao.save(z, tmp_path / "a.png", value_range=value_range)
+    meta = {**io.write_meta(quantity="svf"), "value_range": value_range}
+    for write in (
+        lambda: io.write_array(tmp_path / "b.png", z, meta=meta),
+        lambda: io.write_arrays(tmp_path / "c.r16", {"svf": z}, meta=meta),
+    ):
+        with pytest.raises(ValueError, match="value_range must be"):
+            write()
+    assert list(tmp_path.iterdir()) == []
+    hfao.save(z, tmp_path / "d.png", value_range=np.array([0.0, 1.0]))
