@@ -312,6 +312,13 @@ def _read(source: Path, nodata=None, variable=None):
     return _with_nodata(z, meta, nodata)
 
 
+def _holds(dtype, value: float) -> bool:
+    """Whether cells of `dtype` can hold `value` (casting one beyond a float16's range
+    overflows, with a RuntimeWarning)."""
+    info = _np.finfo(dtype) if dtype.kind == "f" else _np.iinfo(dtype)
+    return float(info.min) <= value <= float(info.max)
+
+
 def _warn_undeclared_nodata(source, z) -> None:
     """Say so where cells hold a common void value that the file does not declare:
     taken as heights, they are deep pits that shade everything around them."""
@@ -319,6 +326,8 @@ def _warn_undeclared_nodata(source, z) -> None:
         return
     low = float(_np.nanmin(z)) if z.dtype.kind == "f" else float(z.min())
     for value in COMMON_NODATA:
+        if not _holds(z.dtype, value):
+            continue
         if low == value or (z.dtype.kind == "f" and low == float(z.dtype.type(value))):
             count = int((z == z.dtype.type(low)).sum())
             click.echo(
@@ -338,8 +347,8 @@ def _with_nodata(z, meta: dict, nodata):
         if not (float(nodata).is_integer() and info.min <= nodata <= info.max):
             _fail(f"--nodata {nodata!r} cannot occur in {z.dtype} cells "
                   f"({info.min}..{info.max})")  # fmt: skip
-    hit = z == nodata
-    if z.dtype.kind == "f":  # an odd value may be stored rounded to the file's precision
+    hit = z == _np.float64(nodata)  # compared as float64: no cast to the cells' type
+    if z.dtype.kind == "f" and _holds(z.dtype, nodata):  # an odd value may be stored rounded
         hit = hit | (z == z.dtype.type(nodata))
     heights = z.astype(_np.float64 if z.dtype == _np.float64 else _np.float32)
     lazy = type(z).__module__.split(".")[0] == "dask"

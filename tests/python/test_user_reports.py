@@ -947,3 +947,23 @@ def test_a_value_range_that_maps_nothing_is_refused_by_name(tmp_path, value_rang
             write()
     assert list(tmp_path.iterdir()) == []
     hfao.save(z, tmp_path / "d.png", value_range=np.array([0.0, 1.0]))
+
+
+def test_half_float_heights_are_checked_for_voids_without_overflow_warnings(capsys):
+    # A float16 EXR made `hfao info` and `compute` print numpy's "overflow encountered
+    # in cast": the void values were cast to float16 (-3.4e38, -99999 overflow it).
+    import warnings
+
+    from hfao import cli
+
+    z = _field(16, 16).astype(np.float16)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        cli._warn_undeclared_nodata("h.exr", z)
+        heights, meta = cli._with_nodata(z, {}, -99999.0)
+        assert meta["nodata_count"] == 0
+        z[0, 0] = -32768
+        cli._warn_undeclared_nodata("h.exr", z)
+        heights, meta = cli._with_nodata(z, {}, -32768.0)
+    assert "1 cells are -32768" in capsys.readouterr().err and meta["nodata_count"] == 1
+    assert np.isnan(heights[0, 0]) and not np.isnan(heights[0, 1])
