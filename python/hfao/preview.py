@@ -82,11 +82,11 @@ def hillshade(
 ) -> np.ndarray:
     """Lambertian shading ``max(n . s, 0)`` of a height field, float64 in [0, 1].
 
-    n is the normal from central differences (one-sided at the edges), s the unit
+    n is the normal from central differences, one-sided where a neighbour is missing
+    (the edges, NaN cells) and flat where both are, as the core takes it; s the unit
     vector to a sun at `sun_azimuth_deg` (clockwise from north) and
     `sun_elevation_deg` above the horizon. Cast shadows are not traced (use
-    ``hfao.sun_shadow`` for those). A NaN height gives NaN there and at
-    its four neighbours, whose slope it would enter.
+    ``hfao.sun_shadow`` for those). A NaN height gives NaN there alone.
 
     Examples
     --------
@@ -99,13 +99,28 @@ def hillshade(
     if h.ndim != 2 or min(h.shape) < 2:
         raise ValueError(f"hillshade needs a 2-D array of at least 2x2, got shape {h.shape}")
     # Rows run north to south, so the northward slope is minus the row gradient.
-    dz_drow, dz_east = np.gradient(h, dy, dx)
+    dz_drow, dz_east = _slope(h, 0, dy), _slope(h, 1, dx)
     dz_north = -dz_drow
     az = math.radians(sun_azimuth_deg)
     el = math.radians(sun_elevation_deg)
     sx, sy, sz = math.sin(az) * math.cos(el), math.cos(az) * math.cos(el), math.sin(el)
     shade = (-dz_east * sx - dz_north * sy + sz) / np.sqrt(1.0 + dz_east**2 + dz_north**2)
+    shade[np.isnan(h)] = np.nan  # (both neighbours give it a slope)
     return np.clip(shade, 0.0, 1.0)
+
+
+def _slope(h: np.ndarray, axis: int, step: float) -> np.ndarray:
+    """dh/d(index) / step along `axis`: central where both neighbours are heights,
+    one-sided where one is, 0 where neither (the core's height_difference), so a NaN
+    cell does not make its neighbours NaN (np.gradient's central differences did,
+    and the preview drew every hole a cell wider on each side)."""
+    h = np.moveaxis(h, axis, 0)
+    lo, hi = np.full_like(h, np.nan), np.full_like(h, np.nan)
+    lo[1:], hi[:-1] = h[:-1], h[1:]
+    has_lo, has_hi = ~np.isnan(lo), ~np.isnan(hi)
+    one_sided = np.where(has_hi, hi - h, np.where(has_lo, h - lo, 0.0)) / step
+    slope = np.where(has_lo & has_hi, (hi - lo) / (2.0 * step), one_sided)
+    return np.moveaxis(slope, 0, axis)
 
 
 def shaded_relief(

@@ -967,3 +967,25 @@ def test_half_float_heights_are_checked_for_voids_without_overflow_warnings(caps
         heights, meta = cli._with_nodata(z, {}, -32768.0)
     assert "1 cells are -32768" in capsys.readouterr().err and meta["nodata_count"] == 1
     assert np.isnan(heights[0, 0]) and not np.isnan(heights[0, 1])
+
+
+def test_a_preview_draws_nodata_holes_their_own_size(run, tmp_path):
+    # The hillshade's central differences made a NaN cell's four neighbours NaN: a
+    # 5 x 5 hole in a 30 x 30 field was drawn 7 x 7 (less its corners).
+    from PIL import Image
+
+    from hfao import preview
+
+    rows, cols = np.mgrid[0:30, 0:30]
+    z = (0.3 * cols - 0.2 * rows).astype(np.float64)
+    z[10:15, 12:17] = np.nan
+    shade = preview.hillshade(z, sun_elevation_deg=30)
+    np.testing.assert_array_equal(np.isnan(shade), np.isnan(z))
+    # One-sided beside the hole: every cell of the plane is lit as the plane.
+    np.testing.assert_allclose(shade[~np.isnan(z)], shade[0, 0], rtol=1e-12)
+    np.save(tmp_path / "hole.npy", z)
+    assert run("preview", "hole.npy", "-o", "p.png", "--light", "none", "-q").exit_code == 0
+    with Image.open(tmp_path / "p.png") as image:
+        rgb = np.asarray(image.convert("RGB"))
+    grow = rgb.shape[1] // 30  # a small field is drawn a few pixels a cell
+    assert (rgb == preview.NODATA_RGB).all(axis=-1).sum() == 25 * grow * grow
