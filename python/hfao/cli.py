@@ -11,7 +11,9 @@ import math
 import os
 import signal
 import sys
+import threading
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import click
@@ -33,6 +35,46 @@ MEMORY_SHARE = 0.5
 _EXIT_USAGE = 2  # bad options or input: the user can fix it
 _EXIT_FAILURE = 1  # the run itself failed (out of memory, cannot write)
 _EXIT_INTERRUPTED = 130  # Ctrl-C, as shells report a process SIGINT ended (128 + 2)
+#: Signals that stop a run as Ctrl-C does (temporary outputs removed, "interrupted",
+#: exit status 128 + the signal): a build system's timeout or `kill` (SIGTERM), a
+#: closed terminal (SIGHUP). Their default action ended the process on the spot.
+_STOP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n))
+
+
+class _Stopped(KeyboardInterrupt):
+    """A stop signal raised as Ctrl-C's KeyboardInterrupt is, so that every cleanup
+    Ctrl-C runs (temporary files, a cluster) runs for it too; click turns both into
+    Abort, whose cause keeps the signal for the exit status."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _interruption(signum: int) -> KeyboardInterrupt:
+    return KeyboardInterrupt() if signum == signal.SIGINT else _Stopped(signum)
+
+
+def _raise_stopped(signum, frame):
+    raise _Stopped(signum)
+
+
+@contextmanager
+def _stop_signals():
+    """While entered, the stop signals raise `_Stopped` in the main thread; their
+    previous handlers are put back after (the CLI may run inside another program,
+    tests among them). Signals ignored stay ignored (nohup), and from another
+    thread nothing is installed."""
+    previous = {}
+    if threading.current_thread() is threading.main_thread():
+        for signum in _STOP_SIGNALS:
+            if signal.getsignal(signum) is not signal.SIG_IGN:
+                previous[signum] = signal.signal(signum, _raise_stopped)
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():  # (one set outside Python reads as None)
+            signal.signal(signum, handler if handler is not None else signal.SIG_DFL)
 
 
 def _one_line(message: str) -> str:
@@ -63,9 +105,10 @@ class _Group(click.Group):
 
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
         try:
-            rv = super().main(
-                args, prog_name or "hfao", complete_var, standalone_mode=False, **extra
-            )
+            with _stop_signals():
+                rv = super().main(
+                    args, prog_name or "hfao", complete_var, standalone_mode=False, **extra
+                )
         except click.exceptions.NoArgsIsHelpError as err:
             err.show()
             rv = _EXIT_USAGE
@@ -77,9 +120,10 @@ class _Group(click.Group):
         except click.ClickException as err:
             click.echo(f"hfao: error: {_one_line(err.format_message())}", err=True)
             rv = err.exit_code
-        except click.Abort:
+        except click.Abort as err:
             click.echo("hfao: interrupted", err=True)
-            rv = _EXIT_INTERRUPTED
+            stopped = err.__cause__
+            rv = 128 + stopped.signum if isinstance(stopped, _Stopped) else _EXIT_INTERRUPTED
         if not standalone_mode:
             return rv
         sys.exit(rv if isinstance(rv, int) else 0)
@@ -169,7 +213,7 @@ def cli():
     openness, bent normals, horizon angles and sun shadows.
 
     Exit status: 0 success, 1 the run failed, 2 bad options or input, 130
-    interrupted (Ctrl-C).
+    interrupted (Ctrl-C; 143 for SIGTERM, 129 for SIGHUP).
     """
 
 
@@ -667,39 +711,37 @@ def _client(workers, threads, scheduler):
 
 
 class _CtrlC:
-    """Remembers a Ctrl-C (SIGINT) while it is entered, and raises KeyboardInterrupt
-    then and at each check(). Python drops (and prints) an exception raised inside a
-    garbage-collector callback, and Dask's scheduler keeps one: the run went on to
-    the end and committed its outputs. So a Ctrl-C that lands in a collection is
-    raised again just after it. Only the main thread can take the signal; from
-    another, nothing is installed."""
+    """Remembers a Ctrl-C (SIGINT), or a stop signal (SIGTERM, SIGHUP), while it is
+    entered, and raises KeyboardInterrupt (`_Stopped`) then and at each check().
+    Python drops (and prints) an exception raised inside a garbage-collector
+    callback, and Dask's scheduler keeps one: the run went on to the end and
+    committed its outputs. So a signal that lands in a collection is raised again
+    just after it. Only the main thread can take signals; from another, nothing is
+    installed."""
 
     def __init__(self):
-        self.interrupted = False  # a Ctrl-C came
-        self._delivered = False  # and was raised as KeyboardInterrupt
+        self.signum = 0  # the signal that came (0: none yet)
+        self._delivered = False  # and was raised
         self._collecting = False
-        self._previous = None
-        self._installed = False
+        self._previous = {}  # signal -> its handler before
         self._timer = None
 
     def _handler(self, signum, frame):
-        if self.interrupted:  # raised already (or about to be, by check)
+        if self.signum:  # raised already (or about to be, by check)
             return
-        self.interrupted = True
+        self.signum = signum
         if self._collecting:  # raise it once the collection is over
-            import threading
-
             self._timer = threading.Timer(0.01, self._deliver)
             self._timer.start()
             return
         self._delivered = True
-        raise KeyboardInterrupt
+        raise _interruption(signum)
 
     def _deliver(self):
         import _thread
 
         if not self._delivered:
-            _thread.interrupt_main(signal.SIGINT)
+            _thread.interrupt_main(self.signum)
 
     def _starts(self, phase, info):
         if phase == "start":
@@ -710,22 +752,22 @@ class _CtrlC:
             self._collecting = False
 
     def check(self):
-        if self.interrupted and not self._delivered:
+        if self.signum and not self._delivered:
             self._delivered = True
-            raise KeyboardInterrupt
+            raise _interruption(self.signum)
 
     def __enter__(self):
         import gc
-        import threading
 
-        # Not in another thread, nor where SIGINT is ignored (a script's background job).
-        if threading.current_thread() is threading.main_thread() and (
-            signal.getsignal(signal.SIGINT) is not signal.SIG_IGN
-        ):
+        if threading.current_thread() is not threading.main_thread():
+            return self
+        # Not where a signal is ignored (SIGINT in a script's background job, nohup).
+        for signum in (signal.SIGINT, *_STOP_SIGNALS):
+            if signal.getsignal(signum) is not signal.SIG_IGN:
+                self._previous[signum] = signal.signal(signum, self._handler)
+        if self._previous:
             gc.callbacks.insert(0, self._starts)  # before every other callback
             gc.callbacks.append(self._stops)  # and after
-            self._previous = signal.signal(signal.SIGINT, self._handler)
-            self._installed = True
         return self
 
     def __exit__(self, *exc):
@@ -733,9 +775,9 @@ class _CtrlC:
 
         if self._timer is not None:
             self._timer.cancel()
-        if self._installed:  # (a handler set outside Python reads back as None)
-            previous = self._previous if self._previous is not None else signal.SIG_DFL
-            signal.signal(signal.SIGINT, previous)
+        for signum, previous in self._previous.items():  # (one set outside Python: None)
+            signal.signal(signum, previous if previous is not None else signal.SIG_DFL)
+        if self._previous:
             gc.callbacks.remove(self._starts)
             gc.callbacks.remove(self._stops)
         return False

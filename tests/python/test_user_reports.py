@@ -989,3 +989,43 @@ def test_a_preview_draws_nodata_holes_their_own_size(run, tmp_path):
         rgb = np.asarray(image.convert("RGB"))
     grow = rgb.shape[1] // 30  # a small field is drawn a few pixels a cell
     assert (rgb == preview.NODATA_RGB).all(axis=-1).sum() == 25 * grow * grow
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="SIGTERM and SIGHUP end a process at once")
+@pytest.mark.parametrize("signame", ["SIGTERM", "SIGHUP"])
+def test_a_stop_signal_cleans_up_as_ctrl_c_does(run, tmp_path, signame):
+    # A build system's timeout (`kill`: SIGTERM) ended the run on the spot: its
+    # hidden temporary outputs (.out_ao.tif.<hex>.tmp) were left behind.
+    signum = getattr(signal, signame, None)
+    if signum is None:
+        pytest.skip(f"no {signame} here")
+    pytest.importorskip("rasterio")
+    before = signal.getsignal(signum)
+    np.save(tmp_path / "z.npy", _field(16, 16))
+    assert run("compute", "z.npy", "-o", "s.npy", "--directions", 4).exit_code == 0
+    assert signal.getsignal(signum) is before  # the CLI, called in-process, puts it back
+    z = (np.random.default_rng(5).random((1024, 1024)) * 50).astype(np.float32)
+    np.save(tmp_path / "z.npy", z)
+    (tmp_path / "s.npy").unlink()
+    # Small tiles, so that the tiles running when the signal comes end soon, and
+    # enough directions that the run cannot end between the check and the signal.
+    command = [sys.executable, "-c", "from hfao.cli import cli; cli()", "compute", "z.npy",
+               "-o", "out.tif", "--quantity", "svf,ao", "--chunks", "256", "--directions",
+               "512", "--max-distance", "50", "-q"]  # fmt: skip
+    process = subprocess.Popen(command, cwd=tmp_path, start_new_session=True, text=True,
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120
+        while not list(tmp_path.glob(".out*")) and process.poll() is None:
+            assert time.monotonic() < deadline, "the run never started writing"
+            time.sleep(0.05)
+        time.sleep(0.5)  # into the tiles
+        assert process.poll() is None, "the run ended before it could be stopped"
+        os.kill(process.pid, signum)  # the process alone, as `kill PID` does
+        output_text, _ = process.communicate(timeout=120)
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+    assert process.returncode == 128 + signum, output_text
+    assert output_text.strip().splitlines() == ["hfao: interrupted"], output_text
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["z.npy"]
