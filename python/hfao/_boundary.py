@@ -24,12 +24,22 @@ def name(value) -> str:
 
 
 #: A padded field may hold this many texels, or this many times the field's own,
-#: whichever is more; a radius that asks for more is refused.
-MAX_PADDED_TEXELS = 2**32
+#: whichever is more; a radius that asks for more is refused. Time and memory grow
+#: with the padded field, the square of the radius: a 32 x 48 texture padded for a
+#: radius of 1e4 cells (4e8 texels, under the 2**32 allowed before) took 11 s and 8 GB.
+MAX_PADDED_TEXELS = 2**27
 MAX_PADDED_RATIO = 16
+#: Bytes a padded texel takes in memory at the least: the float32 field and the
+#: core's transposed copy (sums and outputs add more: 20 to 45 bytes measured).
+PADDED_TEXEL_BYTES = 8
 
 
-def reach(shape: tuple, boundary: str, max_distance: float, dx: float, dy: float):
+def _count(n: float) -> str:
+    return f"{n:.0f}" if n < 1e12 else f"{n:.3g}"
+
+
+def reach(shape: tuple, boundary: str, max_distance: float, dx: float, dy: float,
+          memory: int | None = None):  # fmt: skip
     """(the radius the sweep uses, texels to pad on each side (rows, cols)).
 
     A periodic field without a radius is given one: one period, the longer side.
@@ -42,26 +52,58 @@ def reach(shape: tuple, boundary: str, max_distance: float, dx: float, dy: float
 
     The padding is enough for a ray of the radius (plus the texel its last sample
     interpolates from), or, without one (reflect), one copy of the field: the
-    centre tile of a 3 x 3 tiling of the mirrored field."""
+    centre tile of a 3 x 3 tiling of the mirrored field.
+
+    A padded field of more than MAX_PADDED_TEXELS (or MAX_PADDED_RATIO times the
+    field's texels), or, with `memory` (bytes available: an in-memory run), one
+    whose PADDED_TEXEL_BYTES a texel do not fit, is refused before anything is
+    allocated."""
     rows, cols = shape
     if boundary == "open":
         return max_distance, (0, 0)
     implied = boundary == "wrap" and math.isinf(max_distance)
     if implied:
         max_distance = max(rows * dy, cols * dx)
-    if math.isinf(max_distance):
-        return max_distance, (rows, cols)
+    pad = (rows, cols) if math.isinf(max_distance) else _padding(max_distance, dx, dy)
+    padded = (rows + 2 * pad[0]) * (cols + 2 * pad[1])  # floats: a radius may be huge
     limit = max(MAX_PADDED_TEXELS, MAX_PADDED_RATIO * rows * cols)
-    pad = tuple(min(math.ceil(max_distance / d) + 1, limit) for d in (dy, dx))
-    if (rows + 2 * pad[0]) * (cols + 2 * pad[1]) > limit:
-        what = (f"boundary='wrap' without max_distance reaches one period ({max_distance:g})"
-                if implied else f"max_distance {max_distance:g} reaches")  # fmt: skip
-        raise ValueError(
-            f"{what}: {pad[0]} x {pad[1]} texels beyond the edges of a {rows} x {cols} "
-            f"field, too many to pad for boundary={boundary!r} (at most {limit} texels in "
-            "all); pass a smaller max_distance"
-        )
-    return max_distance, pad
+    need = padded * PADDED_TEXEL_BYTES
+    if padded <= limit and (memory is None or need <= memory):
+        return max_distance, (int(pad[0]), int(pad[1]))
+    if implied:
+        what = f"boundary='wrap' without max_distance reaches one period ({max_distance:g})"
+    elif math.isinf(max_distance):
+        what = "boundary='reflect' without max_distance sees one copy beyond each edge"
+    else:
+        what = f"boundary={boundary!r} with max_distance {max_distance:g}"
+    if padded > limit:
+        why = f"more than {limit:.3g} texels"
+    else:
+        why = f"at least {need / 2**30:.1f} GiB, {memory / 2**30:.1f} GiB available"
+    way_out = "pass a smaller max_distance"
+    # Without a radius wrap reaches one period and reflect one copy: less, if R is more.
+    period = max(rows * dy, cols * dx)
+    none = (rows, cols) if boundary == "reflect" else _padding(period, dx, dy)
+    fewer = (rows + 2 * none[0]) * (cols + 2 * none[1])
+    fits = fewer <= limit and (memory is None or fewer * PADDED_TEXEL_BYTES <= memory)
+    if not (implied or math.isinf(max_distance)) and fits and fewer < padded:
+        sees = (f"reaches one period, {period:g} map units" if boundary == "wrap" else
+                "sees one mirrored copy beyond each edge")  # fmt: skip
+        way_out += (f", or none ({boundary} then {sees}, padded to "
+                    f"{rows + 2 * none[0]:.0f} x {cols + 2 * none[1]:.0f})")  # fmt: skip
+    raise ValueError(
+        f"{what}: the {rows} x {cols} field padded by {_count(pad[0])} x {_count(pad[1])} "
+        f"texels on each side is {_count(rows + 2 * pad[0])} x {_count(cols + 2 * pad[1])} "
+        f"({padded:.3g} texels), too large ({why}); time and memory grow with the square "
+        f"of the radius: {way_out}"
+    )
+
+
+def _padding(max_distance: float, dx: float, dy: float) -> tuple:
+    """Texels (rows, cols; floats) beyond the edges that a ray of `max_distance` needs,
+    the texel its last sample interpolates from included."""
+    steps = (max_distance / dy, max_distance / dx)
+    return tuple(math.ceil(n) + 1.0 if n < 2**52 else n for n in steps)
 
 
 def extend(z, boundary: str, pad: tuple, xp):

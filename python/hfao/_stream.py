@@ -8,6 +8,7 @@ need not share a file system with the output, only with the input.
 
 from __future__ import annotations
 
+import os
 import resource
 import signal
 import sys
@@ -20,6 +21,17 @@ def peak_rss_bytes() -> int:
     """This process's peak resident memory (run on each worker by `Client.run`)."""
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return int(peak if sys.platform == "darwin" else peak * 1024)
+
+
+def available_memory() -> int:
+    """Bytes of memory available to a new allocation now (psutil's estimate, else the
+    free pages)."""
+    try:
+        import psutil
+
+        return int(psutil.virtual_memory().available)
+    except ImportError:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
 
 
 def dask_setup(worker) -> None:

@@ -9,7 +9,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import _backends, _boundary, _multi_gpu, _validate
+from . import _backends, _boundary, _multi_gpu, _stream, _validate
 from . import _dask as _dask_tiling
 from ._backends import Sweep
 from ._xarray import accept_dataarray
@@ -114,8 +114,10 @@ def compute(
     max_distance : float, optional
         Search radius in map units: the horizon considers exactly the terrain within
         this horizontal distance along each ray (as RVT's radius, SAGA's and
-        WhiteboxTools' maximum distance). None: unlimited. The cost does not grow
-        with it (``math.inf`` is accepted for None).
+        WhiteboxTools' maximum distance). None: unlimited (``math.inf`` is
+        accepted for None). On an open boundary the cost does not grow with it;
+        wrap and reflect pad the field by it on every side, so their time and
+        memory grow with its square.
     boundary : {"open", "wrap", "reflect"}
         Beyond the edges: nothing (``"open"``), the field repeated periodically
         (``"wrap"``, for tileable textures: the result tiles without a seam), or
@@ -196,7 +198,11 @@ def compute(
         raise ValueError("near_distance and coarsening apply only to Dask arrays")
     field = _validate.height_field(z, plan.z_scale, (plan.dx, plan.dy))
     shape, xp = field.shape, _backends.array_module(field)
-    radius, pad = _boundary.reach(shape, plan.boundary, plan.max_distance, plan.dx, plan.dy)
+    # A padded field that cannot fit in memory is refused before it is allocated.
+    padding = xp is np and plan.boundary != "open"
+    memory = _stream.available_memory() if padding else None
+    radius, pad = _boundary.reach(shape, plan.boundary, plan.max_distance, plan.dx, plan.dy,
+                                  memory)  # fmt: skip
     plan = replace(plan, max_distance=radius)
     shapes = {q: _backends.output_shape(q, shape, plan.directions) for q in plan.names}
     out = _validate.outputs(out, plan.names, shapes, xp)

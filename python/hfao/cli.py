@@ -19,7 +19,7 @@ from pathlib import Path
 import click
 import numpy as _np
 
-from . import __version__, _backends, _geo, _stream, _validate, api, io, preview
+from . import __version__, _backends, _boundary, _geo, _stream, _validate, api, io, preview
 
 #: CLI spellings of `hfao.QUANTITIES`, with hyphens as options usually have.
 CLI_QUANTITIES = {name.replace("_", "-"): name for name in api.QUANTITIES}
@@ -596,8 +596,9 @@ _max_distance_option = click.option(
     default=None,
     callback=_not_nan,
     help="Search radius along each ray, in map units (metres for geographic inputs), as "
-    "RVT's radius or SAGA's maximum distance [default: unlimited]. The time does not "
-    "grow with it.",
+    "RVT's radius or SAGA's maximum distance [default: unlimited]. With --boundary open "
+    "the time does not grow with it; wrap and reflect pad the field by it on every side, "
+    "so their time and memory grow with its square.",
 )
 _boundary_option = click.option(
     "--boundary",
@@ -633,17 +634,28 @@ def _compute_on_file(source, z, grid, names, progress_label, quiet, **kwargs):
         except (ValueError, TypeError) as err:
             _fail(f"{source}: {err}")
         except MemoryError:
-            _fail(f"{source}: out of memory for {z.shape[0]} x {z.shape[1]} cells", _EXIT_FAILURE)
+            _fail(_out_of_memory(source, z.shape, kwargs, float(dx.min()), float(dy.min())),
+                  _EXIT_FAILURE)  # fmt: skip
     return out, time.perf_counter() - start
 
 
-def _available_memory() -> int:
+def _out_of_memory(source, shape: tuple, kwargs: dict, dx: float, dy: float) -> str:
+    """What ran out of memory: the field, or the field padded for --boundary."""
+    text = f"{source}: out of memory for {shape[0]} x {shape[1]} cells"
+    boundary = kwargs.get("boundary", "open")
+    radius = kwargs.get("max_distance")
     try:
-        import psutil
+        _, pad = _boundary.reach(shape, boundary, math.inf if radius is None else radius, dx, dy)
+    except ValueError:
+        return text
+    if pad != (0, 0):
+        text += (f", padded to {shape[0] + 2 * pad[0]} x {shape[1] + 2 * pad[1]} for --boundary "
+                 f"{boundary} (a smaller --max-distance pads less)")  # fmt: skip
+    return text
 
-        return int(psutil.virtual_memory().available)
-    except ImportError:
-        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+
+def _available_memory() -> int:
+    return _stream.available_memory()
 
 
 def _stream_chunks(source, variable, names, directions, chunks, workers, scheduler):

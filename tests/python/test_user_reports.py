@@ -1029,3 +1029,33 @@ def test_a_stop_signal_cleans_up_as_ctrl_c_does(run, tmp_path, signame):
     assert process.returncode == 128 + signum, output_text
     assert output_text.strip().splitlines() == ["hfao: interrupted"], output_text
     assert sorted(p.name for p in tmp_path.iterdir()) == ["z.npy"]
+
+
+def test_a_radius_that_pads_beyond_reason_is_refused_up_front(run, tmp_path, monkeypatch):
+    # wrap and reflect pad by the radius on every side: a 32 x 48 texture with
+    # max_distance 1e4 took 11 s and 8 GB, and under a memory limit it said "out of
+    # memory for 32 x 48 cells"; --max-distance's help said the time does not grow.
+    help_text = " ".join(run("compute", "--help").output.split())
+    assert "time does not grow with it;" in help_text and "grow with its square" in help_text
+    z = _field(32, 48)
+    for boundary in ("wrap", "reflect"):
+        with pytest.raises(ValueError) as err:
+            hfao.compute(z, ("svf",), boundary=boundary, max_distance=1e4, directions=4)
+        message = str(err.value)
+        assert f"boundary={boundary!r} with max_distance 10000" in message, message
+        assert "20034 x 20050" in message and "smaller max_distance, or none" in message
+    # In memory, a padded field that cannot fit is refused before it is allocated.
+    monkeypatch.setattr(hfao._stream, "available_memory", lambda: 2**24)
+    with pytest.raises(ValueError, match=r"2258 x 2258 .*GiB available"):
+        hfao.compute(_field(256, 256), ("svf",), boundary="reflect", max_distance=1000)
+    assert hfao.compute(_field(256, 256), ("svf",), max_distance=1000, directions=4)  # open
+
+    # And a run that does run out of memory says how large the padded field was.
+    def out_of_memory(*args, **kwargs):
+        raise MemoryError
+
+    monkeypatch.setattr(hfao.api, "compute", out_of_memory)
+    np.save(tmp_path / "z.npy", z)
+    result = run("compute", "z.npy", "-o", "s.npy", "--boundary", "wrap", "--max-distance", 100)
+    assert result.exit_code == 1, result.output
+    assert "out of memory for 32 x 48 cells, padded to 234 x 250" in result.output
