@@ -1040,19 +1040,20 @@ def compute(
         _fail(f"{source}: no such file")
     if variable is not None and io.is_store(source):
         _read_chunked(source, 4096, None, variable)
-    # Check the outputs before the (possibly long) computation, not after it.
+    # Check the outputs before the (possibly long) computation, not after it. The
+    # format is OUTPUT's, as typed (OUTPUT_<quantity>.ext share its extension).
+    if output.suffix.lower() not in io.WRITERS:
+        raise click.BadParameter(
+            (
+                f"{output}: cannot write {output.suffix}"
+                if output.suffix
+                else f"{output}: no extension to name the format"
+            )
+            + f"; supported: {', '.join(sorted(io.WRITERS))}",  # fmt: skip
+            param_hint="'-o' / '--output'",
+        )
     outputs = _output_paths(output, names)
     for path in _by_path(outputs):
-        if path.suffix.lower() not in io.WRITERS:
-            raise click.BadParameter(
-                (
-                    f"{path}: cannot write {path.suffix}"
-                    if path.suffix
-                    else f"{path}: no extension to name the format"
-                )
-                + f"; supported: {', '.join(sorted(io.WRITERS))}",  # fmt: skip
-                param_hint="'-o' / '--output'",
-            )
         if path.exists() and not overwrite:
             _fail(f"{path}: already exists (use --overwrite to replace it)")
         if path.is_dir() and not io.is_store(path):
@@ -1070,13 +1071,12 @@ def compute(
                                                    workers, scheduler)  # fmt: skip
     if chunk is None and (near_distance is not None or coarsening is not None):
         raise click.UsageError("--near-distance and --coarsening apply only when streaming")
-    if chunk is not None:
-        for path in outputs.values():
-            if path.suffix.lower() not in io.CHUNK_WRITERS and not io.is_store(path):
-                raise click.BadParameter(
-                    f"{path}: a streamed run writes .tif, .npy or {' or '.join(io.STORES)}",
-                    param_hint="'-o' / '--output'",
-                )
+    streamable = output.suffix.lower() in io.CHUNK_WRITERS or io.is_store(output)
+    if chunk is not None and not streamable:
+        raise click.BadParameter(
+            f"{output}: a streamed run writes .tif, .npy or {' or '.join(io.STORES)}",
+            param_hint="'-o' / '--output'",
+        )
 
     if chunk is None:
         z, meta = _read(source, nodata, variable)

@@ -1059,3 +1059,16 @@ def test_a_radius_that_pads_beyond_reason_is_refused_up_front(run, tmp_path, mon
     result = run("compute", "z.npy", "-o", "s.npy", "--boundary", "wrap", "--max-distance", 100)
     assert result.exit_code == 1, result.output
     assert "out of memory for 32 x 48 cells, padded to 234 x 250" in result.output
+
+
+def test_an_output_without_a_known_extension_is_named_as_typed(run, tmp_path):
+    # With several quantities the error named out_svf (a name derived from it), not
+    # the OUTPUT the user typed.
+    np.save(tmp_path / "z.npy", _field(16, 16))
+    for output, why in (("out", "no extension"), ("out.xyz", "cannot write .xyz")):
+        result = run("compute", "z.npy", "-o", output, "--quantity", "svf,ao")
+        assert result.exit_code == 2 and f"'--output': {output}: {why}" in result.output, (
+            result.output
+        )
+    result = run("compute", "z.npy", "-o", "out.png", "--quantity", "svf,ao", "--chunks", 64)
+    assert result.exit_code == 2 and "'--output': out.png: a streamed run" in result.output
