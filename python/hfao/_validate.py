@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import numbers
 
 import numpy as np
@@ -37,6 +38,8 @@ def height_field(z, z_scale: float, cell_size: tuple | None = None):
     if bool(xp.isinf(out).any()):
         if arr.dtype.kind == "f" and bool(xp.isinf(arr).any()):
             raise ValueError("height field contains infinite values (use NaN for nodata)")
+        if z_scale != 1.0:
+            raise ValueError(f"height field values times z_scale {z_scale:g} overflow float32")
         raise ValueError("height field values overflow float32 (undeclared nodata value?)")
     if bool(xp.isnan(out).all()):
         raise ValueError("height field has no valid cells (all NaN)")
@@ -89,14 +92,59 @@ def finite_number(value, name: str) -> float:
     return value
 
 
+#: The largest cell size: the core works in float32, where the reciprocal of a cell
+#: of 1e45 underflows to 0 and the edges' outputs came out NaN; 1e30 leaves room.
+MAX_CELL_SIZE = 1e30
+
+
+def _one_cell_size(value, name: str) -> float:
+    size = positive_number(value, name)
+    if size > MAX_CELL_SIZE:
+        raise ValueError(f"{name} must be at most {MAX_CELL_SIZE:.0e} map units (float32 "
+                         f"arithmetic), got {size!r}")  # fmt: skip
+    return size
+
+
 def cell_size(value) -> tuple[float, float]:
     """(dx, dy) in map units from a number or a pair."""
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value[()]  # a 0-d array is a number, not a pair
     if isinstance(value, (tuple, list, np.ndarray)):
         if len(value) != 2:
             raise ValueError(f"cell_size must be a number or a pair (dx, dy), got {value!r}")
-        return positive_number(value[0], "cell_size dx"), positive_number(value[1], "cell_size dy")
-    size = positive_number(value, "cell_size")
+        return _one_cell_size(value[0], "cell_size dx"), _one_cell_size(value[1], "cell_size dy")
+    size = _one_cell_size(value, "cell_size")
     return size, size
+
+
+#: float32's largest and smallest normal magnitudes.
+_FLOAT32 = np.finfo(np.float32)
+
+
+def z_scale(value) -> float:
+    """A positive z_scale that float32 holds as a normal number: heights are scaled in
+    float32, where 1e40 is inf (every cell NaN) and 1e-50 is 0 (a flat field)."""
+    value = positive_number(value, "z_scale")
+    if not (float(_FLOAT32.tiny) <= value <= float(_FLOAT32.max)):
+        raise ValueError(
+            f"z_scale must lie within float32's normal range ({float(_FLOAT32.tiny):.3g} .. "
+            f"{float(_FLOAT32.max):.3g}), got {value!r}"
+        )
+    return value
+
+
+def value_range(value) -> tuple[float, float]:
+    """(low, high) that 8/16-bit formats map onto their lowest and highest codes: two
+    finite numbers, low < high (equal ends divided by zero, NaN wrote zeros)."""
+    if isinstance(value, np.ndarray) and value.ndim == 1:
+        value = tuple(value)
+    ends = value if isinstance(value, (tuple, list)) and len(value) == 2 else ()
+    if not ends or any(isinstance(v, bool) or not isinstance(v, numbers.Real) for v in ends):
+        raise ValueError(f"value_range must be two numbers (low, high), got {value!r}")
+    low, high = float(ends[0]), float(ends[1])
+    if not (math.isfinite(low) and math.isfinite(high) and low < high):
+        raise ValueError(f"value_range must be finite with low < high, got {value!r}")
+    return low, high
 
 
 def count(value, name: str, minimum: int = 1, maximum: int | None = None) -> int:

@@ -9,7 +9,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import _backends, _boundary, _multi_gpu, _validate
+from . import _backends, _boundary, _multi_gpu, _stream, _validate
 from . import _dask as _dask_tiling
 from ._backends import Sweep
 from ._xarray import accept_dataarray
@@ -29,6 +29,9 @@ QUANTITIES = {
 DEFAULT_NEAR_FIELD = 4
 #: The most the core plans (src/core/sweep_line.h, kMaxNearField).
 MAX_NEAR_FIELD = 32
+#: CPU threads at most: far beyond any machine's cores (each is an OS thread; 10000
+#: took seconds to start for nothing, and 2**31 is more than the core's int holds).
+MAX_THREADS = 4096
 #: Azimuths at most: far beyond any use (at 65536 a texel's azimuth step is 1e-4 rad),
 #: and the sweep holds ~2 KB of plan per direction.
 MAX_DIRECTIONS = 65536
@@ -37,10 +40,15 @@ MAX_DIRECTIONS = 65536
 def _quantity_names(quantities) -> tuple:
     if isinstance(quantities, str):
         quantities = (quantities,)
-    if not isinstance(quantities, Iterable):
-        raise TypeError(f"quantities must be a name or a sequence of names, got {quantities!r}")
+    # bytes iterate as integers ("unknown quantity 115" for b"svf").
+    if isinstance(quantities, (bytes, bytearray)) or not isinstance(quantities, Iterable):
+        raise TypeError(
+            f"quantities must be a name (str) or a sequence of names, got {quantities!r}"
+        )
     names = []
     for q in quantities:
+        if isinstance(q, (bytes, bytearray)):
+            raise TypeError(f"quantities must be names (str), got {q!r}")
         name = str(q).replace("-", "_")
         if name not in QUANTITIES:
             raise ValueError(f"unknown quantity {q!r}; choose from {', '.join(QUANTITIES)}")
@@ -106,8 +114,10 @@ def compute(
     max_distance : float, optional
         Search radius in map units: the horizon considers exactly the terrain within
         this horizontal distance along each ray (as RVT's radius, SAGA's and
-        WhiteboxTools' maximum distance). None: unlimited. The cost does not grow
-        with it (``math.inf`` is accepted for None).
+        WhiteboxTools' maximum distance). None: unlimited (``math.inf`` is
+        accepted for None). On an open boundary the cost does not grow with it;
+        wrap and reflect pad the field by it on every side, so their time and
+        memory grow with its square.
     boundary : {"open", "wrap", "reflect"}
         Beyond the edges: nothing (``"open"``), the field repeated periodically
         (``"wrap"``, for tileable textures: the result tiles without a seam), or
@@ -188,7 +198,11 @@ def compute(
         raise ValueError("near_distance and coarsening apply only to Dask arrays")
     field = _validate.height_field(z, plan.z_scale, (plan.dx, plan.dy))
     shape, xp = field.shape, _backends.array_module(field)
-    radius, pad = _boundary.reach(shape, plan.boundary, plan.max_distance, plan.dx, plan.dy)
+    # A padded field that cannot fit in memory is refused before it is allocated.
+    padding = xp is np and plan.boundary != "open"
+    memory = _stream.available_memory() if padding else None
+    radius, pad = _boundary.reach(shape, plan.boundary, plan.max_distance, plan.dx, plan.dy,
+                                  memory)  # fmt: skip
     plan = replace(plan, max_distance=radius)
     shapes = {q: _backends.output_shape(q, shape, plan.directions) for q in plan.names}
     out = _validate.outputs(out, plan.names, shapes, xp)
@@ -277,9 +291,9 @@ def _plan(quantities, cell_size, directions, z_scale, backend, threads, near_fie
         dx=dx,
         dy=dy,
         directions=_validate.count(directions, "directions", maximum=MAX_DIRECTIONS),
-        z_scale=_validate.positive_number(z_scale, "z_scale"),
+        z_scale=_validate.z_scale(z_scale),
         backend=backend,
-        threads=0 if threads is None else _validate.count(threads, "threads"),
+        threads=0 if threads is None else _validate.count(threads, "threads", maximum=MAX_THREADS),
         near_field=_validate.count(near_field, "near_field", minimum=0, maximum=MAX_NEAR_FIELD),
         max_distance=(
             math.inf

@@ -11,13 +11,15 @@ import math
 import os
 import signal
 import sys
+import threading
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import click
 import numpy as _np
 
-from . import __version__, _backends, _geo, _stream, _validate, api, io, preview
+from . import __version__, _backends, _boundary, _geo, _stream, _validate, api, io, preview
 
 #: CLI spellings of `hfao.QUANTITIES`, with hyphens as options usually have.
 CLI_QUANTITIES = {name.replace("_", "-"): name for name in api.QUANTITIES}
@@ -33,6 +35,46 @@ MEMORY_SHARE = 0.5
 _EXIT_USAGE = 2  # bad options or input: the user can fix it
 _EXIT_FAILURE = 1  # the run itself failed (out of memory, cannot write)
 _EXIT_INTERRUPTED = 130  # Ctrl-C, as shells report a process SIGINT ended (128 + 2)
+#: Signals that stop a run as Ctrl-C does (temporary outputs removed, "interrupted",
+#: exit status 128 + the signal): a build system's timeout or `kill` (SIGTERM), a
+#: closed terminal (SIGHUP). Their default action ended the process on the spot.
+_STOP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n))
+
+
+class _Stopped(KeyboardInterrupt):
+    """A stop signal raised as Ctrl-C's KeyboardInterrupt is, so that every cleanup
+    Ctrl-C runs (temporary files, a cluster) runs for it too; click turns both into
+    Abort, whose cause keeps the signal for the exit status."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _interruption(signum: int) -> KeyboardInterrupt:
+    return KeyboardInterrupt() if signum == signal.SIGINT else _Stopped(signum)
+
+
+def _raise_stopped(signum, frame):
+    raise _Stopped(signum)
+
+
+@contextmanager
+def _stop_signals():
+    """While entered, the stop signals raise `_Stopped` in the main thread; their
+    previous handlers are put back after (the CLI may run inside another program,
+    tests among them). Signals ignored stay ignored (nohup), and from another
+    thread nothing is installed."""
+    previous = {}
+    if threading.current_thread() is threading.main_thread():
+        for signum in _STOP_SIGNALS:
+            if signal.getsignal(signum) is not signal.SIG_IGN:
+                previous[signum] = signal.signal(signum, _raise_stopped)
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():  # (one set outside Python reads as None)
+            signal.signal(signum, handler if handler is not None else signal.SIG_DFL)
 
 
 def _one_line(message: str) -> str:
@@ -63,9 +105,10 @@ class _Group(click.Group):
 
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
         try:
-            rv = super().main(
-                args, prog_name or "hfao", complete_var, standalone_mode=False, **extra
-            )
+            with _stop_signals():
+                rv = super().main(
+                    args, prog_name or "hfao", complete_var, standalone_mode=False, **extra
+                )
         except click.exceptions.NoArgsIsHelpError as err:
             err.show()
             rv = _EXIT_USAGE
@@ -77,9 +120,10 @@ class _Group(click.Group):
         except click.ClickException as err:
             click.echo(f"hfao: error: {_one_line(err.format_message())}", err=True)
             rv = err.exit_code
-        except click.Abort:
+        except click.Abort as err:
             click.echo("hfao: interrupted", err=True)
-            rv = _EXIT_INTERRUPTED
+            stopped = err.__cause__
+            rv = 128 + stopped.signum if isinstance(stopped, _Stopped) else _EXIT_INTERRUPTED
         if not standalone_mode:
             return rv
         sys.exit(rv if isinstance(rv, int) else 0)
@@ -156,7 +200,7 @@ _directions_option = click.option(
 )
 _threads_option = click.option(
     "--threads",
-    type=click.IntRange(min=1),
+    type=click.IntRange(1, api.MAX_THREADS),
     default=None,
     help="CPU threads [default: the OpenMP default, OMP_NUM_THREADS].",
 )
@@ -169,7 +213,7 @@ def cli():
     openness, bent normals, horizon angles and sun shadows.
 
     Exit status: 0 success, 1 the run failed, 2 bad options or input, 130
-    interrupted (Ctrl-C).
+    interrupted (Ctrl-C; 143 for SIGTERM, 129 for SIGHUP).
     """
 
 
@@ -312,6 +356,13 @@ def _read(source: Path, nodata=None, variable=None):
     return _with_nodata(z, meta, nodata)
 
 
+def _holds(dtype, value: float) -> bool:
+    """Whether cells of `dtype` can hold `value` (casting one beyond a float16's range
+    overflows, with a RuntimeWarning)."""
+    info = _np.finfo(dtype) if dtype.kind == "f" else _np.iinfo(dtype)
+    return float(info.min) <= value <= float(info.max)
+
+
 def _warn_undeclared_nodata(source, z) -> None:
     """Say so where cells hold a common void value that the file does not declare:
     taken as heights, they are deep pits that shade everything around them."""
@@ -319,6 +370,8 @@ def _warn_undeclared_nodata(source, z) -> None:
         return
     low = float(_np.nanmin(z)) if z.dtype.kind == "f" else float(z.min())
     for value in COMMON_NODATA:
+        if not _holds(z.dtype, value):
+            continue
         if low == value or (z.dtype.kind == "f" and low == float(z.dtype.type(value))):
             count = int((z == z.dtype.type(low)).sum())
             click.echo(
@@ -338,8 +391,8 @@ def _with_nodata(z, meta: dict, nodata):
         if not (float(nodata).is_integer() and info.min <= nodata <= info.max):
             _fail(f"--nodata {nodata!r} cannot occur in {z.dtype} cells "
                   f"({info.min}..{info.max})")  # fmt: skip
-    hit = z == nodata
-    if z.dtype.kind == "f":  # an odd value may be stored rounded to the file's precision
+    hit = z == _np.float64(nodata)  # compared as float64: no cast to the cells' type
+    if z.dtype.kind == "f" and _holds(z.dtype, nodata):  # an odd value may be stored rounded
         hit = hit | (z == z.dtype.type(nodata))
     heights = z.astype(_np.float64 if z.dtype == _np.float64 else _np.float32)
     lazy = type(z).__module__.split(".")[0] == "dask"
@@ -543,8 +596,9 @@ _max_distance_option = click.option(
     default=None,
     callback=_not_nan,
     help="Search radius along each ray, in map units (metres for geographic inputs), as "
-    "RVT's radius or SAGA's maximum distance [default: unlimited]. The time does not "
-    "grow with it.",
+    "RVT's radius or SAGA's maximum distance [default: unlimited]. With --boundary open "
+    "the time does not grow with it; wrap and reflect pad the field by it on every side, "
+    "so their time and memory grow with its square.",
 )
 _boundary_option = click.option(
     "--boundary",
@@ -559,6 +613,10 @@ _boundary_option = click.option(
 def _check_z_scale(z_scale: float) -> None:
     if not (math.isfinite(z_scale) and z_scale > 0):
         raise click.BadParameter(f"{z_scale!r} is not a positive number", param_hint="'--z-scale'")
+    try:  # compute's own check, before the input is read
+        _validate.z_scale(z_scale)
+    except ValueError as err:
+        raise click.BadParameter(str(err), param_hint="'--z-scale'") from None
 
 
 def _compute_on_file(source, z, grid, names, progress_label, quiet, **kwargs):
@@ -576,17 +634,28 @@ def _compute_on_file(source, z, grid, names, progress_label, quiet, **kwargs):
         except (ValueError, TypeError) as err:
             _fail(f"{source}: {err}")
         except MemoryError:
-            _fail(f"{source}: out of memory for {z.shape[0]} x {z.shape[1]} cells", _EXIT_FAILURE)
+            _fail(_out_of_memory(source, z.shape, kwargs, float(dx.min()), float(dy.min())),
+                  _EXIT_FAILURE)  # fmt: skip
     return out, time.perf_counter() - start
 
 
-def _available_memory() -> int:
+def _out_of_memory(source, shape: tuple, kwargs: dict, dx: float, dy: float) -> str:
+    """What ran out of memory: the field, or the field padded for --boundary."""
+    text = f"{source}: out of memory for {shape[0]} x {shape[1]} cells"
+    boundary = kwargs.get("boundary", "open")
+    radius = kwargs.get("max_distance")
     try:
-        import psutil
+        _, pad = _boundary.reach(shape, boundary, math.inf if radius is None else radius, dx, dy)
+    except ValueError:
+        return text
+    if pad != (0, 0):
+        text += (f", padded to {shape[0] + 2 * pad[0]} x {shape[1] + 2 * pad[1]} for --boundary "
+                 f"{boundary} (a smaller --max-distance pads less)")  # fmt: skip
+    return text
 
-        return int(psutil.virtual_memory().available)
-    except ImportError:
-        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+
+def _available_memory() -> int:
+    return _stream.available_memory()
 
 
 def _stream_chunks(source, variable, names, directions, chunks, workers, scheduler):
@@ -654,39 +723,37 @@ def _client(workers, threads, scheduler):
 
 
 class _CtrlC:
-    """Remembers a Ctrl-C (SIGINT) while it is entered, and raises KeyboardInterrupt
-    then and at each check(). Python drops (and prints) an exception raised inside a
-    garbage-collector callback, and Dask's scheduler keeps one: the run went on to
-    the end and committed its outputs. So a Ctrl-C that lands in a collection is
-    raised again just after it. Only the main thread can take the signal; from
-    another, nothing is installed."""
+    """Remembers a Ctrl-C (SIGINT), or a stop signal (SIGTERM, SIGHUP), while it is
+    entered, and raises KeyboardInterrupt (`_Stopped`) then and at each check().
+    Python drops (and prints) an exception raised inside a garbage-collector
+    callback, and Dask's scheduler keeps one: the run went on to the end and
+    committed its outputs. So a signal that lands in a collection is raised again
+    just after it. Only the main thread can take signals; from another, nothing is
+    installed."""
 
     def __init__(self):
-        self.interrupted = False  # a Ctrl-C came
-        self._delivered = False  # and was raised as KeyboardInterrupt
+        self.signum = 0  # the signal that came (0: none yet)
+        self._delivered = False  # and was raised
         self._collecting = False
-        self._previous = None
-        self._installed = False
+        self._previous = {}  # signal -> its handler before
         self._timer = None
 
     def _handler(self, signum, frame):
-        if self.interrupted:  # raised already (or about to be, by check)
+        if self.signum:  # raised already (or about to be, by check)
             return
-        self.interrupted = True
+        self.signum = signum
         if self._collecting:  # raise it once the collection is over
-            import threading
-
             self._timer = threading.Timer(0.01, self._deliver)
             self._timer.start()
             return
         self._delivered = True
-        raise KeyboardInterrupt
+        raise _interruption(signum)
 
     def _deliver(self):
         import _thread
 
         if not self._delivered:
-            _thread.interrupt_main(signal.SIGINT)
+            _thread.interrupt_main(self.signum)
 
     def _starts(self, phase, info):
         if phase == "start":
@@ -697,22 +764,22 @@ class _CtrlC:
             self._collecting = False
 
     def check(self):
-        if self.interrupted and not self._delivered:
+        if self.signum and not self._delivered:
             self._delivered = True
-            raise KeyboardInterrupt
+            raise _interruption(self.signum)
 
     def __enter__(self):
         import gc
-        import threading
 
-        # Not in another thread, nor where SIGINT is ignored (a script's background job).
-        if threading.current_thread() is threading.main_thread() and (
-            signal.getsignal(signal.SIGINT) is not signal.SIG_IGN
-        ):
+        if threading.current_thread() is not threading.main_thread():
+            return self
+        # Not where a signal is ignored (SIGINT in a script's background job, nohup).
+        for signum in (signal.SIGINT, *_STOP_SIGNALS):
+            if signal.getsignal(signum) is not signal.SIG_IGN:
+                self._previous[signum] = signal.signal(signum, self._handler)
+        if self._previous:
             gc.callbacks.insert(0, self._starts)  # before every other callback
             gc.callbacks.append(self._stops)  # and after
-            self._previous = signal.signal(signal.SIGINT, self._handler)
-            self._installed = True
         return self
 
     def __exit__(self, *exc):
@@ -720,9 +787,9 @@ class _CtrlC:
 
         if self._timer is not None:
             self._timer.cancel()
-        if self._installed:  # (a handler set outside Python reads back as None)
-            previous = self._previous if self._previous is not None else signal.SIG_DFL
-            signal.signal(signal.SIGINT, previous)
+        for signum, previous in self._previous.items():  # (one set outside Python: None)
+            signal.signal(signum, previous if previous is not None else signal.SIG_DFL)
+        if self._previous:
             gc.callbacks.remove(self._starts)
             gc.callbacks.remove(self._stops)
         return False
@@ -973,19 +1040,20 @@ def compute(
         _fail(f"{source}: no such file")
     if variable is not None and io.is_store(source):
         _read_chunked(source, 4096, None, variable)
-    # Check the outputs before the (possibly long) computation, not after it.
+    # Check the outputs before the (possibly long) computation, not after it. The
+    # format is OUTPUT's, as typed (OUTPUT_<quantity>.ext share its extension).
+    if output.suffix.lower() not in io.WRITERS:
+        raise click.BadParameter(
+            (
+                f"{output}: cannot write {output.suffix}"
+                if output.suffix
+                else f"{output}: no extension to name the format"
+            )
+            + f"; supported: {', '.join(sorted(io.WRITERS))}",  # fmt: skip
+            param_hint="'-o' / '--output'",
+        )
     outputs = _output_paths(output, names)
     for path in _by_path(outputs):
-        if path.suffix.lower() not in io.WRITERS:
-            raise click.BadParameter(
-                (
-                    f"{path}: cannot write {path.suffix}"
-                    if path.suffix
-                    else f"{path}: no extension to name the format"
-                )
-                + f"; supported: {', '.join(sorted(io.WRITERS))}",  # fmt: skip
-                param_hint="'-o' / '--output'",
-            )
         if path.exists() and not overwrite:
             _fail(f"{path}: already exists (use --overwrite to replace it)")
         if path.is_dir() and not io.is_store(path):
@@ -1003,13 +1071,12 @@ def compute(
                                                    workers, scheduler)  # fmt: skip
     if chunk is None and (near_distance is not None or coarsening is not None):
         raise click.UsageError("--near-distance and --coarsening apply only when streaming")
-    if chunk is not None:
-        for path in outputs.values():
-            if path.suffix.lower() not in io.CHUNK_WRITERS and not io.is_store(path):
-                raise click.BadParameter(
-                    f"{path}: a streamed run writes .tif, .npy or {' or '.join(io.STORES)}",
-                    param_hint="'-o' / '--output'",
-                )
+    streamable = output.suffix.lower() in io.CHUNK_WRITERS or io.is_store(output)
+    if chunk is not None and not streamable:
+        raise click.BadParameter(
+            f"{output}: a streamed run writes .tif, .npy or {' or '.join(io.STORES)}",
+            param_hint="'-o' / '--output'",
+        )
 
     if chunk is None:
         z, meta = _read(source, nodata, variable)

@@ -881,3 +881,194 @@ def test_a_non_finite_sun_azimuth_is_refused_when_parsed(run, tmp_path, command,
     }
     result = run(command, "z.npy", *extra[command], "--sun-azimuth-deg", azimuth)
     assert result.exit_code == 2 and f"'{azimuth}' is not finite" in result.output, result.output
+
+
+@pytest.mark.parametrize("cell_size", [1e46, (1.0, 1e300), 1e31])
+def test_cell_sizes_too_large_for_float32_are_refused(cell_size):
+    # Their reciprocal underflowed float32: NaN along the edges, and no error.
+    with pytest.raises(ValueError, match=r"cell_size.* at most 1e\+30"):
+        hfao.sky_view_factor(np.random.default_rng(0).random((20, 24)), directions=8,
+                             cell_size=cell_size)  # fmt: skip
+    z = _field(20, 24) / 5  # heights below 1, so below 1e30 once scaled
+    large = hfao.sky_view_factor(z * np.float32(1e30), directions=8, cell_size=1e30)
+    np.testing.assert_allclose(large, hfao.sky_view_factor(z, directions=8), atol=1e-6)
+
+
+def test_threads_beyond_any_machine_are_refused_by_name(run, tmp_path):
+    # 2**31 reached nanobind, whose TypeError listed the binding's whole signature.
+    with pytest.raises(ValueError, match=r"threads must be <= \d+, got 2147483648"):
+        hfao.sky_view_factor(_field(8, 8), directions=4, threads=2**31)
+    np.save(tmp_path / "z.npy", _field(8, 8))
+    result = run("compute", "z.npy", "-o", "s.npy", "--threads", 2**31)
+    assert result.exit_code == 2 and "'--threads'" in result.output, result.output
+
+
+def test_a_0d_array_is_a_cell_size():
+    z = _field(8, 8)
+    np.testing.assert_array_equal(
+        hfao.sky_view_factor(z, directions=4, cell_size=np.array(2.0)),
+        hfao.sky_view_factor(z, directions=4, cell_size=2.0),
+    )
+
+
+@pytest.mark.parametrize("z_scale", [1e40, 1e-50])
+def test_a_z_scale_beyond_float32_is_refused_by_name(run, tmp_path, z_scale):
+    # 1e40 said "no valid cells (all NaN)"; 1e-50 flattened the field (every SVF 1).
+    with pytest.raises(ValueError, match="z_scale must lie within float32's normal range"):
+        hfao.sky_view_factor(_field(8, 8), directions=4, z_scale=z_scale)
+    np.save(tmp_path / "z.npy", _field(8, 8))
+    result = run("compute", "z.npy", "-o", "s.npy", "--z-scale", z_scale)
+    assert result.exit_code == 2 and "z_scale must lie within" in result.output, result.output
+    with pytest.raises(ValueError, match="values times z_scale 1e\\+30 overflow float32"):
+        hfao.sky_view_factor(np.full((4, 4), 1e10), directions=4, z_scale=1e30)
+
+
+@pytest.mark.parametrize("quantities", [b"svf", bytearray(b"svf"), [b"svf"]])
+def test_bytes_are_no_quantity_names(quantities):
+    # b"svf" was iterated as integers: "unknown quantity 115".
+    with pytest.raises(TypeError, match="quantities must be"):
+        hfao.compute(_field(8, 8), quantities, directions=4)
+    assert list(hfao.compute(_field(8, 8), "svf", directions=4)) == ["svf"]
+
+
+@pytest.mark.parametrize("value_range", [(0.5, 0.5), (0.0, np.nan), "ab", (1.0, 0.0), (0, 1, 2)])
+def test_a_value_range_that_maps_nothing_is_refused_by_name(tmp_path, value_range):
+    # (0.5, 0.5) divided by zero and wrote codes 0 and 65535 alone, (0, nan) zeros,
+    # "ab" said "could not convert string to float: 'a'".
+    z = _field(8, 8) / 5
+    with pytest.raises(ValueError, match="value_range must be"):
+        hfao.save(z, tmp_path / "a.png", value_range=value_range)
+    meta = {**io.write_meta(quantity="svf"), "value_range": value_range}
+    for write in (
+        lambda: io.write_array(tmp_path / "b.png", z, meta=meta),
+        lambda: io.write_arrays(tmp_path / "c.r16", {"svf": z}, meta=meta),
+    ):
+        with pytest.raises(ValueError, match="value_range must be"):
+            write()
+    assert list(tmp_path.iterdir()) == []
+    hfao.save(z, tmp_path / "d.png", value_range=np.array([0.0, 1.0]))
+
+
+def test_half_float_heights_are_checked_for_voids_without_overflow_warnings(capsys):
+    # A float16 EXR made `hfao info` and `compute` print numpy's "overflow encountered
+    # in cast": the void values were cast to float16 (-3.4e38, -99999 overflow it).
+    import warnings
+
+    from hfao import cli
+
+    z = _field(16, 16).astype(np.float16)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        cli._warn_undeclared_nodata("h.exr", z)
+        heights, meta = cli._with_nodata(z, {}, -99999.0)
+        assert meta["nodata_count"] == 0
+        z[0, 0] = -32768
+        cli._warn_undeclared_nodata("h.exr", z)
+        heights, meta = cli._with_nodata(z, {}, -32768.0)
+    assert "1 cells are -32768" in capsys.readouterr().err and meta["nodata_count"] == 1
+    assert np.isnan(heights[0, 0]) and not np.isnan(heights[0, 1])
+
+
+def test_a_preview_draws_nodata_holes_their_own_size(run, tmp_path):
+    # The hillshade's central differences made a NaN cell's four neighbours NaN: a
+    # 5 x 5 hole in a 30 x 30 field was drawn 7 x 7 (less its corners).
+    from PIL import Image
+
+    from hfao import preview
+
+    rows, cols = np.mgrid[0:30, 0:30]
+    z = (0.3 * cols - 0.2 * rows).astype(np.float64)
+    z[10:15, 12:17] = np.nan
+    shade = preview.hillshade(z, sun_elevation_deg=30)
+    np.testing.assert_array_equal(np.isnan(shade), np.isnan(z))
+    # One-sided beside the hole: every cell of the plane is lit as the plane.
+    np.testing.assert_allclose(shade[~np.isnan(z)], shade[0, 0], rtol=1e-12)
+    np.save(tmp_path / "hole.npy", z)
+    assert run("preview", "hole.npy", "-o", "p.png", "--light", "none", "-q").exit_code == 0
+    with Image.open(tmp_path / "p.png") as image:
+        rgb = np.asarray(image.convert("RGB"))
+    grow = rgb.shape[1] // 30  # a small field is drawn a few pixels a cell
+    assert (rgb == preview.NODATA_RGB).all(axis=-1).sum() == 25 * grow * grow
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="SIGTERM and SIGHUP end a process at once")
+@pytest.mark.parametrize("signame", ["SIGTERM", "SIGHUP"])
+def test_a_stop_signal_cleans_up_as_ctrl_c_does(run, tmp_path, signame):
+    # A build system's timeout (`kill`: SIGTERM) ended the run on the spot: its
+    # hidden temporary outputs (.out_ao.tif.<hex>.tmp) were left behind.
+    signum = getattr(signal, signame, None)
+    if signum is None:
+        pytest.skip(f"no {signame} here")
+    pytest.importorskip("rasterio")
+    before = signal.getsignal(signum)
+    np.save(tmp_path / "z.npy", _field(16, 16))
+    assert run("compute", "z.npy", "-o", "s.npy", "--directions", 4).exit_code == 0
+    assert signal.getsignal(signum) is before  # the CLI, called in-process, puts it back
+    z = (np.random.default_rng(5).random((1024, 1024)) * 50).astype(np.float32)
+    np.save(tmp_path / "z.npy", z)
+    (tmp_path / "s.npy").unlink()
+    # Small tiles, so that the tiles running when the signal comes end soon, and
+    # enough directions that the run cannot end between the check and the signal.
+    command = [sys.executable, "-c", "from hfao.cli import cli; cli()", "compute", "z.npy",
+               "-o", "out.tif", "--quantity", "svf,ao", "--chunks", "256", "--directions",
+               "512", "--max-distance", "50", "-q"]  # fmt: skip
+    process = subprocess.Popen(command, cwd=tmp_path, start_new_session=True, text=True,
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120
+        while not list(tmp_path.glob(".out*")) and process.poll() is None:
+            assert time.monotonic() < deadline, "the run never started writing"
+            time.sleep(0.05)
+        time.sleep(0.5)  # into the tiles
+        assert process.poll() is None, "the run ended before it could be stopped"
+        os.kill(process.pid, signum)  # the process alone, as `kill PID` does
+        output_text, _ = process.communicate(timeout=120)
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+    assert process.returncode == 128 + signum, output_text
+    assert output_text.strip().splitlines() == ["hfao: interrupted"], output_text
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["z.npy"]
+
+
+def test_a_radius_that_pads_beyond_reason_is_refused_up_front(run, tmp_path, monkeypatch):
+    # wrap and reflect pad by the radius on every side: a 32 x 48 texture with
+    # max_distance 1e4 took 11 s and 8 GB, and under a memory limit it said "out of
+    # memory for 32 x 48 cells"; --max-distance's help said the time does not grow.
+    help_text = " ".join(run("compute", "--help").output.split())
+    assert "time does not grow with it;" in help_text and "grow with its square" in help_text
+    z = _field(32, 48)
+    for boundary in ("wrap", "reflect"):
+        with pytest.raises(ValueError) as err:
+            hfao.compute(z, ("svf",), boundary=boundary, max_distance=1e4, directions=4)
+        message = str(err.value)
+        assert f"boundary={boundary!r} with max_distance 10000" in message, message
+        assert "20034 x 20050" in message and "smaller max_distance, or none" in message
+    # In memory, a padded field that cannot fit is refused before it is allocated.
+    monkeypatch.setattr(hfao._stream, "available_memory", lambda: 2**24)
+    with pytest.raises(ValueError, match=r"2258 x 2258 .*GiB available"):
+        hfao.compute(_field(256, 256), ("svf",), boundary="reflect", max_distance=1000)
+    assert hfao.compute(_field(256, 256), ("svf",), max_distance=1000, directions=4)  # open
+
+    # And a run that does run out of memory says how large the padded field was.
+    def out_of_memory(*args, **kwargs):
+        raise MemoryError
+
+    monkeypatch.setattr(hfao.api, "compute", out_of_memory)
+    np.save(tmp_path / "z.npy", z)
+    result = run("compute", "z.npy", "-o", "s.npy", "--boundary", "wrap", "--max-distance", 100)
+    assert result.exit_code == 1, result.output
+    assert "out of memory for 32 x 48 cells, padded to 234 x 250" in result.output
+
+
+def test_an_output_without_a_known_extension_is_named_as_typed(run, tmp_path):
+    # With several quantities the error named out_svf (a name derived from it), not
+    # the OUTPUT the user typed.
+    np.save(tmp_path / "z.npy", _field(16, 16))
+    for output, why in (("out", "no extension"), ("out.xyz", "cannot write .xyz")):
+        result = run("compute", "z.npy", "-o", output, "--quantity", "svf,ao")
+        assert result.exit_code == 2 and f"'--output': {output}: {why}" in result.output, (
+            result.output
+        )
+    result = run("compute", "z.npy", "-o", "out.png", "--quantity", "svf,ao", "--chunks", 64)
+    assert result.exit_code == 2 and "'--output': out.png: a streamed run" in result.output
