@@ -112,9 +112,10 @@ def compute(
         over (accuracy against speed; 0 uses the hulls alone, with the surface's slope
         just off the centre; at most 32).
     max_distance : float, optional
-        Search radius in map units: the horizon considers exactly the terrain within
-        this horizontal distance along each ray (as RVT's radius, SAGA's and
-        WhiteboxTools' maximum distance). None: unlimited (``math.inf`` is
+        Search radius in map units: the horizon considers the terrain within this
+        horizontal distance along each ray (as RVT's radius, SAGA's and
+        WhiteboxTools' maximum distance): exactly up to the radius where it ends
+        within `near_field` steps, beyond that up to its last whole step. None: unlimited (``math.inf`` is
         accepted for None). On an open boundary the cost does not grow with it;
         wrap and reflect pad the field by it on every side, so their time and
         memory grow with its square.
