@@ -144,16 +144,26 @@ def reference(
     out=None,
 ) -> dict:
     # The oracle marches every ray of every texel in full; compute copies `out`.
+    # One direction a call: progress as they finish, and Ctrl-C (raised when a
+    # call returns to Python) within one direction's march.
     del near_field, placement, outputs_within, out
-    g = _core.horizon_reference(
-        z, dx, dy, sweep.azimuths, substeps, threads, max_distance, min_distance
-    )
-    if progress is not None:
-        progress(len(sweep.azimuths), len(sweep.azimuths))
+    count = len(sweep.azimuths)
+    g = np.empty((count, *z.shape))
+    for d in range(count):
+        g[d] = _core.horizon_reference(
+            z, dx, dy, sweep.azimuths[d : d + 1], substeps, threads, max_distance, min_distance
+        )[0]
+        if progress is not None:
+            progress(d + 1, count)
     result = _reference.quantities(z, g, sweep.azimuths, dx, dy, outputs - {"sun"}, sweep.weights)
     if "sun" in outputs:
         sun = _reference.sun_visibility(g, sweep.sun_low, sweep.sun_high, sweep.sun_weight)
         result["sun"] = np.where(np.isnan(z), np.nan, sun)
+    # Fractions in [0, 1], as the core's assembly clamps them (the AO integral over
+    # a one-sided normal beside a NaN cell can cross 1 by a little).
+    for name in ("svf", "ao", "sun"):
+        if name in result:
+            result[name] = np.clip(result[name], 0.0, 1.0)
     return {k: np.asarray(v, np.float32) for k, v in result.items()}
 
 

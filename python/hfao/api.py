@@ -414,6 +414,9 @@ def sun_shadow(z, azimuth: float, elevation: float, sun_radius: float = 0.0, **k
     cells whose horizon in its azimuth lies beyond the field's edge (a strip along
     the sun-facing border of a flat field, say) still see it: the field is taken as
     an island. Pass ``boundary="reflect"`` or ``"wrap"`` for terrain that goes on.
+    It is visibility, not lighting: a texel whose own surface faces away from the
+    sun is lit wherever its ray sees the sun (on a border facing it, say), so
+    multiply by the cosine between the sun and the surface normal to light it.
     """
     return compute(
         z,

@@ -49,3 +49,12 @@ def test_an_exception_in_the_callback_stops_and_propagates(threads):
 def test_progress_must_be_callable():
     with pytest.raises(TypeError, match="progress"):
         hfao.compute(np.zeros((4, 4)), "svf", progress=3)
+
+
+def test_the_reference_reports_each_direction_as_it_finishes():
+    # It reported once, after every direction (and Ctrl-C waited for all of them).
+    z = np.random.default_rng(2).random((12, 14)).astype(np.float32)
+    calls = []
+    hfao.compute(z, "svf", directions=5, backend="reference",
+                 progress=lambda done, total: calls.append((done, total)))  # fmt: skip
+    assert calls == [(d, 5) for d in range(1, 6)]

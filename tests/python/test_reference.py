@@ -215,3 +215,15 @@ def test_crops_are_small_float32_files():
             assert d["z"].dtype == np.float32
             assert 100 <= min(d["z"].shape) and max(d["z"].shape) <= 200
             assert float(d["dx"]) > 0 and float(d["dy"]) > 0
+
+
+def test_reference_fractions_stay_within_zero_and_one():
+    # Beside a NaN cell the AO integral over a one-sided normal crossed 1 (1.0078
+    # for this field; the core clamps its fractions, the reference did not).
+    rng = np.random.default_rng(9)
+    z = (rng.random((12, 12)) * 3).astype(np.float32)
+    z[rng.integers(0, 12), rng.integers(0, 12)] = np.nan
+    out = hfao.compute(z, ("svf", "ao"), directions=8, backend="reference")
+    for v in out.values():
+        assert np.nanmin(v) >= 0.0 and np.nanmax(v) <= 1.0
+    assert np.nanmax(out["ao"]) == 1.0  # the bound is reached: the case this guards
