@@ -115,8 +115,9 @@ def compute(
         Search radius in map units: the horizon considers the terrain within this
         horizontal distance along each ray (as RVT's radius, SAGA's and
         WhiteboxTools' maximum distance): exactly up to the radius where it ends
-        within `near_field` steps, beyond that up to its last whole step. None: unlimited (``math.inf`` is
-        accepted for None). On an open boundary the cost does not grow with it;
+        within `near_field` steps, beyond that up to its last whole step. None:
+        unlimited (``math.inf`` is accepted for None). On an open boundary the cost
+        does not grow with it;
         wrap and reflect pad the field by it on every side, so their time and
         memory grow with its square.
     boundary : {"open", "wrap", "reflect"}
