@@ -280,6 +280,27 @@ def test_errors_name_the_file_asked_for_not_a_temporary_one(run, tmp_path):
     assert str(tmp_path / "nq.png") in str(err.value) and ".tmp" not in str(err.value)
 
 
+def _stop_while_computing(command: list, cwd, send) -> tuple:
+    """Runs `command` in a session of its own in `cwd`, calls send(pid) once its
+    temporary outputs appear (the run computing, its workers up) and returns
+    (exit status, output)."""
+    process = subprocess.Popen(command, cwd=cwd, start_new_session=True, text=True,
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120
+        while not list(cwd.glob(".out*")) and process.poll() is None:
+            assert time.monotonic() < deadline, "the run never started writing"
+            time.sleep(0.05)
+        time.sleep(0.5)  # into the tiles
+        assert process.poll() is None, "the run ended before it could be stopped"
+        send(process.pid)
+        output_text, _ = process.communicate(timeout=120)
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+    return process.returncode, output_text
+
+
 @pytest.mark.skipif(sys.platform == "win32", reason="process groups and SIGINT are POSIX")
 @pytest.mark.parametrize(
     ("output", "options"),
@@ -301,22 +322,11 @@ def test_ctrl_c_on_a_streamed_run_stops_it_quietly_and_leaves_nothing(tmp_path, 
     np.save(tmp_path / "z.npy", z)
     command = [sys.executable, "-c", "from hfao.cli import cli; cli()", "compute", "z.npy",
                "-o", output, "--quantity", "svf,ao", *options, "-q"]  # fmt: skip
-    process = subprocess.Popen(command, cwd=tmp_path, start_new_session=True, text=True,
-                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT)  # fmt: skip
-    try:
-        # The temporary outputs appear once the run is computing (the workers up).
-        deadline = time.monotonic() + 120
-        while not list(tmp_path.glob(".out*")) and process.poll() is None:
-            assert time.monotonic() < deadline, "the run never started writing"
-            time.sleep(0.05)
-        time.sleep(0.5)  # into the tiles
-        assert process.poll() is None, "the run ended before it could be interrupted"
-        os.killpg(process.pid, signal.SIGINT)
-        output_text, _ = process.communicate(timeout=120)
-    finally:
-        if process.poll() is None:
-            os.killpg(process.pid, signal.SIGKILL)
-    assert process.returncode == 130, output_text
+    # A terminal's Ctrl-C: the whole process group.
+    returncode, output_text = _stop_while_computing(
+        command, tmp_path, lambda pid: os.killpg(pid, signal.SIGINT)
+    )
+    assert returncode == 130, output_text
     assert output_text.strip().splitlines() == ["hfao: interrupted"], output_text
     assert sorted(p.name for p in tmp_path.iterdir()) == ["z.npy"]
 
@@ -1012,21 +1022,11 @@ def test_a_stop_signal_cleans_up_as_ctrl_c_does(run, tmp_path, signame):
     command = [sys.executable, "-c", "from hfao.cli import cli; cli()", "compute", "z.npy",
                "-o", "out.tif", "--quantity", "svf,ao", "--chunks", "256", "--directions",
                "512", "--max-distance", "50", "-q"]  # fmt: skip
-    process = subprocess.Popen(command, cwd=tmp_path, start_new_session=True, text=True,
-                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT)  # fmt: skip
-    try:
-        deadline = time.monotonic() + 120
-        while not list(tmp_path.glob(".out*")) and process.poll() is None:
-            assert time.monotonic() < deadline, "the run never started writing"
-            time.sleep(0.05)
-        time.sleep(0.5)  # into the tiles
-        assert process.poll() is None, "the run ended before it could be stopped"
-        os.kill(process.pid, signum)  # the process alone, as `kill PID` does
-        output_text, _ = process.communicate(timeout=120)
-    finally:
-        if process.poll() is None:
-            os.killpg(process.pid, signal.SIGKILL)
-    assert process.returncode == 128 + signum, output_text
+    # The process alone, as `kill PID` does.
+    returncode, output_text = _stop_while_computing(
+        command, tmp_path, lambda pid: os.kill(pid, signum)
+    )
+    assert returncode == 128 + signum, output_text
     assert output_text.strip().splitlines() == ["hfao: interrupted"], output_text
     assert sorted(p.name for p in tmp_path.iterdir()) == ["z.npy"]
 
