@@ -24,6 +24,11 @@ SWEEP_OUTPUTS = {
 }
 
 
+#: Sun radii below this (rad) are a point: float32 angles would not tell the
+#: disk's edges apart.
+MIN_SUN_RADIUS = 1e-7
+
+
 @dataclass(frozen=True)
 class Sweep:
     """The directions of one sweep. Arrays of equal length D."""
@@ -55,7 +60,7 @@ class Sweep:
         equal width across its azimuth span, each with the exact elevation chord the
         cap has there and its share of the cap's solid angle. A disk over the zenith
         spans every azimuth."""
-        if radius == 0.0:
+        if radius < MIN_SUN_RADIUS:  # no wider than float32 angles can tell
             one = np.ones(1, np.float32)
             e = np.full(1, elevation, np.float32)
             return Sweep(np.array([azimuth]), np.zeros(1, np.float32), e, e, one)
@@ -65,10 +70,14 @@ class Sweep:
             span = np.arcsin(min(1.0, np.sin(radius) / np.cos(elevation)))
         offset = -span + (np.arange(strips) + 0.5) * (2.0 * span / strips)
         # In azimuth offset d, the cap is where sin e sin E + cos e cos E cos d >= cos r:
-        # R cos(e - c) >= cos r with R, c the polar form of (cos E cos d, sin E).
+        # R cos(e - c) >= cos r with R, c the polar form of (cos E cos d, sin E), so
+        # |e - c| <= h, cos h = cos r / R. Half-angle forms keep small disks' digits:
+        # sin^2(h/2) = (R - cos r) / 2R, R - cos r = 2 sin^2(r/2) - (1 - R).
         a, b = np.sin(elevation), np.cos(elevation) * np.cos(offset)
         length, centre = np.hypot(a, b), np.arctan2(a, b)
-        half = np.arccos(np.clip(np.cos(radius) / length, -1.0, 1.0))
+        short = (np.cos(elevation) * np.sin(offset)) ** 2 / (1.0 + length)  # 1 - R
+        excess = 2.0 * np.sin(radius / 2) ** 2 - short
+        half = 2.0 * np.arcsin(np.sqrt(np.clip(excess / (2.0 * length), 0.0, 1.0)))
         low = np.clip(centre - half, -np.pi / 2, np.pi / 2)
         high = np.clip(centre + half, -np.pi / 2, np.pi / 2)
         area = np.sin(high) - np.sin(low)  # the strip's solid angle over its width

@@ -66,12 +66,18 @@ class HorizonSums:
             low, high, weight = (
                 xp.asarray(v[first:stop, None, None]) for v in (s.sun_low, s.sun_high, s.sun_weight)
             )
-            # The solid angle of each strip's chord above the horizon (quantities.h).
-            span = xp.sin(high) - xp.sin(low)
+
+            # The solid angle of each strip's chord above the horizon, in 1 - sin e
+            # = 2 sin^2(pi/4 - e/2), which keeps its digits near the zenith
+            # (quantities.h).
+            def drop(e):
+                return 2 * xp.sin(np.float32(np.pi / 4) - e / 2) ** 2
+
+            lo, hi = drop(low), drop(high)
+            span = lo - hi
             with np.errstate(invalid="ignore", divide="ignore"):
-                above = xp.sin(high) - xp.sin(xp.maximum(g, low))
-                chord = xp.clip(above / xp.where(span > 0, span, 1), 0, 1)
-            visible = xp.where(high > low, chord, (low > g).astype(xp.float32))
+                chord = xp.clip((xp.minimum(drop(g), lo) - hi) / xp.where(span > 0, span, 1), 0, 1)
+            visible = xp.where(span > 0, chord, (low > g).astype(xp.float32))
             self.sums["sun"] += (weight * visible).sum(axis=0)
 
     def _add_direction(self, g, d: int, weight: float, azimuth: float) -> None:

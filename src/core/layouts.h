@@ -87,8 +87,15 @@ HFAO_HD DirectionTerms direction_terms(const SweepFrame& f, const Direction& dir
     t.weight = dir.weight;
     t.sun_low = dir.sun_low;
     t.sun_high = dir.sun_high;
-    t.sun_sin_low = static_cast<float>(sin(static_cast<double>(dir.sun_low)));
-    t.sun_sin_high = static_cast<float>(sin(static_cast<double>(dir.sun_high)));
+    // 1 - sin e = 2 sin^2(pi/4 - e/2): exact near the zenith too.
+    auto drop = [](double e) {
+        const double h = sin(0.78539816339744831 - 0.5 * e);
+        return static_cast<float>(2.0 * h * h);
+    };
+    t.sun_drop_low = drop(dir.sun_low);
+    t.sun_drop_high = drop(dir.sun_high);
+    // A chord too narrow for float32 to tell its ends apart is a point.
+    if (!(t.sun_drop_low > t.sun_drop_high)) t.sun_high = t.sun_low;
     t.sun_weight = dir.sun_weight;
     return t;
 }

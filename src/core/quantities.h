@@ -26,9 +26,9 @@ struct DirectionTerms {
     float weight = 0.f;             // this direction's share of the azimuth integral
     float sun_low = 0.f;            // sun-disk chord in this azimuth: lowest elevation (rad)
     float sun_high = 0.f;           // highest elevation (rad); equal to sun_low for a point sun
-    float sun_sin_low = 0.f;        // their sines: the chord's solid angle runs with sin e
-    float sun_sin_high = 0.f;
-    float sun_weight = 0.f;  // share of the disk area in this azimuth strip
+    float sun_drop_low = 0.f;       // 1 - sin of each: the chord's solid angle runs with
+    float sun_drop_high = 0.f;      //   sin e, and near the zenith 1 - sin keeps its digits
+    float sun_weight = 0.f;         // share of the disk area in this azimuth strip
 };
 
 // Per-texel planes in the layout of the sweep frame (so that a group of lanes finds
@@ -140,11 +140,15 @@ HFAO_HD void accumulate(const QuantityBuffers& q, const DirectionTerms& d, Index
     if (q.sun) {
         F visible;
         if (d.sun_high > d.sun_low) {
-            // Of the chord's solid angle (cos e de), the part above the horizon.
-            const F lo = L::splat(d.sun_sin_low), hi = L::splat(d.sun_sin_high);
-            const F sine = L::select(L::abs(m) > L::splat(1e15f), L::copysign(one, m),
-                                     m / L::sqrt(one + m * m));  // sin g; -1 for m = -inf
-            visible = (hi - L::max(sine, lo)) / (hi - lo);
+            // Of the chord's solid angle (cos e de), the part above the horizon, in
+            // 1 - sin e (which falls as e rises).
+            const F lo = L::splat(d.sun_drop_low), hi = L::splat(d.sun_drop_high);
+            const F root = L::sqrt(one + L::min(m * m, L::splat(1e30f)));
+            // 1 - sin g: for m > 0 as 1 / (root (root + m)), without cancellation.
+            F drop = L::select(m > zero, one / (root * (root + m)), one - m / root);
+            drop = L::select(m > L::splat(1e15f), zero,
+                             L::select(m < L::splat(-1e15f), L::splat(2.0f), drop));
+            visible = (L::min(drop, lo) - hi) / (lo - hi);
             visible = L::min(L::max(visible, zero), one);
         } else {
             visible = L::select(L::splat(d.sun_low) > g, one, zero);

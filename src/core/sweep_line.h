@@ -116,19 +116,24 @@ struct NearSample {
     Index second = 0;           // element offset of the second texel from the first
 };
 
-// The point at the radius, where it ends inside the near field, on the bilinear
-// surface of its cell (texels (major, minor) .. (major+1, minor+1) from the centre).
-// Its rise counts only up to the rise of the crossing after it: every longer radius
-// sees that crossing and those before, so no horizon drops as the radius grows
-// (between crossings the near field reads the ray as a line).
+// The stretch of the ray from the crossing before the radius to the radius, where
+// the radius ends inside the near field: on the bilinear surface of its cell
+// (texels (major, minor) .. (major+1, minor+1) from the centre) the height along
+// the ray is a parabola z(t), so the steepest rise (z(t) - z0) / t over the stretch
+// is at its end or where it turns (t* = sqrt(A / C) for z - z0 = A + B t + C t^2,
+// A, C < 0). It counts up to the rise of the crossing after it: a longer radius
+// sees the same stretch and more, or that crossing, so horizons stay nested as the
+// radius grows (to float rounding).
 struct RadiusEnd {
     bool present = false;
-    NearSample after;                       // the crossing after the point
-    int32_t last_major = 0, top_minor = 0;  // as NearSample's, for the cell
-    float inv_distance = 0.0f;
-    Index first = 0;              // element offset of texel (major, minor)
-    Index across = 0, along = 0;  // element steps to minor+1 and to major+1
-    float weights[4] = {};        // bilinear weights of texels 00, 01, 10, 11
+    NearSample after;                                // the crossing after the radius
+    int32_t last_major = 0, top_minor = 0;           // as NearSample's, for the cell
+    float inv_distance = 0.0f;                       // 1 / the radius, in major steps
+    float from = 0.0f, to = 0.0f;                    // the stretch, in major steps from the centre
+    float major = 0.0f, minor = 0.0f, slope = 0.0f;  // the cell's corner; s
+    Index first = 0;                                 // element offset of texel (major, minor)
+    Index across = 0, along = 0;                     // element steps to minor+1 and to major+1
+    float weights[4] = {};  // bilinear weights of texels 00, 01, 10, 11 at the radius
 };
 
 struct NearField {
@@ -216,6 +221,11 @@ HFAO_HD NearField make_near_field(const SweepFrame& f, int steps, double max_dis
                 e.last_major = static_cast<int32_t>(major) + 1;
                 e.top_minor = static_cast<int32_t>(minor) + (s > 0.0 ? 1 : 0);
                 e.inv_distance = static_cast<float>(1.0 / end);
+                e.from = static_cast<float>(t_before);
+                e.to = static_cast<float>(end);
+                e.major = static_cast<float>(major);
+                e.minor = static_cast<float>(minor);
+                e.slope = static_cast<float>(s);
                 e.first = static_cast<Index>(major) * f.stride_major +
                           static_cast<Index>(minor) * f.stride_minor;
                 e.along = f.stride_major;
@@ -311,13 +321,27 @@ HFAO_HD typename L::F near_field_slope(const float* z, const SweepFrame& f, Inde
         const F after = rise_to(e.after, &counts);
         const M ok = L::mask_and(counts, L::lane_range(0, room - e.top_minor));
         const float* p = centre + e.first;
-        const F c00 = L::load(p, f.stride_minor, ok, 0.0f);
-        const F c01 = L::load(p + e.across, f.stride_minor, ok, 0.0f);
-        const F c10 = L::load(p + e.along, f.stride_minor, ok, 0.0f);
-        const F c11 = L::load(p + e.along + e.across, f.stride_minor, ok, 0.0f);
-        const F v = L::splat(e.weights[0]) * c00 + L::splat(e.weights[1]) * c01 +
-                    L::splat(e.weights[2]) * c10 + L::splat(e.weights[3]) * c11;
-        const F rise = (v - zt) * L::splat(e.inv_distance);
+        // Heights relative to the texel's: no cancellation at short radii.
+        const F d00 = L::load(p, f.stride_minor, ok, 0.0f) - zt;
+        const F d01 = L::load(p + e.across, f.stride_minor, ok, 0.0f) - zt;
+        const F d10 = L::load(p + e.along, f.stride_minor, ok, 0.0f) - zt;
+        const F d11 = L::load(p + e.along + e.across, f.stride_minor, ok, 0.0f) - zt;
+        const F rise_end = (L::splat(e.weights[0]) * d00 + L::splat(e.weights[1]) * d01 +
+                            L::splat(e.weights[2]) * d10 + L::splat(e.weights[3]) * d11) *
+                           L::splat(e.inv_distance);
+        // z - z0 = A + B t + C t^2 along the ray (u = t - major, v = s t - minor).
+        const F du = d10 - d00, dv = d01 - d00, twist = d00 - d10 - d01 + d11;
+        const F M0 = L::splat(e.major), m0 = L::splat(e.minor), s = L::splat(e.slope);
+        const F C = twist * s;
+        const F B = du + dv * s - twist * (s * M0 + m0);
+        const F A = d00 - du * M0 - dv * m0 + twist * M0 * m0;
+        const F zero = L::splat(0.0f);
+        const M bends = L::mask_and(A < zero, C < zero);
+        const F turn2 = L::select(bends, A / L::select(bends, C, L::splat(-1.0f)), zero);
+        const M turns = L::mask_and(
+            bends, L::mask_and(turn2 > L::splat(e.from * e.from), turn2 < L::splat(e.to * e.to)));
+        const F rise_turn = B + L::splat(2.0f) * C * L::sqrt(turn2);
+        const F rise = L::select(turns, L::max(rise_end, rise_turn), rise_end);
         best =
             L::select(L::mask_and(ok, L::is_valid(rise)), L::max(best, L::min(rise, after)), best);
     }

@@ -243,3 +243,37 @@ def test_short_radii_agree_with_the_reference(crop, radius):
     ref = hfao.sky_view_factor(z, backend="reference", **kw)
     diff = np.abs(svf - ref)[2:-2, 2:-2]
     assert diff.mean() <= 2e-4 and diff.max() <= 0.005, (diff.mean(), diff.max())
+
+
+def test_a_radius_shorter_than_a_cell_is_exact_at_any_height():
+    # The rise at the radius was formed from absolute float32 heights: at 1000 m
+    # and R = 1e-4 cells it came out 0.12 rad off (the same field at 0 was right).
+    z = np.array([[0, 1, 3], [2, 0, 1], [2, 2, 3]], np.float32)
+    for base in (0.0, 1000.0):
+        for radius in (1e-4, 0.3):
+            kw = dict(directions=8, max_distance=radius)
+            g = hfao.horizon_angles(z + np.float32(base), **kw)[:, 1, 1]
+            ref = hfao.horizon_angles(z + np.float32(base), backend="reference", **kw)[:, 1, 1]
+            np.testing.assert_allclose(g, ref, atol=2e-5, err_msg=f"base {base}, R {radius}")
+
+
+def test_horizons_stay_nested_for_radii_inside_one_cell():
+    # Two radii between the same two crossings: the longer one sees the stretch of
+    # the shorter and more (the parabola's turn included). Before, the point at each
+    # radius alone counted, and a plane at 2.0000001 and 2.3 cells dropped by rounding.
+    rng = np.random.default_rng(1)
+    r, c = np.mgrid[0:19, 0:13]
+    plane = (0.37 * c - 0.81 * r + 2).astype(np.float32)
+    a = hfao.horizon_angles(plane, directions=4, max_distance=2.0000001, near_field=12)
+    b = hfao.horizon_angles(plane, directions=4, max_distance=2.3, near_field=12)
+    assert (b >= a).all()
+    for _ in range(12):
+        h, w = rng.integers(6, 14, 2)
+        z = (1000 + rng.normal(size=(h, w)) * rng.choice([0.1, 1, 3])).astype(np.float32)
+        cell = (float(rng.choice([1, 0.5, 0.1])), float(rng.choice([1, 1.3, 3])))
+        kw = dict(directions=int(rng.choice([4, 7, 16])), near_field=int(rng.choice([2, 4, 12])),
+                  cell_size=cell)  # fmt: skip
+        horizons = [hfao.horizon_angles(z, max_distance=float(R), **kw)
+                    for R in np.sort(rng.uniform(0.01, 6, 6))]  # fmt: skip
+        for near, far in zip(horizons, horizons[1:]):
+            assert (far >= near).all()

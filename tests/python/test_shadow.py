@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -230,3 +232,17 @@ def test_a_sun_at_the_zenith_casts_the_same_shadow_from_every_azimuth():
     for s in shadows[1:]:  # the strips turn with the azimuth: measured 0.006 (before: 0.07)
         np.testing.assert_allclose(s, shadows[0], rtol=0, atol=0.01)
     np.testing.assert_allclose(shadows[0], shadows[0][::-1, ::-1], rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("radius", [1e-8, 1e-6, 1e-4, 0.00465, 0.05])
+def test_a_sun_disk_at_or_near_the_zenith_lights_open_ground(radius):
+    # A tropical noon sun (radius 0.00465, just over the zenith) gave NaN everywhere:
+    # its chords' sines rounded to one float32, 0 / 0. Radii under ~1.5e-8 gave NaN
+    # too (every chord of width 0, weights 0 / 0).
+    z = np.zeros((6, 6), np.float32)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for elevation in (np.pi / 2 - 0.0045, np.pi / 2 - radius, np.pi / 2, 0.3):
+            for backend in ("cpu", "reference"):
+                s = hfao.sun_shadow(z, 0.3, elevation, radius, backend=backend)
+                np.testing.assert_allclose(s, 1.0, rtol=0, atol=1e-6, err_msg=backend)
