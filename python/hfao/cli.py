@@ -7,6 +7,7 @@ with one line ``hfao: error: ...`` on stderr and exit status 2, no traceback.
 from __future__ import annotations
 
 import json
+import logging
 import math
 import os
 import signal
@@ -712,8 +713,11 @@ def _client(workers, threads, scheduler):
     # Each worker ignores SIGINT once started (_stream.dask_setup, its preload): a
     # terminal's Ctrl-C reaches the whole process group, and only this process
     # should act on it, by closing the cluster, not every worker with a traceback.
+    # Their logs only above ERROR: a worker whose scheduler closed under its
+    # heartbeat logs that as an error with a traceback (a task's own error reaches
+    # this process as an exception anyway).
     cluster = LocalCluster(n_workers=workers, threads_per_worker=threads or 1,
-                           dashboard_address=":0", silence_logs=40,
+                           dashboard_address=":0", silence_logs=logging.CRITICAL,
                            preload=[_stream.__name__])  # fmt: skip
     try:
         return Client(cluster)
