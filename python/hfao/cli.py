@@ -1458,6 +1458,13 @@ class _Size(click.ParamType):
             self.fail(str(err), param, ctx)
 
 
+def _finite_exaggeration(ctx, param, value):
+    # FloatRange lets inf and nan through: both drew a blank picture.
+    if value is not None and not math.isfinite(value):
+        raise click.BadParameter(f"{value!r} is not a finite number")
+    return value
+
+
 def _warn_if_codes(source, meta: dict, cell_size, z_scale: float) -> None:
     """Heightmap images hold integer codes: said once, since lighting them on 1-unit
     cells is the classic mistake (a 16-bit map's relief 65535 cells high)."""
@@ -1554,6 +1561,7 @@ def _write_view_outputs(viewer, screenshot, stats_path, overwrite) -> None:
 @click.option("--stats", "stats_path", type=click.Path(dir_okay=False, path_type=Path),
               default=None, help="JSON of frame rate and the time per phase.")  # fmt: skip
 @click.option("--exaggeration", type=click.FloatRange(min=0.0, min_open=True), default=None,
+              callback=_finite_exaggeration,
               help="Vertical exaggeration of the drawn mesh; the lighting stays physical "
               "[default: 1, up to 5 for flat fields].")  # fmt: skip
 @click.option("--mesh", "mesh_cells", type=click.IntRange(2, 8192), default=1024,

@@ -530,3 +530,20 @@ def test_cli_nodata_cuts_holes(gl, tmp_path):
 
         shots[len(extra)] = np.asarray(Image.open(shot).convert("RGB")).astype(int)
     assert np.abs(shots[0] - shots[2]).max() > 20  # the pit became a hole
+
+
+def test_exaggeration_must_be_positive_and_finite(gl, tmp_path, capsys):
+    # inf and nan passed the option's range and drew a blank picture; from Python,
+    # 0 and -1 drew the mesh flat and upside down.
+    src = tmp_path / "z.npy"
+    np.save(src, waves_field(16, 16))
+    for value in ("inf", "nan", "-inf"):
+        with pytest.raises(SystemExit) as done:
+            main(["view", str(src), "--offscreen", "--backend", "cpu", "--exaggeration", value])
+        assert done.value.code == 2
+        err = capsys.readouterr().err
+        assert "--exaggeration" in err and len(err.strip().splitlines()) == 1
+    for value in (0.0, -1.0, math.nan, math.inf):
+        with pytest.raises(ValueError, match="exaggeration"):
+            render_offscreen(waves_field(16, 16), backend="cpu", size=(32, 32),
+                             exaggeration=value)  # fmt: skip

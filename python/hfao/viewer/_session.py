@@ -63,6 +63,8 @@ class Viewer:
                  exaggeration: float | None = None, camera: Camera | None = None,
                  threads: int | None = None):  # fmt: skip
         _validate.height_field(z, z_scale)  # the same complaints as compute's, up front
+        if exaggeration is not None:  # <= 0 drew the mesh flat or upside down
+            exaggeration = _validate.positive_number(exaggeration, "exaggeration")
         size = checked_size(size)
         self.ctx = ctx
         self.gl_renderer = ctx.info.get("GL_RENDERER", "")
