@@ -547,3 +547,26 @@ def test_exaggeration_must_be_positive_and_finite(gl, tmp_path, capsys):
         with pytest.raises(ValueError, match="exaggeration"):
             render_offscreen(waves_field(16, 16), backend="cpu", size=(32, 32),
                              exaggeration=value)  # fmt: skip
+
+
+def test_brush_raises_a_flat_field_and_relief_follows_the_strokes(gl):
+    # The amount was a hundredth of the relief, 1e-6 on a flat field: 1e-8 a stroke.
+    z = np.zeros((64, 64), np.float32)
+    viewer = render(z, cell_size=(2.0, 2.0))  # 128 map units across
+    x, y = viewer.renderer.project(viewer.renderer.world_point(32, 32, 0.0))
+    for _ in range(10):
+        assert viewer.brush(x, y)
+    terrain = viewer.terrain
+    viewer.release()
+    raised = float(terrain.base.max())
+    assert raised > 5e-4 * 128, raised
+    # The relief is the strokes' too, and the waves' height follows it.
+    assert terrain.high == pytest.approx(raised) and terrain.relief == pytest.approx(raised)
+    terrain.update(0.5)
+    waves = np.abs(terrain.heights - terrain.base).max()
+    assert waves > 0.01 * raised
+    steep = Terrain(np.zeros((8, 8), np.float32))
+    steep.brush(4, 4, radius=3, amount=5.0)
+    steep.brush(4, 4, radius=3, amount=-12.0)
+    assert steep.high == pytest.approx(5.0) and steep.low == pytest.approx(-7.0)
+    assert steep.relief == pytest.approx(12.0)

@@ -74,7 +74,9 @@ class Viewer:
             import cupy
 
             self.xp = cupy
-        self.terrain = Terrain(z, self.xp)
+        rows, cols = np.shape(z)
+        extent = max(cols * cell_size[0], rows * cell_size[1]) / z_scale
+        self.terrain = Terrain(z, self.xp, extent)
         self.lighter = Lighter(self.backend, cell_size, z_scale, threads)
         if exaggeration is None:
             exaggeration = auto_exaggeration(self.terrain, cell_size, z_scale)
@@ -206,7 +208,7 @@ class Viewer:
         if hit is None:
             return False
         radius = max(self.terrain.shape) / 40.0
-        amount = (-1.0 if lower else 1.0) * 0.01 * self.terrain.relief
+        amount = (-1.0 if lower else 1.0) * 0.01 * self.terrain.scale
         self.terrain.brush(*hit, radius, amount)
         return True
 

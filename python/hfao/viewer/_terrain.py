@@ -10,20 +10,25 @@ import numpy as np
 
 #: Waves as (cycles across the field east, south, radians per second, share).
 WAVES = ((3.0, 2.0, 1.3, 0.6), (-2.0, 5.0, 0.9, 0.4))
-#: Wave height as a share of the field's relief.
+#: Wave height as a share of the field's `scale`.
 WAVE_HEIGHT = 0.06
+#: The least `scale`, as a share of the field's longer side: on a flat field the
+#: relief is 0, and strokes and waves measured by it did nothing.
+FLAT_SCALE = 0.01
 
 
 class Terrain:
-    def __init__(self, z, xp=np):
+    def __init__(self, z, xp=np, extent: float | None = None):
+        """`extent`: the field's longer side in height units (cells times cell size
+        over z_scale) [default: cells of one height unit]."""
         self.xp = xp
         self.base = xp.array(z, dtype=xp.float32)  # a copy: the caller's array is never changed
         finite = self.base[xp.isfinite(self.base)]
         if finite.size == 0:
             raise ValueError("the height field has no finite cell")
         self.low, self.high = float(finite.min()), float(finite.max())
-        self.relief = max(self.high - self.low, 1e-6)
         rows, cols = self.base.shape
+        self.extent = float(max(rows, cols) if extent is None else extent)
         self._east = xp.linspace(0.0, 2.0 * math.pi, cols, dtype=xp.float32)[None, :]
         self._south = xp.linspace(0.0, 2.0 * math.pi, rows, dtype=xp.float32)[:, None]
         self.heights = self.base
@@ -32,6 +37,17 @@ class Terrain:
     @property
     def shape(self) -> tuple:
         return self.base.shape
+
+    @property
+    def relief(self) -> float:
+        """The highest less the lowest height, strokes included (1e-6 at least)."""
+        return max(self.high - self.low, 1e-6)
+
+    @property
+    def scale(self) -> float:
+        """The height the brush and waves are measured in: the relief, or on a flat
+        (or nearly flat) field a share of its longer side, so that they still show."""
+        return max(self.relief, FLAT_SCALE * self.extent)
 
     def update(self, seconds: float | None) -> None:
         """Heights at animation time `seconds` (None: the base, still), written into
@@ -42,7 +58,7 @@ class Terrain:
         if self._animated is None:
             self._animated = self.xp.empty_like(self.base)
         shifts = [np.float32(speed * seconds) for _, _, speed, _ in WAVES]
-        amplitude = np.float32(WAVE_HEIGHT * self.relief)
+        amplitude = np.float32(WAVE_HEIGHT * self.scale)
         if self.xp is np:
             waves = np.zeros_like(self.base)
             for (east, south, _, share), shift in zip(WAVES, shifts):
@@ -71,7 +87,12 @@ class Terrain:
         cc = xp.arange(c0, c1, dtype=xp.float32)[None, :] - col
         d2 = rr * rr + cc * cc
         bump = xp.where(d2 <= radius * radius, xp.exp(-2.0 * d2 / (radius * radius)), 0.0)
-        self.base[r0:r1, c0:c1] += (amount * bump).astype(xp.float32)
+        patch = self.base[r0:r1, c0:c1]
+        patch += (amount * bump).astype(xp.float32)
+        finite = patch[xp.isfinite(patch)]
+        if finite.size:  # the span the field has reached (a lowered peak keeps its high)
+            self.low = min(self.low, float(finite.min()))
+            self.high = max(self.high, float(finite.max()))
         if self.heights is not self.base:  # the still field shows the stroke at once
             self.heights = self.base
 
