@@ -1488,18 +1488,24 @@ def _view_field(input_path, cell_size, max_size: int, nodata=None, variable=None
     _warn_if_codes(input_path, meta, cell_size, z_scale)
     _, _, _, dx, dy = _grid_of(input_path, z, meta, cell_size)
     cell = (float(dx.mean()), float(dy.mean()))
-    factor = -(-max(z.shape) // max_size)
-    if factor > 1:
-        rows, cols = (z.shape[0] // factor) * factor, (z.shape[1] // factor) * factor
-        blocks = (
-            z[:rows, :cols]
-            .astype(_np.float32)
-            .reshape(rows // factor, factor, cols // factor, factor)
-        )
-        z = blocks.mean(axis=(1, 3))  # a block with nodata stays nodata
-        cell = (cell[0] * factor, cell[1] * factor)
+    if z.ndim != 2 or min(z.shape) < 2:  # refused by the viewer, with the input's shape
+        return z, cell, str(input_path)
+    # Each axis by its own factor: one for both took a 3 x 5000 field down to one row.
+    factors = [-(-n // max_size) for n in z.shape]
+    if max(factors) > 1:
+        shape = z.shape
+        z = z.astype(_np.float32)
+        for axis, factor in enumerate(factors):
+            if factor > 1:  # block sums, the last block the remainder (it was dropped);
+                # a block with nodata stays nodata
+                starts = _np.arange(0, z.shape[axis], factor)
+                counts = _np.diff(_np.append(starts, z.shape[axis])).astype(_np.float32)
+                z = _np.add.reduceat(z, starts, axis=axis)
+                z /= counts[:, None] if axis == 0 else counts[None, :]
+        cell = (cell[0] * factors[1], cell[1] * factors[0])
         click.echo(
-            f"hfao: {input_path}: shown averaged {factor} x {factor} (--max-size {max_size})",
+            f"hfao: {input_path}: shown averaged {factors[0]} x {factors[1]} ({shape[0]} x "
+            f"{shape[1]} cells as {z.shape[0]} x {z.shape[1]}; --max-size {max_size})",
             err=True,
         )
     return z, cell, str(input_path)

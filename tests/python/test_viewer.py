@@ -477,7 +477,7 @@ def test_cli_averages_a_field_larger_than_max_size(gl, tmp_path, capsys):
               "--backend", "cpu", "--max-size", "16", "--stats", str(stats)])  # fmt: skip
     assert done.value.code == 0
     assert "averaged 3 x 3" in capsys.readouterr().err
-    assert json.loads(stats.read_text())["field"] == [13, 13]
+    assert json.loads(stats.read_text())["field"] == [14, 14]  # 13 whole blocks and the rest
 
 
 @pytest.mark.parametrize(
@@ -570,3 +570,24 @@ def test_brush_raises_a_flat_field_and_relief_follows_the_strokes(gl):
     steep.brush(4, 4, radius=3, amount=-12.0)
     assert steep.high == pytest.approx(5.0) and steep.low == pytest.approx(-7.0)
     assert steep.relief == pytest.approx(12.0)
+
+
+def test_cli_averages_each_axis_by_its_own_factor_and_keeps_the_remainder(gl, tmp_path, capsys):
+    # 3 x 5000 was averaged 2 x 2 down to one row, then refused as (1, 2500); the
+    # rows and columns beyond a whole block were dropped.
+    from hfao.cli import _view_field
+
+    src = tmp_path / "thin.npy"
+    np.save(src, np.tile(np.arange(5000, dtype=np.float32), (3, 1)))
+    stats = tmp_path / "stats.json"
+    with pytest.raises(SystemExit) as done:
+        main(["view", str(src), "--offscreen", "--size", "64x64", "--directions", "4",
+              "--backend", "cpu", "--stats", str(stats)])  # fmt: skip
+    assert done.value.code == 0, capsys.readouterr().err
+    assert json.loads(stats.read_text())["field"] == [3, 2500]
+    z = np.arange(40 * 41, dtype=np.float32).reshape(40, 41)
+    np.save(src, z)
+    shown, cell, _ = _view_field(src, None, 16)
+    assert shown.shape == (14, 14) and cell == (3.0, 3.0)
+    assert shown[0, 0] == pytest.approx(z[:3, :3].mean())
+    assert shown[-1, -1] == pytest.approx(z[39:, 39:].mean())  # the remainder, averaged alone
