@@ -1596,6 +1596,11 @@ def view(input_path, quantity, directions, sun_azimuth_deg, sun_elevation_deg, s
       hfao view dem.tif --offscreen --frames 100 --screenshot shot.png --stats stats.json
     """
     _check_z_scale(z_scale)
+    if screenshot is not None and stats_path is not None:
+        if screenshot.resolve() == stats_path.resolve():  # the stats replaced the PNG
+            raise click.UsageError(
+                f"--screenshot and --stats name the same file ({screenshot}); give two paths"
+            )
     for path in (screenshot, stats_path):
         if path is not None and path.exists() and not overwrite:
             _fail(f"{path}: already exists (use --overwrite to replace it)")

@@ -591,3 +591,21 @@ def test_cli_averages_each_axis_by_its_own_factor_and_keeps_the_remainder(gl, tm
     assert shown.shape == (14, 14) and cell == (3.0, 3.0)
     assert shown[0, 0] == pytest.approx(z[:3, :3].mean())
     assert shown[-1, -1] == pytest.approx(z[39:, 39:].mean())  # the remainder, averaged alone
+
+
+def test_cli_refuses_one_file_for_screenshot_and_stats(gl, tmp_path, capsys, monkeypatch):
+    # The PNG was written, then the stats failed 'already exists' (with --overwrite
+    # they replaced the PNG with JSON).
+    src = tmp_path / "z.npy"
+    np.save(src, waves_field(16, 16))
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "sub").mkdir()
+    for extra in ([], ["--overwrite"]):
+        with pytest.raises(SystemExit) as done:
+            main(["view", str(src), "--offscreen", "--backend", "cpu", "--size", "32x32",
+                  "--screenshot", "out.png", "--stats", str(tmp_path / "sub" / ".." / "out.png"),
+                  *extra])  # fmt: skip
+        assert done.value.code == 2
+        err = capsys.readouterr().err
+        assert "same file" in err and len(err.strip().splitlines()) == 1
+        assert not (tmp_path / "out.png").exists()
