@@ -1554,6 +1554,9 @@ def _write_view_outputs(viewer, screenshot, stats_path, overwrite) -> None:
 )
 @click.option("--animate", is_flag=True, help="Deform the field every frame (travelling waves).")
 @click.option("--offscreen", is_flag=True, help="Headless (EGL): no window.")
+@click.option("--overlay/--no-overlay", default=True, show_default=True,
+              help="The text box of backend, frame and lighting times (h toggles); left "
+              "out of frames too small for it.")  # fmt: skip
 @click.option(
     "--frames",
     type=click.IntRange(min=1),
@@ -1582,8 +1585,9 @@ def _write_view_outputs(viewer, screenshot, stats_path, overwrite) -> None:
 @_variable_option
 @_overwrite_option
 def view(input_path, quantity, directions, sun_azimuth_deg, sun_elevation_deg, sun_radius_deg,
-         animate, offscreen, frames, size, screenshot, stats_path, exaggeration, mesh_cells,
-         max_size, cell_size, z_scale, backend, threads, nodata, variable, overwrite):  # fmt: skip
+         animate, offscreen, overlay, frames, size, screenshot, stats_path, exaggeration,
+         mesh_cells, max_size, cell_size, z_scale, backend, threads, nodata, variable,
+         overwrite):  # fmt: skip
     """Show INPUT (default: the shipped demo tile) as a terrain lit by hfao's sky
     light and soft sun shadows, recomputed every frame. Drag to orbit, scroll to
     zoom, right-drag to raise the terrain (shift: lower); keys: 1-5 quantity (q
@@ -1617,6 +1621,7 @@ def view(input_path, quantity, directions, sun_azimuth_deg, sun_elevation_deg, s
     state = _viewer.ViewState(
         quantity=quantity, directions=directions, sun_azimuth=sun_azimuth_deg % 360.0,
         sun_elevation=sun_elevation_deg, sun_radius=sun_radius_deg, animate=animate,
+        overlay=overlay,
     )  # fmt: skip
     options = dict(cell_size=cell, z_scale=z_scale, backend=backend, threads=threads, state=state,
                    size=size, mesh_cells=mesh_cells, exaggeration=exaggeration)  # fmt: skip

@@ -609,3 +609,32 @@ def test_cli_refuses_one_file_for_screenshot_and_stats(gl, tmp_path, capsys, mon
         err = capsys.readouterr().err
         assert "same file" in err and len(err.strip().splitlines()) == 1
         assert not (tmp_path / "out.png").exists()
+
+
+def test_overlay_can_be_hidden_fits_small_frames_and_shows_timings(gl, tmp_path, capsys):
+    # Headless screenshots always had the overlay; at 320x240 or 64x64 its lines ran
+    # off the frame; a short run's said "first frame" (refreshed every 0.5 s).
+    from PIL import Image
+
+    z = waves_field(48, 64)
+    src, shot = tmp_path / "z.npy", tmp_path / "shot.png"
+    np.save(src, z)
+    with pytest.raises(SystemExit) as done:
+        main(["view", str(src), "--offscreen", "--size", "96x64", "--directions", "8",
+              "--backend", "cpu", "--no-overlay", "--screenshot", str(shot)])  # fmt: skip
+    assert done.value.code == 0, capsys.readouterr().err
+    bare = render_offscreen(z, backend="cpu", size=(96, 64), state=ViewState(directions=8,
+                            overlay=False))  # fmt: skip
+    want = bare.renderer.screenshot()
+    bare.release()
+    assert np.abs(np.asarray(Image.open(shot).convert("RGB")).astype(int) - want).max() <= 2
+    for size in ((1280, 720), (320, 240), (160, 120), (64, 64)):
+        viewer = render_offscreen(z, backend="cpu", size=size, frames=3,
+                                  state=ViewState(directions=8))  # fmt: skip
+        texture, text = viewer.renderer.overlay.texture, viewer._text
+        viewer.release()
+        assert "first frame" not in text and " ms" in text
+        if size[0] >= 320:
+            assert texture is not None, size
+        if texture is not None:  # within the frame, margins included
+            assert texture.size[0] + 16 <= size[0] and texture.size[1] + 16 <= size[1], size

@@ -288,42 +288,58 @@ class Renderer:
         return float(row), float(col)
 
 
+#: Overlay font sizes (pixels), largest first: the first whose text fits the frame.
+OVERLAY_FONTS = (14, 12, 10, 8)
+#: Pixels between the overlay and the frame's edges.
+OVERLAY_MARGIN = 8
+
+
 class Overlay:
-    """Text in the top-left corner, rasterised by Pillow when it changes."""
+    """Text in the top-left corner, rasterised by Pillow when it (or the frame size)
+    changes; in a smaller font where it would not fit, left out where none fits."""
 
     def __init__(self, ctx):
         from .. import preview
 
-        self.ctx, self.font = ctx, preview._font(14)
+        self.ctx = ctx
+        self.fonts = [preview._font(size) for size in OVERLAY_FONTS]
         self.program = ctx.program(vertex_shader=OVERLAY_VERTEX, fragment_shader=OVERLAY_FRAGMENT)
         corners = np.array([0, 0, 1, 0, 0, 1, 1, 1], np.float32)
         self.quad = ctx.vertex_array(
             self.program, [(ctx.buffer(corners.tobytes()), "2f", "corner")]
         )
-        self.texture, self.text = None, None
+        self.texture, self.key = None, None
 
-    def _rasterise(self, text: str) -> None:
+    def _rasterise(self, text: str, size: tuple) -> None:
         from PIL import Image, ImageDraw
 
-        lines = text.split("\n")
-        probe = ImageDraw.Draw(Image.new("RGBA", (1, 1)))
-        boxes = [probe.textbbox((0, 0), line or " ", font=self.font) for line in lines]
-        line_h = max(b[3] for b in boxes) + 4
-        width = max(b[2] for b in boxes) + 12
-        image = Image.new("RGBA", (width, line_h * len(lines) + 8), (0, 0, 0, 150))
-        draw = ImageDraw.Draw(image)
-        for i, line in enumerate(lines):
-            draw.text((6, 4 + i * line_h), line, font=self.font, fill=(235, 235, 235, 255))
         if self.texture is not None:
             self.texture.release()
+        self.texture, self.key = None, (text, tuple(size))
+        lines = text.split("\n")
+        probe = ImageDraw.Draw(Image.new("RGBA", (1, 1)))
+        for font in self.fonts:
+            boxes = [probe.textbbox((0, 0), line or " ", font=font) for line in lines]
+            line_h = max(b[3] for b in boxes) + 4
+            width, height = max(b[2] for b in boxes) + 12, line_h * len(lines) + 8
+            # Whole lines within the margins, over at most half the frame's height.
+            if width + 2 * OVERLAY_MARGIN <= size[0] and 2 * height <= size[1]:
+                break
+        else:
+            return  # the frame is too small for any: no overlay (lines cut off said nothing)
+        image = Image.new("RGBA", (width, height), (0, 0, 0, 150))
+        draw = ImageDraw.Draw(image)
+        for i, line in enumerate(lines):
+            draw.text((6, 4 + i * line_h), line, font=font, fill=(235, 235, 235, 255))
         self.texture = self.ctx.texture(image.size, 4, image.tobytes())
-        self.text = text
 
     def draw(self, text: str, size: tuple) -> None:
         import moderngl
 
-        if text != self.text:
-            self._rasterise(text)
+        if (text, tuple(size)) != self.key:
+            self._rasterise(text, size)
+        if self.texture is None:
+            return
         w, h = self.texture.size
         x1, y1 = -1 + 2 * (8 + w) / size[0], 1 - 2 * (8 + h) / size[1]
         self.program["rect"].value = (-1 + 16 / size[0], y1, x1, 1 - 16 / size[1])

@@ -173,7 +173,10 @@ class Viewer:
     def _overlay_text(self) -> str:
         now = time.perf_counter()
         if self._text is None or now - self._text_time > OVERLAY_PERIOD:
-            ms = {p: 1e3 * statistics.fmean(t[-30:]) if t else 0.0 for p, t in self.times.items()}
+            # The last 30 frames, the first (shader compilation, allocations) left out
+            # once there are others, as in `stats`.
+            ms = {p: 1e3 * statistics.fmean(t[1:][-30:] or t) if t else 0.0
+                  for p, t in self.times.items()}  # fmt: skip
             s = self.state
             rows, cols = self.terrain.shape
             path = "CUDA, GL interop" if self.uses_interop else self.backend.upper()
@@ -255,6 +258,8 @@ def render_offscreen(z, *, frames: int = 1, **viewer_options) -> Viewer:
     viewer = Viewer(egl_context(), z, **viewer_options)
     try:
         for i in range(frames):
+            if i == frames - 1 and i > 0:  # the overlay of the picture left (a screenshot)
+                viewer._text = None  # tells the timings, whatever OVERLAY_PERIOD says
             viewer.frame(i * FRAME_SECONDS)
     except BaseException:
         viewer.release()
