@@ -1531,6 +1531,7 @@ def _write_view_outputs(viewer, screenshot, stats_path, overwrite) -> None:
 
 @cli.command(short_help="Show a height field lit by hfao, live (or headless).")
 @_input_argument
+@_input_option
 @click.option(
     "--quantity",
     type=click.Choice(("ao", "svf", "openness", "shadow", "bent-normals", "bent_normals")),
@@ -1584,10 +1585,10 @@ def _write_view_outputs(viewer, screenshot, stats_path, overwrite) -> None:
 @_nodata_option
 @_variable_option
 @_overwrite_option
-def view(input_path, quantity, directions, sun_azimuth_deg, sun_elevation_deg, sun_radius_deg,
-         animate, offscreen, overlay, frames, size, screenshot, stats_path, exaggeration,
-         mesh_cells, max_size, cell_size, z_scale, backend, threads, nodata, variable,
-         overwrite):  # fmt: skip
+def view(input_path, input_option, quantity, directions, sun_azimuth_deg, sun_elevation_deg,
+         sun_radius_deg, animate, offscreen, overlay, frames, size, screenshot, stats_path,
+         exaggeration, mesh_cells, max_size, cell_size, z_scale, backend, threads, nodata,
+         variable, overwrite):  # fmt: skip
     """Show INPUT (default: the shipped demo tile) as a terrain lit by hfao's sky
     light and soft sun shadows, recomputed every frame. Drag to orbit, scroll to
     zoom, right-drag to raise the terrain (shift: lower); keys: 1-5 quantity (q
@@ -1599,6 +1600,8 @@ def view(input_path, quantity, directions, sun_azimuth_deg, sun_elevation_deg, s
       hfao view dem.tif --animate
       hfao view dem.tif --offscreen --frames 100 --screenshot shot.png --stats stats.json
     """
+    if input_path is not None or input_option is not None:  # neither: the demo tile
+        input_path = _input_path(input_path, input_option)
     _check_z_scale(z_scale)
     if screenshot is not None and stats_path is not None:
         if screenshot.resolve() == stats_path.resolve():  # the stats replaced the PNG

@@ -638,3 +638,20 @@ def test_overlay_can_be_hidden_fits_small_frames_and_shows_timings(gl, tmp_path,
             assert texture is not None, size
         if texture is not None:  # within the frame, margins included
             assert texture.size[0] + 16 <= size[0] and texture.size[1] + 16 <= size[1], size
+
+
+def test_cli_view_takes_the_input_as_i(gl, tmp_path, capsys):
+    # README says inputs are -i INPUT or INPUT, as preview and info take them; view
+    # said "No such option '-i'".
+    src = tmp_path / "z.npy"
+    np.save(src, waves_field(16, 16))
+    for flag in ("-i", "--input"):
+        stats = tmp_path / f"stats{flag}.json"
+        with pytest.raises(SystemExit) as done:
+            main(["view", flag, str(src), "--offscreen", "--backend", "cpu", "--size", "32x32",
+                  "--directions", "4", "--stats", str(stats)])  # fmt: skip
+        assert done.value.code == 0, capsys.readouterr().err
+        assert json.loads(stats.read_text())["field"] == [16, 16]
+    with pytest.raises(SystemExit) as done:
+        main(["view", str(src), "-i", str(src), "--offscreen"])
+    assert done.value.code == 2 and "give the input once" in capsys.readouterr().err
