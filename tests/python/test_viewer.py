@@ -655,3 +655,33 @@ def test_cli_view_takes_the_input_as_i(gl, tmp_path, capsys):
     with pytest.raises(SystemExit) as done:
         main(["view", str(src), "-i", str(src), "--offscreen"])
     assert done.value.code == 2 and "give the input once" in capsys.readouterr().err
+
+
+def test_python_api_checks_its_options_before_the_gl_context(gl, monkeypatch):
+    # Tracebacks from deep inside: 'float' object is not subscriptable (a scalar
+    # cell_size, which compute takes), ZeroDivisionError (cell size 0, z_scale 0,
+    # mesh_cells 0); frames=2.5 failed only once the GL context existed.
+    from hfao.viewer import _session
+
+    z = waves_field(16, 16)
+    viewer = render_offscreen(z, backend="cpu", size=(32, 32), cell_size=2.0)
+    assert viewer.renderer.extent == pytest.approx((2.0, 2.0))
+    viewer.release()
+
+    def no_context():
+        raise AssertionError("a GL context was made before the options were checked")
+
+    monkeypatch.setattr(_session, "egl_context", no_context)
+    for kwargs, error, name in [
+        (dict(cell_size=(0.0, 1.0)), ValueError, "cell_size dx"),
+        (dict(cell_size="1"), TypeError, "cell_size"),
+        (dict(z_scale=0.0), ValueError, "z_scale"),
+        (dict(mesh_cells=0), ValueError, "mesh_cells"),
+        (dict(mesh_cells=2.5), TypeError, "mesh_cells"),
+        (dict(frames=2.5), TypeError, "frames"),
+        (dict(frames=0), ValueError, "frames"),
+        (dict(threads=0), ValueError, "threads"),
+        (dict(exaggeration="2"), TypeError, "exaggeration"),
+    ]:
+        with pytest.raises(error, match=name):
+            render_offscreen(z, backend="cpu", size=(32, 32), **kwargs)

@@ -12,7 +12,7 @@ from contextlib import ExitStack, contextmanager
 
 import numpy as np
 
-from .. import _backends, _validate
+from .. import _backends, _validate, api
 from ._controls import Camera, ViewState, apply_key, help_lines
 from ._lighting import SKY_QUANTITY, Lighter
 from ._render import PLANES, Renderer, checked_size
@@ -54,6 +54,27 @@ def auto_exaggeration(terrain: Terrain, cell_size: tuple, z_scale: float) -> flo
     return float(min(max(0.1 * extent / (terrain.relief * z_scale), 1.0), 5.0))
 
 
+#: Most mesh quads along the longer side, as --mesh takes them.
+MESH_CELLS = (2, 8192)
+#: The keywords of `Viewer` that `checked_options` checks.
+OPTIONS = ("cell_size", "z_scale", "mesh_cells", "exaggeration", "threads")
+
+
+def checked_options(cell_size=(1.0, 1.0), z_scale=1.0, mesh_cells=1024, exaggeration=None,
+                    threads=None) -> tuple:  # fmt: skip
+    """`Viewer`'s numeric options, checked in compute's words before anything is made
+    (they failed deep inside, as ZeroDivisionError and the like); cell_size as
+    (dx, dy) from a number or a pair, as compute takes it."""
+    return (
+        _validate.cell_size(cell_size),
+        _validate.z_scale(z_scale),
+        _validate.count(mesh_cells, "mesh_cells", *MESH_CELLS),
+        # <= 0 drew the mesh flat or upside down
+        None if exaggeration is None else _validate.positive_number(exaggeration, "exaggeration"),
+        None if threads is None else _validate.count(threads, "threads", maximum=api.MAX_THREADS),
+    )
+
+
 class Viewer:
     """One field on show: its terrain, lighting, renderer, camera and timings."""
 
@@ -62,9 +83,11 @@ class Viewer:
                  size: tuple = (1280, 720), mesh_cells: int = 1024,
                  exaggeration: float | None = None, camera: Camera | None = None,
                  threads: int | None = None):  # fmt: skip
-        _validate.height_field(z, z_scale)  # the same complaints as compute's, up front
-        if exaggeration is not None:  # <= 0 drew the mesh flat or upside down
-            exaggeration = _validate.positive_number(exaggeration, "exaggeration")
+        cell_size, z_scale, mesh_cells, exaggeration, threads = checked_options(
+            cell_size, z_scale, mesh_cells, exaggeration, threads
+        )
+        # The same complaints as compute's, up front.
+        _validate.height_field(z, z_scale, cell_size)
         size = checked_size(size)
         self.ctx = ctx
         self.gl_renderer = ctx.info.get("GL_RENDERER", "")
@@ -252,9 +275,9 @@ class Viewer:
 def render_offscreen(z, *, frames: int = 1, **viewer_options) -> Viewer:
     """Draw `frames` frames headless (EGL) and return the viewer, whose
     `renderer.screenshot()` and `stats()` tell the result. Keywords as `Viewer`'s."""
-    if frames < 1:
-        raise ValueError(f"frames must be >= 1, got {frames}")
-    checked_size(viewer_options.get("size", (1280, 720)))  # before a context is made
+    _validate.count(frames, "frames")  # all before a context is made
+    checked_size(viewer_options.get("size", (1280, 720)))
+    checked_options(**{k: v for k, v in viewer_options.items() if k in OPTIONS})
     viewer = Viewer(egl_context(), z, **viewer_options)
     try:
         for i in range(frames):
@@ -283,6 +306,9 @@ def run_window(z, *, frames: int | None = None, title: str = "hfao", on_close=No
                **viewer_options) -> Viewer:  # fmt: skip
     """Open a window and run until it is closed (or Esc, or `frames` frames).
     `on_close(viewer)` runs before the window goes (e.g. to take a screenshot)."""
+    if frames is not None:
+        _validate.count(frames, "frames")
+    checked_options(**{k: v for k, v in viewer_options.items() if k in OPTIONS})
     try:
         import glfw
     except ImportError:
