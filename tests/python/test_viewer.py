@@ -685,3 +685,40 @@ def test_python_api_checks_its_options_before_the_gl_context(gl, monkeypatch):
     ]:
         with pytest.raises(error, match=name):
             render_offscreen(z, backend="cpu", size=(32, 32), **kwargs)
+
+
+def test_camera_view_state_and_brush_refuse_or_ignore_non_finite_values():
+    # min(max(nan, ...)) let NaN through for good; distance, fov and aspect 0 gave a
+    # non-finite matrix or ZeroDivisionError; ViewState took azimuth NaN and elevation
+    # down to -90 (the CLI and keys: 0..90); a NaN stroke made cells NaN.
+    cam = Camera()
+    before = (cam.yaw, cam.pitch, cam.distance)
+    for dx, dy in ((math.nan, 0), (math.inf, 0), (0, math.nan), (0, -math.inf)):
+        cam.orbit(dx, dy)
+    for steps in (math.nan, math.inf, -math.inf):
+        cam.zoom(steps)
+    assert (cam.yaw, cam.pitch, cam.distance) == before
+    cam.zoom(-1e6)  # 0.9**-1e6 overflowed
+    assert cam.distance == Camera.MAX_DISTANCE
+    assert Camera(pitch=120.0).pitch == Camera.MAX_PITCH
+    assert Camera(pitch=-30.0).pitch == Camera.MIN_PITCH
+    for kwargs in (dict(distance=0.0), dict(distance=math.nan), dict(fov=0.0), dict(fov=180.0),
+                   dict(yaw=math.inf), dict(pitch=math.nan)):  # fmt: skip
+        with pytest.raises(ValueError):
+            Camera(**kwargs)
+    for aspect in (0.0, -1.0, math.nan, math.inf):
+        with pytest.raises(ValueError, match="aspect"):
+            Camera().matrix(aspect)
+    assert np.isfinite(Camera(distance=0.01).matrix(1.5)).all()  # clamped as zoom does
+    for kwargs in (dict(sun_azimuth=math.nan), dict(sun_azimuth=math.inf),
+                   dict(sun_elevation=-10.0), dict(sun_elevation=math.nan)):  # fmt: skip
+        with pytest.raises(ValueError, match="sun"):
+            ViewState(**kwargs)
+    assert ViewState(sun_azimuth=-45.0).sun_azimuth == 315.0  # as the CLI and keys take it
+    terrain = Terrain(np.zeros((16, 16), np.float32))
+    for row, col, radius, amount in ((8, 8, 4, math.nan), (math.nan, 8, 4, 1.0),
+                                     (8, math.inf, 4, 1.0), (8, 8, math.inf, 1.0),
+                                     (8, 8, math.nan, 1.0), (8, 8, 4, math.inf)):  # fmt: skip
+        terrain.brush(row, col, radius, amount)
+    assert np.array_equal(terrain.base, np.zeros((16, 16), np.float32))
+    assert terrain.relief == 1e-6

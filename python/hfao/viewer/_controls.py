@@ -12,6 +12,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .. import _validate
+
 #: Shading modes, in the order the `q` key cycles them.
 MODES = ("ao", "svf", "openness", "shadow", "bent_normals")
 MIN_DIRECTIONS, MAX_DIRECTIONS = 4, 256
@@ -39,8 +41,12 @@ class ViewState:
             raise ValueError(
                 f"directions must be {MIN_DIRECTIONS}..{MAX_DIRECTIONS}, got {self.directions}"
             )
-        if not -90.0 <= self.sun_elevation <= 90.0:
-            raise ValueError(f"sun elevation must be -90..90 degrees, got {self.sun_elevation}")
+        # One place for the sun's range: the CLI's and the keys' (the azimuth modulo 360,
+        # the elevation 0..90; NaN or inf got through to the lighting).
+        azimuth = _validate.finite_number(self.sun_azimuth, "sun azimuth") % 360.0
+        object.__setattr__(self, "sun_azimuth", azimuth)
+        if not 0.0 <= self.sun_elevation <= 90.0:
+            raise ValueError(f"sun elevation must be 0..90 degrees, got {self.sun_elevation}")
         if not 0.0 <= self.sun_radius <= 10.0:
             raise ValueError(f"sun radius must be 0..10 degrees, got {self.sun_radius}")
 
@@ -117,14 +123,32 @@ class Camera:
     MIN_PITCH, MAX_PITCH = 2.0, 89.9
     MIN_DISTANCE, MAX_DISTANCE = 0.2, 20.0
 
+    def __post_init__(self):
+        # Within the ranges orbit and zoom keep (distance 0 and fov 0 gave a
+        # non-finite matrix or ZeroDivisionError; a pitch beyond 90 turned the view over).
+        for name in ("yaw", "pitch", "distance", "fov"):
+            setattr(self, name, _validate.finite_number(getattr(self, name), f"camera {name}"))
+        if self.distance <= 0:
+            raise ValueError(f"camera distance must be positive, got {self.distance!r}")
+        if not 0.0 < self.fov < 180.0:
+            raise ValueError(f"camera fov must be between 0 and 180 degrees, got {self.fov!r}")
+        self.yaw %= 360.0
+        self.pitch = min(max(self.pitch, self.MIN_PITCH), self.MAX_PITCH)
+        self.distance = min(max(self.distance, self.MIN_DISTANCE), self.MAX_DISTANCE)
+
     def orbit(self, dx_pixels: float, dy_pixels: float, degrees_per_pixel: float = 0.3) -> None:
-        self.yaw = (self.yaw + dx_pixels * degrees_per_pixel) % 360.0
-        pitch = self.pitch + dy_pixels * degrees_per_pixel
-        self.pitch = min(max(pitch, self.MIN_PITCH), self.MAX_PITCH)
+        """Non-finite moves are ignored: min(max(nan, ...)) kept NaN for good."""
+        d_yaw, d_pitch = dx_pixels * degrees_per_pixel, dy_pixels * degrees_per_pixel
+        if math.isfinite(d_yaw):
+            self.yaw = (self.yaw + d_yaw) % 360.0
+        if math.isfinite(d_pitch):
+            self.pitch = min(max(self.pitch + d_pitch, self.MIN_PITCH), self.MAX_PITCH)
 
     def zoom(self, steps: float) -> None:
-        """Closer for positive steps, by 10 % a step."""
-        d = self.distance * 0.9**steps
+        """Closer for positive steps, by 10 % a step (non-finite steps are ignored)."""
+        if not math.isfinite(steps):
+            return
+        d = self.distance * 0.9 ** min(max(steps, -1e3), 1e3)  # 0.9**-1e6 overflowed
         self.distance = min(max(d, self.MIN_DISTANCE), self.MAX_DISTANCE)
 
     def eye(self) -> np.ndarray:
@@ -151,6 +175,7 @@ class Camera:
         return m
 
     def projection(self, aspect: float) -> np.ndarray:
+        aspect = _validate.positive_number(aspect, "aspect")  # width / height
         near, far = 0.01 * self.distance, 10.0 * self.distance + 4.0
         f = 1.0 / math.tan(math.radians(self.fov) / 2.0)
         m = np.zeros((4, 4))

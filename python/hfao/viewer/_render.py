@@ -9,6 +9,8 @@ brush picks from is always readable.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ._controls import MODES, Camera, ViewState
@@ -270,6 +272,8 @@ class Renderer:
 
     def pick(self, x: float, y: float) -> tuple[float, float] | None:
         """(row, col) of the field under pixel (x, y from the top), or None off it."""
+        if not (math.isfinite(x) and math.isfinite(y)):  # int(nan) raised
+            return None
         w, h = self.size
         px, py = int(x), h - 1 - int(y)
         if not (0 <= px < w and 0 <= py < h):

@@ -76,7 +76,10 @@ class Terrain:
 
     def brush(self, row: float, col: float, radius: float, amount: float) -> None:
         """Raise the base by `amount` (height units; negative lowers) at (row, col),
-        tapering as a Gaussian of sigma radius/2, cut at `radius` cells."""
+        tapering as a Gaussian of sigma radius/2, cut at `radius` cells. A stroke with
+        a non-finite value is ignored (a NaN amount made cells NaN for good)."""
+        if not all(math.isfinite(v) for v in (row, col, radius, amount)):
+            return
         rows, cols = self.base.shape
         r0, r1 = max(int(row - radius), 0), min(int(row + radius) + 2, rows)
         c0, c1 = max(int(col - radius), 0), min(int(col + radius) + 2, cols)
