@@ -1462,6 +1462,13 @@ class _Size(click.ParamType):
             self.fail(str(err), param, ctx)
 
 
+def _finite_exaggeration(ctx, param, value):
+    # FloatRange lets inf and nan through: both drew a blank picture.
+    if value is not None and not math.isfinite(value):
+        raise click.BadParameter(f"{value!r} is not a finite number")
+    return value
+
+
 def _warn_if_codes(source, meta: dict, cell_size, z_scale: float) -> None:
     """Heightmap images hold integer codes: said once, since lighting them on 1-unit
     cells is the classic mistake (a 16-bit map's relief 65535 cells high)."""
@@ -1485,18 +1492,24 @@ def _view_field(input_path, cell_size, max_size: int, nodata=None, variable=None
     _warn_if_codes(input_path, meta, cell_size, z_scale)
     _, _, _, dx, dy = _grid_of(input_path, z, meta, cell_size)
     cell = (float(dx.mean()), float(dy.mean()))
-    factor = -(-max(z.shape) // max_size)
-    if factor > 1:
-        rows, cols = (z.shape[0] // factor) * factor, (z.shape[1] // factor) * factor
-        blocks = (
-            z[:rows, :cols]
-            .astype(_np.float32)
-            .reshape(rows // factor, factor, cols // factor, factor)
-        )
-        z = blocks.mean(axis=(1, 3))  # a block with nodata stays nodata
-        cell = (cell[0] * factor, cell[1] * factor)
+    if z.ndim != 2 or min(z.shape) < 2:  # refused by the viewer, with the input's shape
+        return z, cell, str(input_path)
+    # Each axis by its own factor: one for both took a 3 x 5000 field down to one row.
+    factors = [-(-n // max_size) for n in z.shape]
+    if max(factors) > 1:
+        shape = z.shape
+        z = z.astype(_np.float32)
+        for axis, factor in enumerate(factors):
+            if factor > 1:  # block sums, the last block the remainder (it was dropped);
+                # a block with nodata stays nodata
+                starts = _np.arange(0, z.shape[axis], factor)
+                counts = _np.diff(_np.append(starts, z.shape[axis])).astype(_np.float32)
+                z = _np.add.reduceat(z, starts, axis=axis)
+                z /= counts[:, None] if axis == 0 else counts[None, :]
+        cell = (cell[0] * factors[1], cell[1] * factors[0])
         click.echo(
-            f"hfao: {input_path}: shown averaged {factor} x {factor} (--max-size {max_size})",
+            f"hfao: {input_path}: shown averaged {factors[0]} x {factors[1]} ({shape[0]} x "
+            f"{shape[1]} cells as {z.shape[0]} x {z.shape[1]}; --max-size {max_size})",
             err=True,
         )
     return z, cell, str(input_path)
@@ -1522,6 +1535,7 @@ def _write_view_outputs(viewer, screenshot, stats_path, overwrite) -> None:
 
 @cli.command(short_help="Show a height field lit by hfao, live (or headless).")
 @_input_argument
+@_input_option
 @click.option(
     "--quantity",
     type=click.Choice(("ao", "svf", "openness", "shadow", "bent-normals", "bent_normals")),
@@ -1545,6 +1559,9 @@ def _write_view_outputs(viewer, screenshot, stats_path, overwrite) -> None:
 )
 @click.option("--animate", is_flag=True, help="Deform the field every frame (travelling waves).")
 @click.option("--offscreen", is_flag=True, help="Headless (EGL): no window.")
+@click.option("--overlay/--no-overlay", default=True, show_default=True,
+              help="The text box of backend, frame and lighting times (h toggles); left "
+              "out of frames too small for it.")  # fmt: skip
 @click.option(
     "--frames",
     type=click.IntRange(min=1),
@@ -1558,6 +1575,7 @@ def _write_view_outputs(viewer, screenshot, stats_path, overwrite) -> None:
 @click.option("--stats", "stats_path", type=click.Path(dir_okay=False, path_type=Path),
               default=None, help="JSON of frame rate and the time per phase.")  # fmt: skip
 @click.option("--exaggeration", type=click.FloatRange(min=0.0, min_open=True), default=None,
+              callback=_finite_exaggeration,
               help="Vertical exaggeration of the drawn mesh; the lighting stays physical "
               "[default: 1, up to 5 for flat fields].")  # fmt: skip
 @click.option("--mesh", "mesh_cells", type=click.IntRange(2, 8192), default=1024,
@@ -1571,9 +1589,10 @@ def _write_view_outputs(viewer, screenshot, stats_path, overwrite) -> None:
 @_nodata_option
 @_variable_option
 @_overwrite_option
-def view(input_path, quantity, directions, sun_azimuth_deg, sun_elevation_deg, sun_radius_deg,
-         animate, offscreen, frames, size, screenshot, stats_path, exaggeration, mesh_cells,
-         max_size, cell_size, z_scale, backend, threads, nodata, variable, overwrite):  # fmt: skip
+def view(input_path, input_option, quantity, directions, sun_azimuth_deg, sun_elevation_deg,
+         sun_radius_deg, animate, offscreen, overlay, frames, size, screenshot, stats_path,
+         exaggeration, mesh_cells, max_size, cell_size, z_scale, backend, threads, nodata,
+         variable, overwrite):  # fmt: skip
     """Show INPUT (default: the shipped demo tile) as a terrain lit by hfao's sky
     light and soft sun shadows, recomputed every frame. Drag to orbit, scroll to
     zoom, right-drag to raise the terrain (shift: lower); keys: 1-5 quantity (q
@@ -1585,7 +1604,14 @@ def view(input_path, quantity, directions, sun_azimuth_deg, sun_elevation_deg, s
       hfao view dem.tif --animate
       hfao view dem.tif --offscreen --frames 100 --screenshot shot.png --stats stats.json
     """
+    if input_path is not None or input_option is not None:  # neither: the demo tile
+        input_path = _input_path(input_path, input_option)
     _check_z_scale(z_scale)
+    if screenshot is not None and stats_path is not None:
+        if screenshot.resolve() == stats_path.resolve():  # the stats replaced the PNG
+            raise click.UsageError(
+                f"--screenshot and --stats name the same file ({screenshot}); give two paths"
+            )
     for path in (screenshot, stats_path):
         if path is not None and path.exists() and not overwrite:
             _fail(f"{path}: already exists (use --overwrite to replace it)")
@@ -1602,6 +1628,7 @@ def view(input_path, quantity, directions, sun_azimuth_deg, sun_elevation_deg, s
     state = _viewer.ViewState(
         quantity=quantity, directions=directions, sun_azimuth=sun_azimuth_deg % 360.0,
         sun_elevation=sun_elevation_deg, sun_radius=sun_radius_deg, animate=animate,
+        overlay=overlay,
     )  # fmt: skip
     options = dict(cell_size=cell, z_scale=z_scale, backend=backend, threads=threads, state=state,
                    size=size, mesh_cells=mesh_cells, exaggeration=exaggeration)  # fmt: skip

@@ -477,7 +477,7 @@ def test_cli_averages_a_field_larger_than_max_size(gl, tmp_path, capsys):
               "--backend", "cpu", "--max-size", "16", "--stats", str(stats)])  # fmt: skip
     assert done.value.code == 0
     assert "averaged 3 x 3" in capsys.readouterr().err
-    assert json.loads(stats.read_text())["field"] == [13, 13]
+    assert json.loads(stats.read_text())["field"] == [14, 14]  # 13 whole blocks and the rest
 
 
 @pytest.mark.parametrize(
@@ -530,3 +530,195 @@ def test_cli_nodata_cuts_holes(gl, tmp_path):
 
         shots[len(extra)] = np.asarray(Image.open(shot).convert("RGB")).astype(int)
     assert np.abs(shots[0] - shots[2]).max() > 20  # the pit became a hole
+
+
+def test_exaggeration_must_be_positive_and_finite(gl, tmp_path, capsys):
+    # inf and nan passed the option's range and drew a blank picture; from Python,
+    # 0 and -1 drew the mesh flat and upside down.
+    src = tmp_path / "z.npy"
+    np.save(src, waves_field(16, 16))
+    for value in ("inf", "nan", "-inf"):
+        with pytest.raises(SystemExit) as done:
+            main(["view", str(src), "--offscreen", "--backend", "cpu", "--exaggeration", value])
+        assert done.value.code == 2
+        err = capsys.readouterr().err
+        assert "--exaggeration" in err and len(err.strip().splitlines()) == 1
+    for value in (0.0, -1.0, math.nan, math.inf):
+        with pytest.raises(ValueError, match="exaggeration"):
+            render_offscreen(waves_field(16, 16), backend="cpu", size=(32, 32),
+                             exaggeration=value)  # fmt: skip
+
+
+def test_brush_raises_a_flat_field_and_relief_follows_the_strokes(gl):
+    # The amount was a hundredth of the relief, 1e-6 on a flat field: 1e-8 a stroke.
+    z = np.zeros((64, 64), np.float32)
+    viewer = render(z, cell_size=(2.0, 2.0))  # 128 map units across
+    x, y = viewer.renderer.project(viewer.renderer.world_point(32, 32, 0.0))
+    for _ in range(10):
+        assert viewer.brush(x, y)
+    terrain = viewer.terrain
+    viewer.release()
+    raised = float(terrain.base.max())
+    assert raised > 5e-4 * 128, raised
+    # The relief is the strokes' too, and the waves' height follows it.
+    assert terrain.high == pytest.approx(raised) and terrain.relief == pytest.approx(raised)
+    terrain.update(0.5)
+    waves = np.abs(terrain.heights - terrain.base).max()
+    assert waves > 0.01 * raised
+    steep = Terrain(np.zeros((8, 8), np.float32))
+    steep.brush(4, 4, radius=3, amount=5.0)
+    steep.brush(4, 4, radius=3, amount=-12.0)
+    assert steep.high == pytest.approx(5.0) and steep.low == pytest.approx(-7.0)
+    assert steep.relief == pytest.approx(12.0)
+
+
+def test_cli_averages_each_axis_by_its_own_factor_and_keeps_the_remainder(gl, tmp_path, capsys):
+    # 3 x 5000 was averaged 2 x 2 down to one row, then refused as (1, 2500); the
+    # rows and columns beyond a whole block were dropped.
+    from hfao.cli import _view_field
+
+    src = tmp_path / "thin.npy"
+    np.save(src, np.tile(np.arange(5000, dtype=np.float32), (3, 1)))
+    stats = tmp_path / "stats.json"
+    with pytest.raises(SystemExit) as done:
+        main(["view", str(src), "--offscreen", "--size", "64x64", "--directions", "4",
+              "--backend", "cpu", "--stats", str(stats)])  # fmt: skip
+    assert done.value.code == 0, capsys.readouterr().err
+    assert json.loads(stats.read_text())["field"] == [3, 2500]
+    z = np.arange(40 * 41, dtype=np.float32).reshape(40, 41)
+    np.save(src, z)
+    shown, cell, _ = _view_field(src, None, 16)
+    assert shown.shape == (14, 14) and cell == (3.0, 3.0)
+    assert shown[0, 0] == pytest.approx(z[:3, :3].mean())
+    assert shown[-1, -1] == pytest.approx(z[39:, 39:].mean())  # the remainder, averaged alone
+
+
+def test_cli_refuses_one_file_for_screenshot_and_stats(gl, tmp_path, capsys, monkeypatch):
+    # The PNG was written, then the stats failed 'already exists' (with --overwrite
+    # they replaced the PNG with JSON).
+    src = tmp_path / "z.npy"
+    np.save(src, waves_field(16, 16))
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "sub").mkdir()
+    for extra in ([], ["--overwrite"]):
+        with pytest.raises(SystemExit) as done:
+            main(["view", str(src), "--offscreen", "--backend", "cpu", "--size", "32x32",
+                  "--screenshot", "out.png", "--stats", str(tmp_path / "sub" / ".." / "out.png"),
+                  *extra])  # fmt: skip
+        assert done.value.code == 2
+        err = capsys.readouterr().err
+        assert "same file" in err and len(err.strip().splitlines()) == 1
+        assert not (tmp_path / "out.png").exists()
+
+
+def test_overlay_can_be_hidden_fits_small_frames_and_shows_timings(gl, tmp_path, capsys):
+    # Headless screenshots always had the overlay; at 320x240 or 64x64 its lines ran
+    # off the frame; a short run's said "first frame" (refreshed every 0.5 s).
+    from PIL import Image
+
+    z = waves_field(48, 64)
+    src, shot = tmp_path / "z.npy", tmp_path / "shot.png"
+    np.save(src, z)
+    with pytest.raises(SystemExit) as done:
+        main(["view", str(src), "--offscreen", "--size", "96x64", "--directions", "8",
+              "--backend", "cpu", "--no-overlay", "--screenshot", str(shot)])  # fmt: skip
+    assert done.value.code == 0, capsys.readouterr().err
+    bare = render_offscreen(z, backend="cpu", size=(96, 64), state=ViewState(directions=8,
+                            overlay=False))  # fmt: skip
+    want = bare.renderer.screenshot()
+    bare.release()
+    assert np.abs(np.asarray(Image.open(shot).convert("RGB")).astype(int) - want).max() <= 2
+    for size in ((1280, 720), (320, 240), (160, 120), (64, 64)):
+        viewer = render_offscreen(z, backend="cpu", size=size, frames=3,
+                                  state=ViewState(directions=8))  # fmt: skip
+        texture, text = viewer.renderer.overlay.texture, viewer._text
+        viewer.release()
+        assert "first frame" not in text and " ms" in text
+        if size[0] >= 320:
+            assert texture is not None, size
+        if texture is not None:  # within the frame, margins included
+            assert texture.size[0] + 16 <= size[0] and texture.size[1] + 16 <= size[1], size
+
+
+def test_cli_view_takes_the_input_as_i(gl, tmp_path, capsys):
+    # README says inputs are -i INPUT or INPUT, as preview and info take them; view
+    # said "No such option '-i'".
+    src = tmp_path / "z.npy"
+    np.save(src, waves_field(16, 16))
+    for flag in ("-i", "--input"):
+        stats = tmp_path / f"stats{flag}.json"
+        with pytest.raises(SystemExit) as done:
+            main(["view", flag, str(src), "--offscreen", "--backend", "cpu", "--size", "32x32",
+                  "--directions", "4", "--stats", str(stats)])  # fmt: skip
+        assert done.value.code == 0, capsys.readouterr().err
+        assert json.loads(stats.read_text())["field"] == [16, 16]
+    with pytest.raises(SystemExit) as done:
+        main(["view", str(src), "-i", str(src), "--offscreen"])
+    assert done.value.code == 2 and "give the input once" in capsys.readouterr().err
+
+
+def test_python_api_checks_its_options_before_the_gl_context(gl, monkeypatch):
+    # Tracebacks from deep inside: 'float' object is not subscriptable (a scalar
+    # cell_size, which compute takes), ZeroDivisionError (cell size 0, z_scale 0,
+    # mesh_cells 0); frames=2.5 failed only once the GL context existed.
+    from hfao.viewer import _session
+
+    z = waves_field(16, 16)
+    viewer = render_offscreen(z, backend="cpu", size=(32, 32), cell_size=2.0)
+    assert viewer.renderer.extent == pytest.approx((2.0, 2.0))
+    viewer.release()
+
+    def no_context():
+        raise AssertionError("a GL context was made before the options were checked")
+
+    monkeypatch.setattr(_session, "egl_context", no_context)
+    for kwargs, error, name in [
+        (dict(cell_size=(0.0, 1.0)), ValueError, "cell_size dx"),
+        (dict(cell_size="1"), TypeError, "cell_size"),
+        (dict(z_scale=0.0), ValueError, "z_scale"),
+        (dict(mesh_cells=0), ValueError, "mesh_cells"),
+        (dict(mesh_cells=2.5), TypeError, "mesh_cells"),
+        (dict(frames=2.5), TypeError, "frames"),
+        (dict(frames=0), ValueError, "frames"),
+        (dict(threads=0), ValueError, "threads"),
+        (dict(exaggeration="2"), TypeError, "exaggeration"),
+    ]:
+        with pytest.raises(error, match=name):
+            render_offscreen(z, backend="cpu", size=(32, 32), **kwargs)
+
+
+def test_camera_view_state_and_brush_refuse_or_ignore_non_finite_values():
+    # min(max(nan, ...)) let NaN through for good; distance, fov and aspect 0 gave a
+    # non-finite matrix or ZeroDivisionError; ViewState took azimuth NaN and elevation
+    # down to -90 (the CLI and keys: 0..90); a NaN stroke made cells NaN.
+    cam = Camera()
+    before = (cam.yaw, cam.pitch, cam.distance)
+    for dx, dy in ((math.nan, 0), (math.inf, 0), (0, math.nan), (0, -math.inf)):
+        cam.orbit(dx, dy)
+    for steps in (math.nan, math.inf, -math.inf):
+        cam.zoom(steps)
+    assert (cam.yaw, cam.pitch, cam.distance) == before
+    cam.zoom(-1e6)  # 0.9**-1e6 overflowed
+    assert cam.distance == Camera.MAX_DISTANCE
+    assert Camera(pitch=120.0).pitch == Camera.MAX_PITCH
+    assert Camera(pitch=-30.0).pitch == Camera.MIN_PITCH
+    for kwargs in (dict(distance=0.0), dict(distance=math.nan), dict(fov=0.0), dict(fov=180.0),
+                   dict(yaw=math.inf), dict(pitch=math.nan)):  # fmt: skip
+        with pytest.raises(ValueError):
+            Camera(**kwargs)
+    for aspect in (0.0, -1.0, math.nan, math.inf):
+        with pytest.raises(ValueError, match="aspect"):
+            Camera().matrix(aspect)
+    assert np.isfinite(Camera(distance=0.01).matrix(1.5)).all()  # clamped as zoom does
+    for kwargs in (dict(sun_azimuth=math.nan), dict(sun_azimuth=math.inf),
+                   dict(sun_elevation=-10.0), dict(sun_elevation=math.nan)):  # fmt: skip
+        with pytest.raises(ValueError, match="sun"):
+            ViewState(**kwargs)
+    assert ViewState(sun_azimuth=-45.0).sun_azimuth == 315.0  # as the CLI and keys take it
+    terrain = Terrain(np.zeros((16, 16), np.float32))
+    for row, col, radius, amount in ((8, 8, 4, math.nan), (math.nan, 8, 4, 1.0),
+                                     (8, math.inf, 4, 1.0), (8, 8, math.inf, 1.0),
+                                     (8, 8, math.nan, 1.0), (8, 8, 4, math.inf)):  # fmt: skip
+        terrain.brush(row, col, radius, amount)
+    assert np.array_equal(terrain.base, np.zeros((16, 16), np.float32))
+    assert terrain.relief == 1e-6
