@@ -722,3 +722,14 @@ def test_camera_view_state_and_brush_refuse_or_ignore_non_finite_values():
         terrain.brush(row, col, radius, amount)
     assert np.array_equal(terrain.base, np.zeros((16, 16), np.float32))
     assert terrain.relief == 1e-6
+
+
+def test_view_state_takes_whole_direction_counts_only():
+    # ViewState(directions=16.5) was taken, and refused only by the lighting.
+    from hfao.viewer._controls import ViewState
+
+    with pytest.raises(TypeError, match="directions"):
+        ViewState(directions=16.5)
+    with pytest.raises(ValueError, match="directions"):
+        ViewState(directions=2)
+    assert ViewState(directions=np.int64(32)).directions == 32

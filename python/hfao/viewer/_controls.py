@@ -37,10 +37,9 @@ class ViewState:
     def __post_init__(self):
         if self.quantity not in MODES:
             raise ValueError(f"unknown quantity {self.quantity!r}; choose from {', '.join(MODES)}")
-        if not MIN_DIRECTIONS <= self.directions <= MAX_DIRECTIONS:
-            raise ValueError(
-                f"directions must be {MIN_DIRECTIONS}..{MAX_DIRECTIONS}, got {self.directions}"
-            )
+        # An integer in range (16.5 got through to the lighting, which refused it there).
+        directions = _validate.count(self.directions, "directions", MIN_DIRECTIONS, MAX_DIRECTIONS)
+        object.__setattr__(self, "directions", directions)
         # One place for the sun's range: the CLI's and the keys' (the azimuth modulo 360,
         # the elevation 0..90; NaN or inf got through to the lighting).
         azimuth = _validate.finite_number(self.sun_azimuth, "sun azimuth") % 360.0
