@@ -733,3 +733,14 @@ def test_view_state_takes_whole_direction_counts_only():
     with pytest.raises(ValueError, match="directions"):
         ViewState(directions=2)
     assert ViewState(directions=np.int64(32)).directions == 32
+
+
+def test_an_unknown_backend_is_refused_before_a_gl_context_is_made(monkeypatch):
+    from hfao.viewer import _session
+
+    def no_context():
+        raise AssertionError("a GL context was made")
+
+    monkeypatch.setattr(_session, "egl_context", no_context)
+    with pytest.raises(ValueError, match="backend"):
+        _session.render_offscreen(np.zeros((8, 8), np.float32), backend="cpux")

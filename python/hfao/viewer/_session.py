@@ -278,6 +278,7 @@ def render_offscreen(z, *, frames: int = 1, **viewer_options) -> Viewer:
     _validate.count(frames, "frames")  # all before a context is made
     checked_size(viewer_options.get("size", (1280, 720)))
     checked_options(**{k: v for k, v in viewer_options.items() if k in OPTIONS})
+    _backends.resolve(viewer_options.get("backend", "auto"))
     viewer = Viewer(egl_context(), z, **viewer_options)
     try:
         for i in range(frames):
@@ -309,6 +310,7 @@ def run_window(z, *, frames: int | None = None, title: str = "hfao", on_close=No
     if frames is not None:
         _validate.count(frames, "frames")
     checked_options(**{k: v for k, v in viewer_options.items() if k in OPTIONS})
+    _backends.resolve(viewer_options.get("backend", "auto"))
     try:
         import glfw
     except ImportError:
