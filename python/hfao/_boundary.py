@@ -30,7 +30,8 @@ def name(value) -> str:
 MAX_PADDED_TEXELS = 2**27
 MAX_PADDED_RATIO = 16
 #: Bytes a padded texel takes in memory at the least: the float32 field and the
-#: core's transposed copy (sums and outputs add more: 20 to 45 bytes measured).
+#: core's transposed copy (sums and outputs add more: 20 to 80 bytes measured, by
+#: the quantities asked for).
 PADDED_TEXEL_BYTES = 8
 
 

@@ -117,7 +117,7 @@ def compute(
         WhiteboxTools' maximum distance): exactly up to the radius where it ends
         within `near_field` steps, beyond that up to its last whole step. None:
         unlimited (``math.inf`` is accepted for None). On an open boundary the cost
-        does not grow with it; wrap and reflect pad the field by it on every side,
+        grows little with it; wrap and reflect pad the field by it on every side,
         so their time and memory grow with its square.
     boundary : {"open", "wrap", "reflect"}
         Beyond the edges: nothing (``"open"``), the field repeated periodically

@@ -500,10 +500,11 @@ def _by_path(outputs: dict) -> dict:
 
 def _memory_bytes(shape: tuple, names, directions: int) -> int:
     """About what a run needs: the float32 field and its transposed copy, two layouts'
-    gradient, normal and sum planes, and the outputs."""
+    sum planes, and the outputs. (The horizon has no sums: the outputs are its planes.)"""
     cells = shape[0] * shape[1]
     channels = sum(directions if n == "horizon" else 3 if n == "bent_normals" else 1 for n in names)
-    return cells * 4 * (2 + 2 * (3 + channels) + channels)
+    sums = sum(0 if n == "horizon" else 3 if n == "bent_normals" else 1 for n in names)
+    return cells * 4 * (2 + 2 * sums + channels)
 
 
 class _ProgressBar:
@@ -598,7 +599,7 @@ _max_distance_option = click.option(
     callback=_not_nan,
     help="Search radius along each ray, in map units (metres for geographic inputs), as "
     "RVT's radius or SAGA's maximum distance [default: unlimited]. With --boundary open "
-    "the time does not grow with it; wrap and reflect pad the field by it on every side, "
+    "the time grows little with it; wrap and reflect pad the field by it on every side, "
     "so their time and memory grow with its square.",
 )
 _boundary_option = click.option(
@@ -946,7 +947,8 @@ def _write_streamed(source, out, outputs, write_metas, overwrite, quiet, threads
     help="Stream: compute in tiles of CHUNKS x CHUNKS cells with Dask, reading and "
     "writing one tile at a time (GDAL rasters, .npy or .zarr windows in; .tif, .npy or "
     ".zarr out), exact at the seams with "
-    f"--max-distance [default: {DEFAULT_CHUNKS} when the input would not fit in memory].",
+    f"--max-distance [default: {DEFAULT_CHUNKS} when the run would take more than half "
+    "the available memory].",
 )
 @click.option(
     "--in-memory",
@@ -1017,8 +1019,8 @@ def compute(
 ):
     """Compute quantities of the height field INPUT and write them to OUTPUT.
 
-    Inputs larger than memory (or with --chunks, --workers, --scheduler) are
-    streamed: computed tile by tile with Dask and written tile by tile.
+    Runs that would take more than half the available memory (or with --chunks,
+    --workers, --scheduler) are streamed: computed tile by tile with Dask and written tile by tile.
 
     \b
     Examples:

@@ -1036,7 +1036,7 @@ def test_a_radius_that_pads_beyond_reason_is_refused_up_front(run, tmp_path, mon
     # max_distance 1e4 took 11 s and 8 GB, and under a memory limit it said "out of
     # memory for 32 x 48 cells"; --max-distance's help said the time does not grow.
     help_text = " ".join(run("compute", "--help").output.split())
-    assert "time does not grow with it;" in help_text and "grow with its square" in help_text
+    assert "time grows little with it;" in help_text and "grow with its square" in help_text
     z = _field(32, 48)
     for boundary in ("wrap", "reflect"):
         with pytest.raises(ValueError) as err:
