@@ -656,31 +656,28 @@ def _out_of_memory(source, shape: tuple, kwargs: dict, dx: float, dy: float) -> 
     return text
 
 
-def _available_memory() -> int:
-    return _stream.available_memory()
-
-
 def _stream_chunks(source, variable, names, directions, chunks, workers, scheduler):
     """The tile side if this run streams (asked for, or too big for memory), else None."""
     if chunks is not None:
         return chunks
     shape = io.raster_shape(source, variable=variable)
+    available = _stream.available_memory()
     too_big = shape is not None and (
-        _memory_bytes(shape, names, directions) > MEMORY_SHARE * _available_memory()
+        _memory_bytes(shape, names, directions) > MEMORY_SHARE * available
     )
     if workers is not None or scheduler is not None or too_big:
         # Tiles small enough that one per CPU fits (many horizon bands need small ones).
         import dask.system
 
-        budget = MEMORY_SHARE * _available_memory() / max(1, dask.system.CPU_COUNT)
+        budget = MEMORY_SHARE * available / max(1, dask.system.CPU_COUNT)
         side = DEFAULT_CHUNKS
         while side > MIN_CHUNKS and _memory_bytes((side, side), names, directions) > budget:
             side //= 2
         need = _memory_bytes((side, side), names, directions)
-        if need > MEMORY_SHARE * _available_memory():
+        if need > MEMORY_SHARE * available:
             _fail(f"{source}: a {side} x {side} tile of {', '.join(names)} at {directions} "
                   f"directions needs about {need / 2**30:.1f} GiB, more than half the memory "
-                  f"available ({_available_memory() / 2**30:.1f} GiB); use fewer directions",
+                  f"available ({available / 2**30:.1f} GiB); use fewer directions",
                   _EXIT_FAILURE)  # fmt: skip
         return side
     return None

@@ -20,8 +20,6 @@ struct SweepFrame {
     Index stride_minor = 0;    // element step for b += 1 (may be negative)
     double slope = 0.0;        // s: minor texels advanced per major step, in [0, 1]
     double step_length = 0.0;  // world distance of one major step along the ray (map units)
-    double cell_major = 0.0;   // world size of a texel along a (map units)
-    double cell_minor = 0.0;   // world size of a texel along b
     double east = 0.0;         // world unit direction of the ray, east component
     double north = 0.0;        // world unit direction of the ray, north component
     bool major_is_col = true;  // a runs along columns (else along rows)
@@ -127,8 +125,6 @@ HFAO_HD SweepFrame make_sweep_frame(double azimuth, Index rows, Index cols, doub
     if (s > 1.0 - kAxisSnap) s = 1.0;
     f.slope = s;
     f.step_length = 1.0 / fabs(dmajor);
-    f.cell_major = f.major_is_col ? dx : dy;
-    f.cell_minor = f.major_is_col ? dy : dx;
     return f;
 }
 

@@ -126,14 +126,12 @@ struct NearSample {
 // radius grows (to float rounding).
 struct RadiusEnd {
     bool present = false;
-    NearSample after;                                // the crossing after the radius
-    int32_t last_major = 0, top_minor = 0;           // as NearSample's, for the cell
-    float inv_distance = 0.0f;                       // 1 / the radius, in major steps
-    float from = 0.0f, to = 0.0f;                    // the stretch, in major steps from the centre
-    float major = 0.0f, minor = 0.0f, slope = 0.0f;  // the cell's corner; s
-    Index first = 0;                                 // element offset of texel (major, minor)
-    Index across = 0, along = 0;                     // element steps to minor+1 and to major+1
-    float weights[4] = {};  // bilinear weights of texels 00, 01, 10, 11 at the radius
+    NearSample after;                       // the crossing after the radius
+    int32_t last_major = 0, top_minor = 0;  // as NearSample's, for the cell
+    float from = 0.0f, to = 0.0f;           // the stretch, in major steps from the centre
+    float major = 0.0f, minor = 0.0f;       // the cell's corner, in steps from the centre
+    Index first = 0;                        // element offset of texel (major, minor)
+    Index across = 0, along = 0;            // element steps to minor+1 and to major+1
 };
 
 struct NearField {
@@ -151,10 +149,8 @@ struct NearField {
 // crossings within kOnTexel of a texel centre are on it. Under a minimum distance
 // the near field covers `steps` major steps from it: the annulus's inner edge is
 // as exact as the centre's surroundings are without one. Where the radius ends
-// inside the near field, or before the far field's first column, the crossings run
-// on to it and the point at the radius itself closes the plan (between crossings
-// the surface along the ray is taken as linear, so the steepest point of the last
-// stretch is one of its ends).
+// inside the near field, the stretch from the last crossing to it closes the plan
+// (RadiusEnd).
 HFAO_HD NearField make_near_field(const SweepFrame& f, int steps, double max_distance = INFINITY,
                                   double min_distance = 0.0) {
     NearField nf;
@@ -214,25 +210,19 @@ HFAO_HD NearField make_near_field(const SweepFrame& f, int steps, double max_dis
             // field's first column, the point adds nothing that longer radii see).
             if (before_planned && end > t_before + kOnTexel && t <= last + kOnTexel) {
                 const double major = floor(end), minor = floor(s * end);
-                const double fa = end - major, fb = s * end - minor;
                 RadiusEnd& e = nf.end;
                 e.present = true;
                 e.after = c;
                 e.last_major = static_cast<int32_t>(major) + 1;
                 e.top_minor = static_cast<int32_t>(minor) + (s > 0.0 ? 1 : 0);
-                e.inv_distance = static_cast<float>(1.0 / end);
                 e.from = static_cast<float>(t_before);
                 e.to = static_cast<float>(end);
                 e.major = static_cast<float>(major);
                 e.minor = static_cast<float>(minor);
-                e.slope = static_cast<float>(s);
                 e.first = static_cast<Index>(major) * f.stride_major +
                           static_cast<Index>(minor) * f.stride_minor;
                 e.along = f.stride_major;
                 e.across = s > 0.0 ? f.stride_minor : 0;  // along an axis: one texel wide
-                const double w[4] = {(1.0 - fa) * (1.0 - fb), (1.0 - fa) * fb, fa * (1.0 - fb),
-                                     fa * fb};
-                for (int i = 0; i < 4; ++i) e.weights[i] = static_cast<float>(w[i]);
             }
             return nf;
         }
@@ -326,15 +316,15 @@ HFAO_HD typename L::F near_field_slope(const float* z, const SweepFrame& f, Inde
         const F d01 = L::load(p + e.across, f.stride_minor, ok, 0.0f) - zt;
         const F d10 = L::load(p + e.along, f.stride_minor, ok, 0.0f) - zt;
         const F d11 = L::load(p + e.along + e.across, f.stride_minor, ok, 0.0f) - zt;
-        const F rise_end = (L::splat(e.weights[0]) * d00 + L::splat(e.weights[1]) * d01 +
-                            L::splat(e.weights[2]) * d10 + L::splat(e.weights[3]) * d11) *
-                           L::splat(e.inv_distance);
         // z - z0 = A + B t + C t^2 along the ray (u = t - major, v = s t - minor).
         const F du = d10 - d00, dv = d01 - d00, twist = d00 - d10 - d01 + d11;
-        const F M0 = L::splat(e.major), m0 = L::splat(e.minor), s = L::splat(e.slope);
-        const F C = twist * s;
-        const F B = du + dv * s - twist * (s * M0 + m0);
+        const F M0 = L::splat(e.major), m0 = L::splat(e.minor);
+        const F sl = L::splat(static_cast<float>(s));
+        const F C = twist * sl;
+        const F B = du + dv * sl - twist * (sl * M0 + m0);
         const F A = d00 - du * M0 - dv * m0 + twist * M0 * m0;
+        const F to = L::splat(e.to);
+        const F rise_end = A / to + B + C * to;  // (z(to) - z0) / to
         const F zero = L::splat(0.0f);
         const M bends = L::mask_and(A < zero, C < zero);
         const F turn2 = L::select(bends, A / L::select(bends, C, L::splat(-1.0f)), zero);

@@ -625,10 +625,8 @@ def test_horizon_maps_of_many_bands_write_small_tiles(tmp_path):
 
 
 def test_a_streamed_run_whose_tiles_cannot_fit_is_refused_up_front(run, tmp_path, monkeypatch):
-    from hfao import cli
-
     np.save(tmp_path / "z.npy", _field(64, 64))
-    monkeypatch.setattr(cli, "_available_memory", lambda: 64 * 2**20)
+    monkeypatch.setattr(hfao._stream, "available_memory", lambda: 64 * 2**20)
     result = run("compute", "z.npy", "-o", "h.npy", "--quantity", "horizon", "--directions",
                  4096, "-q")  # fmt: skip
     assert result.exit_code == 1, result.output
