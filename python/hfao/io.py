@@ -47,7 +47,9 @@ VALUE_RANGES = {
 _NPY_MAGIC = b"\x93NUMPY"
 
 
-def _read_npy(path: Path) -> tuple[np.ndarray, dict]:
+def _read_npy(path: Path, mmap_mode: str | None = None) -> tuple[np.ndarray, dict]:
+    """The array of an .npy file and its (empty) meta; with `mmap_mode` ("r") a
+    memory map, whose cells are read only where they are used."""
     with open(path, "rb") as file:
         magic = file.read(len(_NPY_MAGIC))
     if magic != _NPY_MAGIC:
@@ -55,9 +57,9 @@ def _read_npy(path: Path) -> tuple[np.ndarray, dict]:
         raise ValueError(f"{path}: {kind} (no NumPy .npy header)")
     try:
         # allow_pickle=False: a .npy file must never be able to run code on load.
-        arr = np.load(path, allow_pickle=False)
+        arr = np.load(path, mmap_mode=mmap_mode, allow_pickle=False)
     except ValueError as err:
-        if "Object arrays" in str(err):
+        if "Object arrays" in str(err) or "Python objects" in str(err):
             raise ValueError(f"{path}: holds Python objects, not numbers") from None
         raise ValueError(f"{path}: corrupt .npy file ({err})") from None
     except EOFError:
@@ -649,13 +651,30 @@ def open_chunked(path, chunks: int, *, variable: str | None = None):
                               meta=np.empty((0, 0), meta["dtype"]))  # fmt: skip
         return array, meta
     if ext == ".npy":
-        read_height_field(path)  # the checks, on a memory map: no cells are read
-        z = np.load(path, mmap_mode="r", allow_pickle=False)
-        meta = empty_meta("npy")
-        meta.update(path=str(path), nodata_count=None)
-        return da.from_array(z, chunks=chunks), meta
+        # The checks, on a memory map: no cells are read (a whole read of a file
+        # larger than memory is what streaming is for avoiding).
+        _checked_reader(path, variable)
+        z, meta = _checked(path, *_read_npy(path, mmap_mode="r"))
+        meta.update(nodata_count=None)
+        # Not the memory map itself: dask.array.from_array copies it (every cell read
+        # into memory), and it would pickle with every cell to a cluster's workers.
+        array = da.from_array(_NpyWindows(path, z.shape, z.dtype), chunks=chunks, lock=False,
+                              asarray=True, meta=np.empty((0, 0), z.dtype))  # fmt: skip
+        return array, meta
     z, meta = read_height_field(path)
     return da.from_array(z, chunks=chunks), meta
+
+
+class _NpyWindows:
+    """Array-like view of an .npy file that reads only the windows asked for, through
+    a memory map opened for each (``dask.array.from_array`` takes it); pickles as its
+    path, so a cluster's workers read the file themselves."""
+
+    def __init__(self, path, shape: tuple, dtype):
+        self.path, self.shape, self.dtype, self.ndim = str(path), tuple(shape), dtype, 2
+
+    def __getitem__(self, key):
+        return np.array(np.load(self.path, mmap_mode="r", allow_pickle=False)[key])
 
 
 class _NpyChunks:

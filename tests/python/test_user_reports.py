@@ -1070,3 +1070,31 @@ def test_an_output_without_a_known_extension_is_named_as_typed(run, tmp_path):
         )
     result = run("compute", "z.npy", "-o", "out.png", "--quantity", "svf,ao", "--chunks", 64)
     assert result.exit_code == 2 and "'--output': out.png: a streamed run" in result.output
+
+
+def test_a_streamed_npy_is_read_a_tile_at_a_time(run, tmp_path):
+    # Streaming an .npy larger than memory ran out of memory before the first tile:
+    # the checks read every cell (np.load without a memory map), and
+    # dask.array.from_array copied the memory map whole.
+    import pickle
+    import tracemalloc
+
+    pytest.importorskip("dask")
+    z = _field(1024, 1024)
+    np.save(tmp_path / "z.npy", z)
+    io.open_chunked(tmp_path / "z.npy", 256)  # the imports, before memory is traced
+    tracemalloc.start()
+    try:
+        lazy, meta = io.open_chunked(tmp_path / "z.npy", 256)
+        opened = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert opened < z.nbytes / 4, opened  # 4 MiB of cells: none of them read
+    assert len(pickle.dumps(lazy)) < z.nbytes / 16  # workers read the file themselves
+    assert meta["nodata_count"] is None and meta["format"] == "npy"
+    np.testing.assert_array_equal(lazy[300:700, 100:900].compute(), z[300:700, 100:900])
+    result = run("compute", "z.npy", "-o", "s.npy", "--chunks", 256, "--max-distance", 8,
+                 "--directions", 4, "-q")  # fmt: skip
+    assert result.exit_code == 0, result.output
+    whole = hfao.sky_view_factor(z, directions=4, max_distance=8.0)
+    np.testing.assert_allclose(np.load(tmp_path / "s.npy"), whole, atol=1e-6)
