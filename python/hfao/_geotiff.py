@@ -136,7 +136,7 @@ class WindowReader:
 
     def __getitem__(self, key):
         import rasterio
-        from rasterio.errors import NotGeoreferencedWarning
+        from rasterio.errors import NotGeoreferencedWarning, RasterioError
         from rasterio.windows import Window
 
         rows, cols = (range(n)[k] for k, n in zip(key, self.shape))
@@ -145,8 +145,17 @@ class WindowReader:
         window = Window(cols.start, rows.start, len(cols), len(rows))
         with _env(), warnings.catch_warnings():
             warnings.simplefilter("ignore", NotGeoreferencedWarning)
-            with rasterio.open(self.path) as ds:
-                band = ds.read(1, window=window, masked=True)
+            failure = None
+            try:
+                with rasterio.open(self.path) as ds:
+                    band = ds.read(1, window=window, masked=True)
+            except RasterioError as err:
+                failure = _reason(err)
+        if failure is not None:
+            # As `read` says it (a RasterioIOError read as a failed write), raised outside
+            # the handler: a cluster's workers pickle the chain of GDAL errors with it,
+            # which then cannot be unpickled, and the client got a bare Exception.
+            raise ValueError(f"{self.path}: truncated or corrupt ({failure})")
         values = _heights(band, self.nodata, self.scale, self.offset)[0]
         return values.astype(self.dtype, copy=False)
 

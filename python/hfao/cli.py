@@ -845,7 +845,8 @@ def _write_streamed(source, out, outputs, write_metas, overwrite, quiet, threads
     except FileExistsError as err:
         _fail(f"{err.filename or err}: already exists (use --overwrite to replace it)")
     except (ValueError, TypeError) as err:
-        _fail(f"{source}: {err}")
+        text = str(err)  # a tile of the input that cannot be read names it already
+        _fail(text if text.startswith(f"{source}: ") else f"{source}: {text}")
     except MemoryError:
         _fail(f"{source}: out of memory for a tile (try smaller --chunks, fewer --workers "
               "or fewer directions)", _EXIT_FAILURE)  # fmt: skip

@@ -1098,3 +1098,32 @@ def test_a_streamed_npy_is_read_a_tile_at_a_time(run, tmp_path):
     assert result.exit_code == 0, result.output
     whole = hfao.sky_view_factor(z, directions=4, max_distance=8.0)
     np.testing.assert_allclose(np.load(tmp_path / "s.npy"), whole, atol=1e-6)
+
+
+def test_a_corrupt_tile_of_a_streamed_input_is_named_as_such(run, tmp_path):
+    # Streamed, a GeoTIFF cut short ended with "cannot write the outputs: Read failed.
+    # See previous exception for details." (exit 1), and on a cluster with a bare
+    # Exception whose GDAL errors could not be unpickled; in memory it said why.
+    rasterio = pytest.importorskip("rasterio")
+    pytest.importorskip("dask")
+    from rasterio.transform import from_origin
+
+    profile = dict(driver="GTiff", width=256, height=256, count=1, dtype="float32",
+                   tiled=True, blockxsize=64, blockysize=64, crs="EPSG:32633",
+                   transform=from_origin(500000, 6000000, 1, 1))  # fmt: skip
+    with rasterio.open(tmp_path / "whole.tif", "w", **profile) as ds:
+        ds.write(_field(256, 256), 1)
+    data = (tmp_path / "whole.tif").read_bytes()
+    (tmp_path / "cut.tif").write_bytes(data[: len(data) * 3 // 4])
+    for streamed in ((), ("--chunks", 128)):
+        result = run("compute", "cut.tif", "-o", "s.tif", "--max-distance", 4, "--directions",
+                     4, "-q", *streamed)  # fmt: skip
+        assert result.exit_code == 2, result.output
+        assert re.search(r"error: cut.tif: truncated or corrupt \(\w", result.output), result.output
+        assert "cannot write" not in result.output and "previous exception" not in result.output
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["cut.tif", "whole.tif"]
+    lazy, _ = io.open_chunked(tmp_path / "cut.tif", 128)
+    with pytest.raises(ValueError, match="truncated or corrupt") as caught:
+        lazy.compute()
+    # Nothing of GDAL's own error chain travels with it (what a worker pickles).
+    assert caught.value.__context__ is None and caught.value.__cause__ is None
