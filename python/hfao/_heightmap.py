@@ -31,21 +31,22 @@ _MODE_NAMES = {
 def read_png(path: Path) -> tuple[np.ndarray, dict]:
     from PIL import Image
 
+    array = None
     try:
         with Image.open(path) as image:
-            if image.format != "PNG":
-                raise ValueError(f"{path}: not a PNG file (it is {image.format})")
-            if image.mode not in _GRAY_MODES:
-                kind = _MODE_NAMES.get(image.mode, f"a {image.mode}")
-                raise ValueError(
-                    f"{path}: {kind} image; a heightmap is one grayscale band (8 or 16 bit)"
-                )
-            bits = _GRAY_MODES[image.mode]
-            array = np.array(image)
-    except ValueError:
-        raise
-    except (OSError, SyntaxError, Image.DecompressionBombError) as err:
+            fmt, mode = image.format, image.mode
+            if fmt == "PNG" and mode in _GRAY_MODES:
+                array = np.array(image)
+    # Pillow's own ValueErrors too (a truncated header of another format: "Reached EOF
+    # while reading header"), which went out without the path.
+    except (OSError, SyntaxError, ValueError, Image.DecompressionBombError) as err:
         raise ValueError(f"{path}: not a readable PNG ({err})") from None
+    if fmt != "PNG":
+        raise ValueError(f"{path}: not a PNG file (it is {fmt})")
+    if mode not in _GRAY_MODES:
+        kind = _MODE_NAMES.get(mode, f"a {mode}")
+        raise ValueError(f"{path}: {kind} image; a heightmap is one grayscale band (8 or 16 bit)")
+    bits = _GRAY_MODES[mode]
     if array.size == 0:
         raise ValueError(f"{path}: the image is empty ({array.shape[1]} x {array.shape[0]})")
     if bits == 16:
@@ -210,15 +211,14 @@ def read_exr(path: Path) -> tuple[np.ndarray, dict]:
         with OpenEXR.File(str(path), separate_channels=True) as exr:
             channels = exr.channels()
             names = sorted(channels)
-            if len(names) != 1:
-                raise ValueError(
-                    f"{path}: {len(names)} channels ({', '.join(names)}); a heightmap has one"
-                )
-            array = np.array(channels[names[0]].pixels)
-    except ValueError:
-        raise
-    except Exception as err:  # OpenEXR raises plain RuntimeErrors for bad files
+            array = np.array(channels[names[0]].pixels) if len(names) == 1 else None
+    # OpenEXR raises plain RuntimeErrors for bad files, and ValueErrors for some (a
+    # truncated file: "Invalid part index '0': file has 0 parts"), which went out
+    # without the path.
+    except Exception as err:
         raise ValueError(f"{path}: not a readable EXR file ({err})") from None
+    if len(names) != 1:
+        raise ValueError(f"{path}: {len(names)} channels ({', '.join(names)}); a heightmap has one")
     return array, empty_meta("exr")
 
 

@@ -237,6 +237,12 @@ def _zero_width_png(path):
     path.write_bytes(png)
 
 
+def _truncated_exr(path):
+    io.write_array(path, np.arange(64 * 64, dtype=np.float32).reshape(64, 64))
+    with open(path, "r+b") as f:
+        f.truncate(path.stat().st_size // 2)
+
+
 BAD_FILES = {
     "text.tif": (lambda p: p.write_text("elevation,x,y\n1,2,3\n"), "not a readable GeoTIFF"),
     "truncated.tif": (_truncated_tif, "truncated or corrupt"),
@@ -247,7 +253,11 @@ BAD_FILES = {
     "empty.png": (lambda p: p.write_bytes(b""), "PNG"),
     "empty.r16": (lambda p: p.write_bytes(b""), "empty"),
     "odd.r16": (lambda p: p.write_bytes(b"\0" * 2 * 12), "square"),
+    # Bytes Pillow takes for the start of another format: its ValueError had no path.
+    "pgm_header.png": (lambda p: p.write_bytes(b"P5"), "not a readable PNG"),
 }
+if ".exr" in io.READERS:  # OpenEXR's ValueError for a cut-off file had no path
+    BAD_FILES["truncated.exr"] = (_truncated_exr, "not a readable EXR")
 
 
 @pytest.mark.parametrize("name", sorted(BAD_FILES))
