@@ -100,8 +100,11 @@ class HorizonSums:
             sums["ao"] += w * term
         if "bent_normals" in sums:
             sa, ca = xp.sin(a), xp.cos(a)
-            horizontal = nhu * (2 / 3 - sa + sa**3 / 3) + self.nz * ca**3 / 3
-            up = nhu * ca**3 / 3 + self.nz * (1 - sa**3) / 3
+            # 1 - sin a = 2 sin^2(pi/4 - a/2), and the sums in its powers: without
+            # cancellation near the zenith (quantities.h)
+            drop = 2 * xp.sin(np.float32(math.pi / 4) - a / 2) ** 2
+            horizontal = nhu * (drop**2 * (2 + sa) / 3) + self.nz * ca**3 / 3
+            up = nhu * ca**3 / 3 + self.nz * drop * (1 + sa + sa**2) / 3
             v = sums["bent_normals"]
             v[..., 0] += w * east * horizontal
             v[..., 1] += w * north * horizontal

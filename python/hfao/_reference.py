@@ -68,8 +68,9 @@ def quantities(
             out["ao"] = mean(nhu * (np.pi / 2 - a - np.sin(2 * a) / 2) + nz * np.cos(a) ** 2)
         if "bent_normals" in wanted:
             sa, ca = np.sin(a), np.cos(a)
-            horiz = nhu * (2 / 3 - sa + sa**3 / 3) + nz * ca**3 / 3
-            up = nhu * ca**3 / 3 + nz * (1 - sa**3) / 3
+            drop = 2 * np.sin(np.pi / 4 - a / 2) ** 2  # 1 - sin a, exact near the zenith
+            horiz = nhu * (drop**2 * (2 + sa) / 3) + nz * ca**3 / 3
+            up = nhu * ca**3 / 3 + nz * drop * (1 + sa + sa**2) / 3
             v = np.stack([mean(east * horiz), mean(north * horiz), mean(up)], -1)
             out["bent_normals"] = v / np.linalg.norm(v, axis=-1, keepdims=True)
     return out

@@ -127,11 +127,16 @@ HFAO_HD void accumulate(const QuantityBuffers& q, const DirectionTerms& d, Index
         }
         if (q.bent_east) {
             const F ca = L::sqrt(inv), sa = ma * ca;
-            const F c3 = ca * ca * ca, s3 = sa * sa * sa;
+            const F c3 = ca * ca * ca;
             const F third = L::splat(1.0f / 3.0f);
-            // integral over e in [a, pi/2] of omega (n.omega) cos e de
-            const F horiz = nhu * (L::splat(2.0f / 3.0f) - sa + s3 * third) + c3 * third;
-            const F up = nhu * c3 * third + (one - s3) * third;
+            // 1 - sin a, for a > 0 as cos^2 a / (1 + sin a): without cancellation near
+            // the zenith, where 2/3 - sin a + sin^3 a / 3 and 1 - sin^3 a lost every
+            // digit and a deep pit's bent normal came out lying on its side.
+            const F drop = L::select(ma > zero, inv / (one + sa), one - sa);
+            // integral over e in [a, pi/2] of omega (n.omega) cos e de:
+            // 2/3 - s + s^3/3 = (1 - s)^2 (2 + s) / 3 and 1 - s^3 = (1 - s)(1 + s + s^2)
+            const F horiz = nhu * (drop * drop * (L::splat(2.0f) + sa) * third) + c3 * third;
+            const F up = nhu * c3 * third + drop * (one + sa + sa * sa) * third;
             add(q.bent_east, w * L::splat(d.east) * horiz);
             add(q.bent_north, w * L::splat(d.north) * horiz);
             add(q.bent_up, w * up);

@@ -1070,3 +1070,24 @@ def test_an_output_without_a_known_extension_is_named_as_typed(run, tmp_path):
         )
     result = run("compute", "z.npy", "-o", "out.png", "--quantity", "svf,ao", "--chunks", 64)
     assert result.exit_code == 2 and "'--output': out.png: a streamed run" in result.output
+
+
+@pytest.mark.parametrize("backend", ["cpu", "reference", "dask"])
+def test_a_deep_narrow_pit_bends_its_normals_up(backend):
+    # A shaft 2 cells wide and 1000 deep sees the sky straight above only, so its
+    # bent normals point up (its own normals lean, by the central differences). The
+    # sums, in 2/3 - sin a + sin^3 a / 3 and 1 - sin^3 a, lost every digit near the
+    # zenith: (0.69, -0.69, 0.21) came out, a normal lying nearly on its side.
+    z = np.zeros((24, 24), np.float32)
+    z[12:14, 12:14] = -1000.0
+    kwargs = {"directions": 16}
+    if backend == "dask":
+        import dask.array as da
+
+        # Without a radius the tiles sum the horizons in numpy (_horizon_sums).
+        bent = hfao.bent_normals(da.from_array(z, chunks=12), **kwargs).compute()
+    else:
+        bent = hfao.bent_normals(z, backend=backend, **kwargs)
+    assert bent[12:14, 12:14, 2].min() > 0.999, bent[12:14, 12:14]
+    # Away from the shaft, the sums are those of before.
+    np.testing.assert_allclose(np.linalg.norm(bent, axis=-1), 1.0, atol=1e-5)
