@@ -14,6 +14,7 @@ import signal
 import sys
 import threading
 import time
+import warnings
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -366,15 +367,31 @@ def _holds(dtype, value: float) -> bool:
 
 def _warn_undeclared_nodata(source, z) -> None:
     """Say so where cells hold a common void value that the file does not declare:
-    taken as heights, they are deep pits that shade everything around them."""
-    if z.dtype.kind not in "iuf" or (z.dtype.kind == "f" and bool(_np.isnan(z).all())):
+    taken as heights, they are deep pits that shade everything around them. A lazy
+    (streamed) `z` is read once more for it, its minimum and counts in one pass."""
+    if z.dtype.kind not in "iuf":
         return
-    low = float(_np.nanmin(z)) if z.dtype.kind == "f" else float(z.min())
-    for value in COMMON_NODATA:
-        if not _holds(z.dtype, value):
-            continue
-        if low == value or (z.dtype.kind == "f" and low == float(z.dtype.type(value))):
-            count = int((z == z.dtype.type(low)).sum())
+    candidates = [z.dtype.type(v) for v in COMMON_NODATA if _holds(z.dtype, v)]
+    if not candidates:
+        return
+    lazy = type(z).__module__.split(".")[0] == "dask"
+    with _np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # an all-NaN field's minimum
+        if lazy:
+            import dask
+            import dask.array as da
+
+            low = da.nanmin(z) if z.dtype.kind == "f" else z.min()
+            low, *counts = dask.compute(low, *[(z == v).sum() for v in candidates])
+        else:
+            low = _np.nanmin(z) if z.dtype.kind == "f" else z.min()
+            counts = None
+    low = float(low)
+    if math.isnan(low):
+        return
+    for i, value in enumerate(candidates):
+        if low == float(value):
+            count = int(counts[i]) if lazy else int((z == value).sum())
             click.echo(
                 f"hfao: warning: {source}: {count} cells are {low:g}, a common nodata value "
                 f"the file does not declare; if they are voids, pass --nodata {low:g}",
@@ -683,9 +700,12 @@ def _stream_chunks(source, variable, names, directions, chunks, workers, schedul
     return None
 
 
-def _read_chunked(source: Path, chunks: int, nodata=None, variable=None):
+def _read_chunked(source: Path, chunks: int, nodata=None, variable=None, warn=True):
     try:
-        return _with_nodata(*io.open_chunked(source, chunks, variable=variable), nodata)
+        z, meta = io.open_chunked(source, chunks, variable=variable)
+        if warn and nodata is None and meta.get("nodata") is None:
+            _warn_undeclared_nodata(source, z)
+        return _with_nodata(z, meta, nodata)
     except ImportError as err:
         zarr = str(err).startswith("Zarr")  # a Zarr input without the zarr extra
         _fail(str(err) if zarr else "streaming needs Dask: pip install 'hfao[dask]'")
@@ -1043,7 +1063,7 @@ def compute(
     if not os.path.lexists(source):
         _fail(f"{source}: no such file")
     if variable is not None and io.is_store(source):
-        _read_chunked(source, 4096, None, variable)
+        _read_chunked(source, 4096, None, variable, warn=False)
     # Check the outputs before the (possibly long) computation, not after it. The
     # format is OUTPUT's, as typed (OUTPUT_<quantity>.ext share its extension).
     if output.suffix.lower() not in io.WRITERS:

@@ -219,6 +219,22 @@ def test_nodata_option_marks_cells_of_a_file_that_declares_none(run, tmp_path, s
     assert "20 cells" in info.output, info.output
 
 
+@pytest.mark.parametrize("dtype", ["int16", "float32"])
+@pytest.mark.parametrize("stream", [False, True])
+def test_an_undeclared_common_void_value_is_warned_of_streamed_too(run, tmp_path, stream, dtype):
+    # Streamed, the -32768 voids of a raw SRTM tile were silently taken as pits.
+    pytest.importorskip("dask") if stream else None
+    z = (np.arange(150 * 140).reshape(150, 140) % 37).astype(dtype)
+    z[70:74, 60:65] = -32768
+    np.save(tmp_path / "dem.npy", z)
+    extra = ("--chunks", 64, "--max-distance", 5) if stream else ()
+    result = run("compute", "-i", "dem.npy", "-o", "svf.npy", "--quantity", "svf",
+                 "--directions", 4, "-q", *extra)  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert "20 cells are -32768, a common nodata value" in result.output, result.output
+    assert "pass --nodata -32768" in result.output
+
+
 def test_nodata_that_cannot_occur_in_integer_cells_is_refused(run, tmp_path):
     from PIL import Image
 
