@@ -203,6 +203,15 @@ def test_wireframe_draws_lines(gl):
 # -- the command line -------------------------------------------------------------------
 
 
+def test_stats_give_the_mesh_drawn_not_the_option(gl):
+    # --mesh 1024 on a 96 x 160 field draws 159 quads along it; stats said 1024.
+    for option, drawn in ((1024, 159), (40, 39)):  # every 4th texel: 40 vertices
+        viewer = render(waves_field(), mesh_cells=option)
+        stats = viewer.stats()
+        viewer.release()
+        assert stats["mesh_cells"] == drawn, option
+
+
 def test_cli_offscreen_writes_screenshot_and_stats(gl, tmp_path, capsys):
     src = tmp_path / "z.npy"
     np.save(src, waves_field())

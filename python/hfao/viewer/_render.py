@@ -112,11 +112,16 @@ void main() { colour = texture(text, v_uv); }
 BACKGROUND = (0.16, 0.18, 0.22)
 
 
+def mesh_vertices(rows: int, cols: int, cells: int) -> tuple[int, int]:
+    """Vertices down and across the grid mesh of at most `cells` quads a side."""
+    step = max(1, -(-max(rows, cols) // cells))
+    return max((rows - 1) // step + 1, 2), max((cols - 1) // step + 1, 2)
+
+
 def grid_mesh(rows: int, cols: int, cells: int) -> tuple[np.ndarray, np.ndarray]:
     """Vertices (uv at texel centres) and triangle indices of a grid with at most
     `cells` quads along its longer side."""
-    step = max(1, -(-max(rows, cols) // cells))
-    nv, nu = max((rows - 1) // step + 1, 2), max((cols - 1) // step + 1, 2)
+    nv, nu = mesh_vertices(rows, cols, cells)
     u = (np.linspace(0, cols - 1, nu) + 0.5) / cols
     v = (np.linspace(0, rows - 1, nv) + 0.5) / rows
     uu, vv = np.meshgrid(u, v)
@@ -182,6 +187,7 @@ class Renderer:
         self.program["slope_scale"].value = (z_scale / (2 * dx), z_scale / (2 * dy))
         vertices, triangles = grid_mesh(rows, cols, mesh_cells)
         self.triangles = len(triangles) // 3
+        self.mesh_cells = max(mesh_vertices(rows, cols, mesh_cells)) - 1  # quads drawn
         self.mesh = ctx.vertex_array(
             self.program,
             [(ctx.buffer(vertices.tobytes()), "2f", "uv")],

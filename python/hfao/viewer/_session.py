@@ -103,7 +103,6 @@ class Viewer:
         self.lighter = Lighter(self.backend, cell_size, z_scale, threads)
         if exaggeration is None:
             exaggeration = auto_exaggeration(self.terrain, cell_size, z_scale)
-        self.mesh_cells = mesh_cells
         self.renderer = Renderer(
             ctx, self.terrain.shape, cell_size, z_scale, (self.terrain.low, self.terrain.high),
             size, mesh_cells, exaggeration,
@@ -251,7 +250,7 @@ class Viewer:
             "gl_renderer": self.gl_renderer,
             "field": [rows, cols],
             "size": list(self.renderer.size),
-            "mesh_cells": self.mesh_cells,
+            "mesh_cells": self.renderer.mesh_cells,
             "triangles": self.renderer.triangles,
             "quantity": self.state.quantity,
             "directions": self.state.directions,
