@@ -200,7 +200,10 @@ def wrap(value, da, name: str):
     out = xr.DataArray(value, dims=dims, coords=coords, attrs=attrs, name=name)
     rio = _rio(da)
     if rio is not None and rio.crs is not None:
-        out = out.rio.write_crs(rio.crs).rio.write_nodata(np.nan, encoded=False)
+        # In place: the array is new, and rioxarray's copies would be deep (twice the
+        # memory of a horizon stack, and not the caller's out= array).
+        out.rio.write_crs(rio.crs, inplace=True)
+        out.rio.write_nodata(np.nan, encoded=False, inplace=True)
     return out
 
 
@@ -223,6 +226,15 @@ def compute_dataarray(compute, da, *args, **kwargs) -> dict:
         quantities = kwargs.pop("quantities", default)
     if args:
         raise TypeError("compute takes the height field and the quantities as positional arguments")
+    if kwargs.get("out") is not None and da.chunks is None:
+        # out= holds the results as the DataArrays do (their dims, their row order),
+        # whatever the field's orientation or strips: filled from them, then theirs.
+        given = _given_outputs(compute, da, quantities, kwargs.pop("out"), kwargs)
+        out = compute_dataarray(compute, da, quantities, **kwargs)
+        for name, array in given.items():
+            array[...] = out[name].values
+            out[name] = out[name].copy(data=array)
+        return out
     first, second = (str(d).lower() for d in da.dims)
     if first in _X_NAMES and second in _Y_NAMES:
         # Rows must run north-south: compute the (y, x) transpose, give back (x, y).
@@ -244,6 +256,20 @@ def compute_dataarray(compute, da, *args, **kwargs) -> dict:
     if where.south_up:
         out = _rows_reversed(out)
     return {name: wrap(value, da, name) for name, value in out.items()}
+
+
+def _given_outputs(compute, da, quantities, out, kwargs) -> dict:
+    """The validated ``out=`` arrays of a DataArray's results: numpy, of the shapes of
+    the DataArrays returned (in `da`'s dims), checked before anything is computed."""
+    from . import _backends, _validate
+    from .api import MAX_DIRECTIONS, _quantity_names
+
+    names = _quantity_names(quantities)
+    default = inspect.signature(compute).parameters["directions"].default
+    directions = _validate.count(kwargs.get("directions", default), "directions",
+                                 maximum=MAX_DIRECTIONS)  # fmt: skip
+    shapes = {q: _backends.output_shape(q, da.shape, directions) for q in names}
+    return _validate.outputs(out, names, shapes, np)
 
 
 def accept_dataarray(compute):

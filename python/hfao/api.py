@@ -147,7 +147,9 @@ def compute(
         float32, C-contiguous, of the quantity's shape, on `z`'s device (numpy for
         numpy input, CuPy for CuPy). With an open boundary the sweep writes into
         them directly (e.g. a renderer's OpenGL-mapped buffers); they are returned
-        in the dict. Not for Dask arrays.
+        in the dict. For a DataArray: numpy arrays of the shape of the DataArrays
+        returned (in its dims and row order), filled with their values and wrapped
+        by them. Not for Dask arrays.
     devices : "all", int or sequence of int, optional
         CUDA only: share the directions out over these GPUs of this host, each on
         its own stream, and add up (the result equals one GPU's within 1e-5). An

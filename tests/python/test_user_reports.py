@@ -1148,3 +1148,26 @@ def test_a_deep_narrow_pit_bends_its_normals_up(backend):
     assert bent[12:14, 12:14, 2].min() > 0.999, bent[12:14, 12:14]
     # Away from the shaft, the sums are those of before.
     np.testing.assert_allclose(np.linalg.norm(bent, axis=-1), 1.0, atol=1e-5)
+
+
+def test_out_arrays_of_a_dataarray_hold_the_dataarrays_results():
+    # out= with a DataArray was handed to the numpy sweep as it was: a geographic
+    # grid (computed in strips) left the last strip's whole-field result in it, a
+    # south-up one its rows flipped, an (x, y) one needed the transposed shape; and
+    # the DataArrays returned were copies, not the caller's arrays.
+    xr = pytest.importorskip("xarray")
+    z = _field(60, 40)
+    degrees = {"lat": np.linspace(60, 30, 60), "lon": np.linspace(10, 12, 40)}
+    geographic = xr.DataArray(z, dims=("lat", "lon"), coords=degrees)
+    south_up = xr.DataArray(z, dims=("y", "x"), coords={"y": np.arange(60.0), "x": np.arange(40.0)})
+    x_first = south_up.isel(y=slice(None, None, -1)).transpose()
+    for da in (geographic, south_up, x_first):
+        want = hfao.compute(da, ("svf", "horizon"), directions=8)
+        given = {name: np.full(value.shape, -1, np.float32) for name, value in want.items()}
+        got = hfao.compute(da, ("svf", "horizon"), directions=8, out=given)
+        for name, array in given.items():
+            np.testing.assert_array_equal(array, want[name].values)
+            assert got[name].dims == want[name].dims
+            assert np.shares_memory(got[name].values, array)
+    with pytest.raises(ValueError, match=r"out\['svf'\]: needs float32 \(40, 60\)"):
+        hfao.compute(x_first, "svf", out={"svf": np.empty((60, 40), np.float32)})
