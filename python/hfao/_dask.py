@@ -160,9 +160,9 @@ def compute(z, plan, *, near_distance=None, coarsening=None) -> dict:
     """`api.compute` of a Dask array: a dict of lazy Dask arrays, one per quantity.
 
     Horizon bands come as (directions, rows, cols) with one chunk along directions,
-    bent normals as (rows, cols, 3); rows and cols keep the input's chunks (merged
-    where a chunk is narrower than the halo, aligned to the coarse blocks without a
-    radius).
+    bent normals as (rows, cols, 3); rows and cols keep the input's chunks (on an
+    open boundary merged where a chunk is narrower than the halo, aligned to the
+    coarse blocks without a radius).
     """
 
     if z.dtype.kind not in "iuf":
@@ -191,6 +191,8 @@ def compute(z, plan, *, near_distance=None, coarsening=None) -> dict:
         stack = _near_and_far_tiles(field, plan, origin, raster, near_distance, coarsening)
     if pad != (0, 0):
         stack = stack[:, pad[0] : pad[0] + shape[0], pad[1] : pad[1] + shape[1]]
+        # The padded field's blocks straddle the input's: back on the input's chunks.
+        stack = stack.rechunk((stack.chunks[0], *z.chunks))
     return _split(stack, plan)
 
 

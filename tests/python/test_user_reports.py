@@ -1171,3 +1171,22 @@ def test_out_arrays_of_a_dataarray_hold_the_dataarrays_results():
             assert np.shares_memory(got[name].values, array)
     with pytest.raises(ValueError, match=r"out\['svf'\]: needs float32 \(40, 60\)"):
         hfao.compute(x_first, "svf", out={"svf": np.empty((60, 40), np.float32)})
+
+
+@pytest.mark.parametrize(
+    ("boundary", "radius"), [("wrap", 10.0), ("reflect", 10.0), ("wrap", None)]
+)
+def test_a_padded_dask_run_keeps_the_input_chunks(boundary, radius):
+    # The padded field was cut into blocks of the input's size from its own corner,
+    # so the result's chunks straddled the input's ((21, 32, 11) for (32, 32)), which
+    # Zarr and xarray's to_zarr cannot store without rechunking first.
+    da = pytest.importorskip("dask.array")
+    z = _field(64, 80)
+    lazy = da.from_array(z, chunks=(32, 40))
+    out = hfao.compute(lazy, ("svf", "horizon", "bent_normals"), directions=4,
+                       boundary=boundary, max_distance=radius)  # fmt: skip
+    assert out["svf"].chunks == lazy.chunks
+    assert out["horizon"].chunks == ((4,), *lazy.chunks)
+    assert out["bent_normals"].chunks == (*lazy.chunks, (3,))
+    want = hfao.compute(z, "svf", directions=4, boundary=boundary, max_distance=radius)["svf"]
+    np.testing.assert_allclose(out["svf"].compute(scheduler="synchronous"), want, atol=1e-6)
