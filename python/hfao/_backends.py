@@ -257,10 +257,19 @@ def auto_backend() -> str:
     return "cuda" if cuda_available() else "cpu"
 
 
-def resolve(name: str) -> str:
-    """The backend that `name` means here, or a ValueError naming the choices."""
+def known(name) -> str:
+    """`name` if it names a backend (here or on a cluster's workers, so CUDA whether or
+    not this machine has it), else a TypeError or a ValueError naming the choices."""
     if not isinstance(name, str):
         raise TypeError(f"backend must be a string, got {name!r}")
+    if name != "auto" and name not in BACKENDS:
+        raise ValueError(f"unknown backend {name!r}; choose from auto, {', '.join(BACKENDS)}")
+    return name
+
+
+def resolve(name: str) -> str:
+    """The backend that `name` means here, or a ValueError naming the choices."""
+    known(name)
     if name == "auto":
         return auto_backend()
     if name == "cuda" and not cuda_available():
@@ -268,8 +277,6 @@ def resolve(name: str) -> str:
         raise ValueError(
             f"backend='cuda' is not available: {why} (hfao builds it when nvcc is found)"
         )
-    if name not in BACKENDS:
-        raise ValueError(f"unknown backend {name!r}; choose from auto, {', '.join(BACKENDS)}")
     return name
 
 

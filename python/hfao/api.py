@@ -295,7 +295,9 @@ def _plan(quantities, cell_size, directions, z_scale, backend, threads, near_fie
         dy=dy,
         directions=_validate.count(directions, "directions", maximum=MAX_DIRECTIONS),
         z_scale=_validate.z_scale(z_scale),
-        backend=backend,
+        # The name now (a Dask graph would raise only when computed); whether CUDA is
+        # usable where the sweep runs (a cluster's worker, maybe) is seen there.
+        backend=_backends.known(backend),
         threads=0 if threads is None else _validate.count(threads, "threads", maximum=MAX_THREADS),
         near_field=_validate.count(near_field, "near_field", minimum=0, maximum=MAX_NEAR_FIELD),
         max_distance=(

@@ -1190,3 +1190,16 @@ def test_a_padded_dask_run_keeps_the_input_chunks(boundary, radius):
     assert out["bent_normals"].chunks == (*lazy.chunks, (3,))
     want = hfao.compute(z, "svf", directions=4, boundary=boundary, max_distance=radius)["svf"]
     np.testing.assert_allclose(out["svf"].compute(scheduler="synchronous"), want, atol=1e-6)
+
+
+def test_an_unknown_backend_is_refused_when_a_dask_graph_is_built():
+    # A Dask array took any backend name: the error came only from a worker, when
+    # the graph was computed, far from the call that named it.
+    da = pytest.importorskip("dask.array")
+    lazy = da.from_array(_field(), chunks=20)
+    with pytest.raises(ValueError, match="unknown backend 'gpu'; choose from auto, cpu"):
+        hfao.compute(lazy, "svf", backend="gpu", max_distance=5.0)
+    with pytest.raises(TypeError, match="backend must be a string"):
+        hfao.compute(lazy, "svf", backend=None)
+    # CUDA may be on the workers without being here: the graph is built.
+    assert hfao.compute(lazy, "svf", backend="cuda", max_distance=5.0)["svf"].shape == (40, 60)
