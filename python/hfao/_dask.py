@@ -169,6 +169,10 @@ def compute(z, plan, *, near_distance=None, coarsening=None) -> dict:
         raise TypeError(f"height field must be a real numeric array, got dtype {z.dtype}")
     if z.ndim != 2 or min(z.shape) < 2:
         raise ValueError(f"height field must be 2-D with at least 2x2 texels, got {z.shape}")
+    if near_distance is not None:  # checked here: a single block never uses them
+        near_distance = _validate.positive_number(near_distance, "near_distance")
+    if coarsening is not None:
+        coarsening = _validate.count(coarsening, "coarsening")  # numpy's integers too
     if near_distance is not None or coarsening is not None:
         if math.isfinite(plan.max_distance):
             raise ValueError("near_distance and coarsening apply only without max_distance")
@@ -283,10 +287,6 @@ class FarField:
         if near_distance is None:
             side = min(max(chunks[0]), max(chunks[1]))
             near_distance = max(NEAR_SHARE * side, 8.0) * min(plan.dx, plan.dy)
-        else:
-            near_distance = float(near_distance)
-            if not (math.isfinite(near_distance) and near_distance > 0):
-                raise ValueError(f"near_distance must be positive and finite, got {near_distance}")
         if coarsening is None:
             near_cells = near_distance / cell
             coarsening = 2 ** max(0, math.floor(math.log2(max(near_cells * COARSE_SHARE, 1))))
@@ -295,9 +295,7 @@ class FarField:
                 coarsening *= 2
             while coarsening > 1 and min(shape) / coarsening < 2:
                 coarsening //= 2  # the core sweeps fields of 2 x 2 cells and more
-        elif isinstance(coarsening, bool) or not isinstance(coarsening, int) or coarsening < 1:
-            raise ValueError(f"coarsening must be a positive integer, got {coarsening!r}")
-        elif min(shape) / coarsening < 2:
+        if min(shape) / coarsening < 2:
             raise ValueError(f"coarsening {coarsening} leaves fewer than 2 x 2 coarse cells")
         # Every fine texel lies within one coarse diagonal of the coarse centres it
         # interpolates between: the far sweep starts that much nearer, so nothing

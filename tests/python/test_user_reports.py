@@ -1203,3 +1203,26 @@ def test_an_unknown_backend_is_refused_when_a_dask_graph_is_built():
         hfao.compute(lazy, "svf", backend=None)
     # CUDA may be on the workers without being here: the graph is built.
     assert hfao.compute(lazy, "svf", backend="cuda", max_distance=5.0)["svf"].shape == (40, 60)
+
+
+def test_near_distance_and_coarsening_are_checked_as_numbers_of_their_kind():
+    # coarsening=np.int64(4) (from an array of choices, say) was refused as "not a
+    # positive integer", while near_distance took "5" and True; a list failed in
+    # float() without a word of which parameter; a single block checked nothing.
+    da = pytest.importorskip("dask.array")
+    z = _field(64, 80)
+    lazy = da.from_array(z, chunks=32)
+    got = hfao.compute(lazy, "svf", directions=4, coarsening=np.int64(4))["svf"]
+    want = hfao.compute(lazy, "svf", directions=4, coarsening=4)["svf"]
+    np.testing.assert_array_equal(got.compute(scheduler="synchronous"),
+                                  want.compute(scheduler="synchronous"))  # fmt: skip
+    for chunks in (32, 80):  # several blocks, and one
+        lazy = da.from_array(z, chunks=chunks)
+        for value in ("5", True, [5]):
+            with pytest.raises(TypeError, match="near_distance must be a number"):
+                hfao.compute(lazy, "svf", near_distance=value)
+        for value in (4.0, True, "4"):
+            with pytest.raises(TypeError, match="coarsening must be an integer"):
+                hfao.compute(lazy, "svf", coarsening=value)
+        with pytest.raises(ValueError, match="coarsening must be >= 1"):
+            hfao.compute(lazy, "svf", coarsening=0)
