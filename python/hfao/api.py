@@ -282,13 +282,18 @@ def _plan(quantities, cell_size, directions, z_scale, backend, threads, near_fie
     dx, dy = _validate.cell_size(cell_size)
     if devices is not None and backend not in ("auto", "cuda"):
         raise ValueError(f"devices= needs backend='cuda' (got {backend!r})")
+    # The sun is checked whenever given, shadow asked for or not: a bad value is a
+    # mistake in the call either way (an animated sun's NaN, a string from a form).
+    if sun_azimuth is not None:
+        sun_azimuth = _validate.finite_number(sun_azimuth, "sun_azimuth") % (2 * np.pi)
+    if sun_elevation is not None:
+        sun_elevation = _validate.angle(sun_elevation, "sun_elevation", -np.pi / 2, np.pi / 2)
+    sun_radius = _validate.angle(sun_radius, "sun_radius", 0.0, np.pi / 4)
     sun = None
     if "shadow" in names:
         if sun_azimuth is None or sun_elevation is None:
             raise ValueError("shadow needs sun_azimuth and sun_elevation (radians)")
-        az = _validate.finite_number(sun_azimuth, "sun_azimuth") % (2 * np.pi)
-        el = _validate.angle(sun_elevation, "sun_elevation", -np.pi / 2, np.pi / 2)
-        sun = (az, el, _validate.angle(sun_radius, "sun_radius", 0.0, np.pi / 4))
+        sun = (sun_azimuth, sun_elevation, sun_radius)
     return Plan(
         names=names,
         dx=dx,

@@ -1226,3 +1226,29 @@ def test_near_distance_and_coarsening_are_checked_as_numbers_of_their_kind():
                 hfao.compute(lazy, "svf", coarsening=value)
         with pytest.raises(ValueError, match="coarsening must be >= 1"):
             hfao.compute(lazy, "svf", coarsening=0)
+
+
+@pytest.mark.parametrize(
+    ("keywords", "error", "message"),
+    [
+        ({"sun_azimuth": "north"}, TypeError, "sun_azimuth must be a number"),
+        ({"sun_azimuth": float("nan")}, ValueError, "sun_azimuth must be finite"),
+        ({"sun_elevation": 2.0}, ValueError, "sun_elevation must lie in"),
+        ({"sun_radius": -0.1}, ValueError, "sun_radius must lie in"),
+        ({"sun_radius": None}, TypeError, "sun_radius must be a number"),
+    ],
+)
+def test_a_bad_sun_is_refused_without_shadow_too(keywords, error, message):
+    # The sun's keywords were looked at only with shadow among the quantities: a
+    # NaN azimuth or a string went through a call for svf without a word.
+    with pytest.raises(error, match=message):
+        hfao.compute(_field(), "svf", directions=4, **keywords)
+    with pytest.raises(error, match=message):
+        hfao.sky_view_factor(_field(), directions=4, **keywords)
+
+
+def test_a_good_sun_without_shadow_changes_nothing():
+    z = _field()
+    sun = {"sun_azimuth": 7.0, "sun_elevation": 0.3, "sun_radius": 0.01}
+    np.testing.assert_array_equal(hfao.compute(z, "svf", directions=8, **sun)["svf"],
+                                  hfao.compute(z, "svf", directions=8)["svf"])  # fmt: skip
