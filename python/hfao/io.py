@@ -17,7 +17,7 @@ import os
 import secrets
 import shutil
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from contextlib import contextmanager
 from contextvars import ContextVar
 from pathlib import Path
@@ -428,6 +428,9 @@ def write_meta(
     what to write. `value_range` (low, high), finite with low < high, overrides
     `VALUE_RANGES` for 8/16-bit formats."""
     like = like or {}
+    if creation_options is not None and not isinstance(creation_options, Mapping):
+        raise TypeError("creation_options must be a dict of option names to values (e.g. "
+                        f"{{'COMPRESS': 'DEFLATE'}}), got {creation_options!r}")  # fmt: skip
     if value_range is not None:
         value_range = _validate.value_range(value_range)
     elif quantity is not None:

@@ -1252,3 +1252,12 @@ def test_a_good_sun_without_shadow_changes_nothing():
     sun = {"sun_azimuth": 7.0, "sun_elevation": 0.3, "sun_radius": 0.01}
     np.testing.assert_array_equal(hfao.compute(z, "svf", directions=8, **sun)["svf"],
                                   hfao.compute(z, "svf", directions=8)["svf"])  # fmt: skip
+
+
+@pytest.mark.parametrize("options", ["COMPRESS=DEFLATE", [("COMPRESS", "DEFLATE")]])
+def test_creation_options_other_than_a_dict_are_a_type_error(tmp_path, options):
+    # hfao.save(..., creation_options="COMPRESS=DEFLATE") (the CLI's spelling) died
+    # in an AttributeError: 'str' object has no attribute 'items'.
+    with pytest.raises(TypeError, match="creation_options must be a dict"):
+        hfao.save(_field(), tmp_path / "z.tif", creation_options=options)
+    assert not (tmp_path / "z.tif").exists()
