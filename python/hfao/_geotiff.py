@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import math
+import os
 import re
 import warnings
 from pathlib import Path
@@ -127,10 +128,12 @@ def describe(path: Path) -> dict:
 class WindowReader:
     """Array-like view of a GeoTIFF's band 1 that reads only the windows asked for
     (``dask.array.from_array`` takes it); pickles as its path, so workers open the
-    file themselves."""
+    file themselves (by its absolute path: a worker's directory need not be the
+    caller's, nor the caller's stay what it was when the array was made)."""
 
     def __init__(self, path, meta: dict):
         self.path, self.nodata = str(path), meta["nodata"]
+        self.source = os.path.abspath(path)
         self.scale, self.offset = meta["scale"], meta["offset"]
         self.shape, self.dtype, self.ndim = tuple(meta["shape"]), meta["dtype"], 2
 
@@ -147,7 +150,7 @@ class WindowReader:
             warnings.simplefilter("ignore", NotGeoreferencedWarning)
             failure = None
             try:
-                with rasterio.open(self.path) as ds:
+                with rasterio.open(self.source) as ds:
                     band = ds.read(1, window=window, masked=True)
             except RasterioError as err:
                 failure = _reason(err)

@@ -671,13 +671,15 @@ def open_chunked(path, chunks: int, *, variable: str | None = None):
 class _NpyWindows:
     """Array-like view of an .npy file that reads only the windows asked for, through
     a memory map opened for each (``dask.array.from_array`` takes it); pickles as its
-    path, so a cluster's workers read the file themselves."""
+    path, so a cluster's workers read the file themselves (by its absolute path, as
+    `_geotiff.WindowReader`)."""
 
     def __init__(self, path, shape: tuple, dtype):
         self.path, self.shape, self.dtype, self.ndim = str(path), tuple(shape), dtype, 2
+        self.source = os.path.abspath(path)
 
     def __getitem__(self, key):
-        return np.array(np.load(self.path, mmap_mode="r", allow_pickle=False)[key])
+        return np.array(np.load(self.source, mmap_mode="r", allow_pickle=False)[key])
 
 
 class _NpyChunks:

@@ -1261,3 +1261,18 @@ def test_creation_options_other_than_a_dict_are_a_type_error(tmp_path, options):
     with pytest.raises(TypeError, match="creation_options must be a dict"):
         hfao.save(_field(), tmp_path / "z.tif", creation_options=options)
     assert not (tmp_path / "z.tif").exists()
+
+
+@pytest.mark.parametrize("name", ["dem.tif", "dem.npy"])
+def test_a_chunked_file_opened_by_a_relative_path_reads_from_anywhere(tmp_path, monkeypatch, name):
+    # io.open_chunked("dem.tif") gave blocks that opened "dem.tif" again when Dask
+    # computed them: from another directory (a worker started elsewhere, a notebook
+    # that changed directory) that was "truncated or corrupt (No such file...)".
+    pytest.importorskip("dask.array")
+    z = _field()
+    io.write_array(tmp_path / name, z)
+    monkeypatch.chdir(tmp_path)
+    lazy, _ = io.open_chunked(name, 16)
+    (tmp_path / "elsewhere").mkdir()
+    monkeypatch.chdir(tmp_path / "elsewhere")
+    np.testing.assert_array_equal(lazy.compute(scheduler="synchronous"), z)
