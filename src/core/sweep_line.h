@@ -407,8 +407,10 @@ HFAO_HD typename L::F texel_slope(const float* z, const SweepFrame& f, const Nea
                                   Index a, Index b0, typename L::F zt, typename L::M texels,
                                   typename L::F far) {
     // A ray that has left the grid before the far field starts sees no far field,
-    // whatever the neighbouring line (which may run on inside) holds.
-    const Index reach = static_cast<Index>(ceil(f.slope * near.far_start));
+    // whatever the neighbouring line (which may run on inside) holds. A ray that
+    // reaches the edge's texel centre there is still inside: rounding in s (0.4 +
+    // 1e-16 where dy/dx = 2.5) must not push it off, as column_step keeps it on.
+    const Index reach = static_cast<Index>(ceil(f.slope * near.far_start - kOnTexel));
     const typename L::M inside = a + near.far_start < f.n_major
                                      ? minor_range<L>(b0, 0, f.n_minor - 1 - reach)
                                      : L::lane_range(1, 0);

@@ -1148,3 +1148,20 @@ def test_a_deep_narrow_pit_bends_its_normals_up(backend):
     assert bent[12:14, 12:14, 2].min() > 0.999, bent[12:14, 12:14]
     # Away from the shaft, the sums are those of before.
     np.testing.assert_allclose(np.linalg.norm(bent, axis=-1), 1.0, atol=1e-5)
+
+
+def test_a_ray_ending_on_the_edge_row_keeps_its_far_field():
+    # Cells 1 x 2, 45 degrees: the rays step half a row a column, so from row 2 they
+    # reach row 0 at a texel centre 4 columns on, where the far field starts with
+    # near_field 3. s came out as 0.5 + 1e-16 and ceil(4 s) as 3: those rays were
+    # taken to have left the grid, and a ridge along the north edge went unseen
+    # (0.53 rad for 0.72). Scaling the cells and heights together moved the same
+    # texels by 0.24 rad (s = 0.4 + 1e-16 at cells 7.3 x 18.25, 0.4 at 1 x 2.5).
+    z = np.zeros((12, 16), np.float32)
+    z[0, :] = 5.0
+    horizon = hfao.horizon_angles(z, directions=8, cell_size=(1.0, 2.0), near_field=3)
+    seen = horizon[1, 2, 0:12:2]  # rays through row 0's texel centres, on their lines
+    np.testing.assert_allclose(seen, np.arctan(5.0 / np.hypot(4.0, 4.0)), atol=1e-6)
+    unscaled = hfao.horizon_angles(z, directions=8, cell_size=(1.0, 2.5))
+    scaled = hfao.horizon_angles(z, directions=8, cell_size=(7.3, 18.25), z_scale=7.3)
+    np.testing.assert_allclose(scaled, unscaled, atol=1e-6)
