@@ -36,6 +36,16 @@ bool bilinear(const float* z, int64_t rows, int64_t cols, double r, double c, do
     return true;
 }
 
+// An offset from a texel centre within rounding of a whole number of texels lies on
+// that grid line: the texels beyond it then have weight 0, so a NaN among them does
+// not invalidate the sample (a 45-degree ray reaches a texel centre 1e-16 off, as
+// sin and cos of pi/4 differ by an ulp). Relative, so that the sample just off the
+// centre stays off it.
+double on_line(double offset) {
+    const double whole = std::round(offset);
+    return whole != 0.0 && std::fabs(offset - whole) < 1e-9 * std::fabs(whole) ? whole : offset;
+}
+
 }  // namespace
 
 void horizon_reference(const HeightField& field, const double* azimuths, int n_directions,
@@ -73,7 +83,7 @@ void horizon_reference(const HeightField& field, const double* azimuths, int n_d
                 }
                 if (dist < min_distance - 1e-9 * step * substeps) continue;
                 double v;
-                const double r = row + drow * dist, c = col + dcol * dist;
+                const double r = row + on_line(drow * dist), c = col + on_line(dcol * dist);
                 if (r < -1e-9 || c < -1e-9 || r > rows - 1 + 1e-9 || c > cols - 1 + 1e-9) break;
                 if (bilinear(field.z, rows, cols, r, c, &v))
                     best = std::fmax(best, (v - z0) / dist);

@@ -1165,3 +1165,18 @@ def test_a_ray_ending_on_the_edge_row_keeps_its_far_field():
     unscaled = hfao.horizon_angles(z, directions=8, cell_size=(1.0, 2.5))
     scaled = hfao.horizon_angles(z, directions=8, cell_size=(7.3, 18.25), z_scale=7.3)
     np.testing.assert_allclose(scaled, unscaled, atol=1e-6)
+
+
+def test_the_reference_sees_a_texel_centre_beside_a_nan_texel():
+    # From the south-west texel of a 2 x 2 field whose north-west texel is NaN, the
+    # ray to the north-east ends on the north-east texel's centre, where the NaN
+    # corner has weight 0 (the sweep sees it: atan(-1 / sqrt(2))). The reference's
+    # 45-degree ray reached it 1e-16 off (sin and cos of pi/4 differ by an ulp), gave
+    # the NaN a weight and saw nothing ahead (-pi/2); likewise a ray of 64 landing on
+    # the south row beside it.
+    z = np.array([[np.nan, 1.0], [2.0, 0.5]], np.float32)
+    for directions in (8, 64):
+        swept = hfao.horizon_angles(z, directions=directions, backend="cpu")
+        reference = hfao.horizon_angles(z, directions=directions, backend="reference")
+        np.testing.assert_allclose(reference, swept, atol=1e-6)
+    assert reference[8, 1, 0] == pytest.approx(np.arctan(-1 / np.sqrt(2)), abs=1e-6)
