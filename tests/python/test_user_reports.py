@@ -1276,3 +1276,35 @@ def test_a_chunked_file_opened_by_a_relative_path_reads_from_anywhere(tmp_path, 
     (tmp_path / "elsewhere").mkdir()
     monkeypatch.chdir(tmp_path / "elsewhere")
     np.testing.assert_array_equal(lazy.compute(scheduler="synchronous"), z)
+
+
+def test_a_ray_ending_on_the_edge_row_keeps_its_far_field():
+    # Cells 1 x 2, 45 degrees: the rays step half a row a column, so from row 2 they
+    # reach row 0 at a texel centre 4 columns on, where the far field starts with
+    # near_field 3. s came out as 0.5 + 1e-16 and ceil(4 s) as 3: those rays were
+    # taken to have left the grid, and a ridge along the north edge went unseen
+    # (0.53 rad for 0.72). Scaling the cells and heights together moved the same
+    # texels by 0.24 rad (s = 0.4 + 1e-16 at cells 7.3 x 18.25, 0.4 at 1 x 2.5).
+    z = np.zeros((12, 16), np.float32)
+    z[0, :] = 5.0
+    horizon = hfao.horizon_angles(z, directions=8, cell_size=(1.0, 2.0), near_field=3)
+    seen = horizon[1, 2, 0:12:2]  # rays through row 0's texel centres, on their lines
+    np.testing.assert_allclose(seen, np.arctan(5.0 / np.hypot(4.0, 4.0)), atol=1e-6)
+    unscaled = hfao.horizon_angles(z, directions=8, cell_size=(1.0, 2.5))
+    scaled = hfao.horizon_angles(z, directions=8, cell_size=(7.3, 18.25), z_scale=7.3)
+    np.testing.assert_allclose(scaled, unscaled, atol=1e-6)
+
+
+def test_the_reference_sees_a_texel_centre_beside_a_nan_texel():
+    # From the south-west texel of a 2 x 2 field whose north-west texel is NaN, the
+    # ray to the north-east ends on the north-east texel's centre, where the NaN
+    # corner has weight 0 (the sweep sees it: atan(-1 / sqrt(2))). The reference's
+    # 45-degree ray reached it 1e-16 off (sin and cos of pi/4 differ by an ulp), gave
+    # the NaN a weight and saw nothing ahead (-pi/2); likewise a ray of 64 landing on
+    # the south row beside it.
+    z = np.array([[np.nan, 1.0], [2.0, 0.5]], np.float32)
+    for directions in (8, 64):
+        swept = hfao.horizon_angles(z, directions=directions, backend="cpu")
+        reference = hfao.horizon_angles(z, directions=directions, backend="reference")
+        np.testing.assert_allclose(reference, swept, atol=1e-6)
+    assert reference[8, 1, 0] == pytest.approx(np.arctan(-1 / np.sqrt(2)), abs=1e-6)
