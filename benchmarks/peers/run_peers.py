@@ -11,7 +11,8 @@ surface, ``backend="reference"``), both computed for the same definition and the
 same boundary. Peers that are not installed are listed and skipped; a run whose
 time, estimated from the tool's earlier runs, would exceed --limit seconds is
 skipped and its estimate printed instead. Writes results.md, results.json,
-time_vs_radius.png and svf_side_by_side.png into --out.
+time_vs_radius.png and svf_side_by_side.png (the case of --image: by default the
+Swiss DEM at D = 16, R = 100 where that is run, else the first case) into --out.
 
 Every quantity is compared as a function of the horizon elevations g_k at the D
 azimuths 2*pi*k/D (clockwise from north), computed from hfao's and the reference's
@@ -702,6 +703,18 @@ def plot_svf(images: dict, out: Path, title: str, crop: int = 256) -> None:
     plt.close(fig)
 
 
+def picture_case(dems, directions, radii, image=None) -> tuple:
+    """The case ``(dem, D, R)`` (as strings) whose SVF svf_side_by_side.png shows:
+    `image` ("DEM:D:R") where given, else the Swiss DEM at D = 16, R = 100 cells
+    where that case is run, else the first case run."""
+    if image is not None:
+        dem, d, r = image.split(":")
+        return dem, d, r
+    cases = [(dem, str(d), str(r)) for dem in dems for d in directions for r in radii]
+    default = ("swiss", "16", "100")
+    return default if default in cases else cases[0]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument(
@@ -716,7 +729,11 @@ def main() -> None:
     ap.add_argument("--peer-repeat", type=int, default=2, help="runs of each peer")
     ap.add_argument("--limit", type=float, default=300.0, help="skip runs estimated slower")
     ap.add_argument("--reference-limit", type=float, default=300.0)
-    ap.add_argument("--image", default="swiss:16:100", help="DEM:D:R of the SVF picture")
+    ap.add_argument(
+        "--image",
+        default=None,
+        help="DEM:D:R of the SVF picture [default: swiss:16:100 if run, else the first case]",
+    )
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
 
@@ -757,12 +774,12 @@ def main() -> None:
         (args.out / "results.md").write_text(header + markdown(rows))
         (args.out / "results.json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=1))
 
-    image_dem, image_d, image_r = args.image.split(":")
+    radii = sorted(args.radii) + ([None] if args.unlimited else [])
+    image_dem, image_d, image_r = picture_case(args.dems, args.directions, radii, args.image)
     rates, rows, images = {}, [], {}
     for dem in args.dems:
         z, cell = DEMS[dem][0]()
         print(f"{dem}: {z.shape[0]}x{z.shape[1]}, cell {cell} m", flush=True)
-        radii = sorted(args.radii) + ([None] if args.unlimited else [])
         for d in args.directions:
             for r in radii:
                 keep = images if (dem, str(d), str(r)) == (image_dem, image_d, image_r) else None

@@ -1308,3 +1308,39 @@ def test_the_reference_sees_a_texel_centre_beside_a_nan_texel():
         reference = hfao.horizon_angles(z, directions=directions, backend="reference")
         np.testing.assert_allclose(reference, swept, atol=1e-6)
     assert reference[8, 1, 0] == pytest.approx(np.arctan(-1 / np.sqrt(2)), abs=1e-6)
+
+
+def _run_peers_module():
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "peers" / "run_peers.py"
+    if not path.is_file():
+        pytest.skip("benchmarks/peers/run_peers.py is not in this checkout")
+    spec = importlib.util.spec_from_file_location("run_peers", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclasses look their module up there
+    try:
+        spec.loader.exec_module(module)
+    finally:
+        del sys.modules[spec.name]
+    return module
+
+
+def test_the_peers_quick_run_draws_its_svf_picture():
+    # benchmarks/peers/README.md: "It writes results.md, results.json,
+    # time_vs_radius.png and svf_side_by_side.png", and its quick run is
+    # --dems minnesota --directions 16 --radii 10: a case the picture's old fixed
+    # default (swiss:16:100) never matched, so no picture was drawn.
+    peers = _run_peers_module()
+    assert peers.picture_case(["minnesota"], [16], [10]) == ("minnesota", "16", "10")
+    assert peers.picture_case(["minnesota", "swiss"], [16, 32], [10, 100, None]) == (
+        "swiss",
+        "16",
+        "100",
+    )
+    assert peers.picture_case(["slovenia"], [32], [None]) == ("slovenia", "32", "None")
+    assert peers.picture_case(["minnesota"], [16], [10], "swiss:32:1000") == (
+        "swiss",
+        "32",
+        "1000",
+    )
