@@ -1255,7 +1255,13 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, va
     source = _input_path(input_path, input_option)
     names = tuple(dict.fromkeys(n for group in quantities for n in group)) or ("svf",)
     z, meta = _read(source, nodata, variable)
-    crs, transform, geographic, dx, dy = _grid_of(source, z, meta, cell_size)
+    crs, transform = meta.get("crs"), meta.get("transform")
+    degrees = cell_size is None and crs is None and _geo.looks_like_degrees(transform, z.shape)
+    if degrees:  # compute refuses it; info still shows the file, with the problem
+        rows = z.shape[0]
+        geographic, dx, dy = False, _np.full(rows, transform.a), _np.full(rows, -transform.e)
+    else:
+        crs, transform, geographic, dx, dy = _grid_of(source, z, meta, cell_size)
     finite = _np.isfinite(z)
     nan_cells = int(_np.isnan(z).sum()) if z.dtype.kind == "f" else 0
     try:  # what compute and preview would say of these cells
@@ -1263,6 +1269,9 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, va
         problem = None
     except (ValueError, TypeError) as err:
         problem = str(err)
+    if degrees and problem is None:
+        problem = (f"no CRS and its cells ({transform.a:g}) look like degrees, so the cell "
+                   "size in metres is unknown (give --cell-size DX[,DY] in metres)")  # fmt: skip
     heights = [float(z[finite].min()), float(z[finite].max())] if finite.any() else None
     memory = _memory_bytes(z.shape, names, directions)
     units = "metre" if cell_size is None and geographic else _units(crs, transform)

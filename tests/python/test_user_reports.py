@@ -1344,3 +1344,26 @@ def test_the_peers_quick_run_draws_its_svf_picture():
         "32",
         "1000",
     )
+
+
+def test_info_shows_a_file_whose_cells_look_like_degrees_and_says_why_compute_refuses(
+    run, tmp_path
+):
+    import json
+
+    import rasterio
+
+    transform = rasterio.transform.from_origin(-121.75, 46.75, 1 / 1200, 1 / 1200)
+    with rasterio.open(tmp_path / "nocrs.tif", "w", driver="GTiff", width=16, height=16,
+                       count=1, dtype="float32", transform=transform) as ds:  # fmt: skip
+        ds.write(_field(16, 16), 1)
+    result = run("info", "nocrs.tif")
+    assert result.exit_code == 0, result.output
+    assert "size:      16 x 16 cells" in result.output
+    assert "problem:   no CRS and its cells" in result.output and "--cell-size" in result.output
+    info = json.loads(run("info", "nocrs.tif", "--json").output)
+    assert "look like degrees" in info["problem"]
+    assert (
+        json.loads(run("info", "nocrs.tif", "--json", "--cell-size", 30).output)["problem"] is None
+    )
+    assert run("compute", "nocrs.tif", "-o", "x.npy", "--directions", 4).exit_code == 2
