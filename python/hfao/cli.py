@@ -1265,7 +1265,7 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, va
     finite = _np.isfinite(z)
     nan_cells = int(_np.isnan(z).sum()) if z.dtype.kind == "f" else 0
     try:  # what compute and preview would say of these cells
-        _validate.height_field(z, 1.0)
+        _validate.height_field(z, 1.0, None if degrees else (float(dx.min()), float(dy.min())))
         problem = None
     except (ValueError, TypeError) as err:
         problem = str(err)

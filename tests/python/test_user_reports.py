@@ -1367,3 +1367,11 @@ def test_info_shows_a_file_whose_cells_look_like_degrees_and_says_why_compute_re
         json.loads(run("info", "nocrs.tif", "--json", "--cell-size", 30).output)["problem"] is None
     )
     assert run("compute", "nocrs.tif", "-o", "x.npy", "--directions", 4).exit_code == 2
+
+
+def test_info_says_compute_refuses_slopes_its_cell_size_makes_too_steep(run, tmp_path):
+    np.save(tmp_path / "z.npy", _field(8, 8))
+    result = run("info", "z.npy", "--cell-size", "1e-20")
+    assert result.exit_code == 0 and "problem:   heights span" in result.output
+    assert run("compute", "z.npy", "-o", "s.npy", "--cell-size", "1e-20").exit_code == 2
+    assert "problem" not in run("info", "z.npy", "--cell-size", "1").output
