@@ -45,6 +45,10 @@ def height_field(z, z_scale: float, cell_size: tuple | None = None):
         raise ValueError("height field has no valid cells (all NaN)")
     low, high = float(xp.nanmin(out)), float(xp.nanmax(out))
     if max(-low, high) > 1e30:
+        if z_scale != 1.0 and max(-low, high) / z_scale <= 1e30:  # large only once scaled
+            raise ValueError(
+                f"height field values times z_scale {z_scale:g} are implausibly large, > 1e30"
+            )
         raise ValueError("height field values are implausibly large, > 1e30 (undeclared nodata?)")
     if cell_size is not None:
         steepness(high - low, *cell_size)

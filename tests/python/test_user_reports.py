@@ -1375,3 +1375,14 @@ def test_info_says_compute_refuses_slopes_its_cell_size_makes_too_steep(run, tmp
     assert result.exit_code == 0 and "problem:   heights span" in result.output
     assert run("compute", "z.npy", "-o", "s.npy", "--cell-size", "1e-20").exit_code == 2
     assert "problem" not in run("info", "z.npy", "--cell-size", "1").output
+
+
+def test_heights_too_large_only_once_scaled_blame_the_z_scale(run, tmp_path):
+    np.save(tmp_path / "z.npy", _field(8, 8) + 1)
+    result = run("compute", "z.npy", "-o", "s.npy", "--z-scale", "1e30")
+    assert result.exit_code == 2 and "times z_scale 1e+30" in result.output
+    assert "undeclared nodata" not in result.output
+    z = _field(8, 8)
+    z[0, 0] = 1e31  # large as stored: a void value, whatever the z_scale
+    with pytest.raises(ValueError, match="undeclared nodata"):
+        hfao.compute(z, "svf", z_scale=2.0)
