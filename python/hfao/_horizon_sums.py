@@ -17,6 +17,12 @@ import numpy as np
 FRACTIONS = frozenset({"svf", "ao", "shadow"})
 
 
+def one_minus_sin(e, xp=np):
+    """1 - sin e as 2 sin^2(pi/4 - e/2): its digits kept near the zenith, where the
+    plain difference cancels (quantities.h does the same)."""
+    return 2 * xp.sin(np.float32(math.pi / 4) - e / 2) ** 2
+
+
 def gradient(z, dx: float, dy: float, xp=np):
     """(dz/d east, dz/d north) in float32: central differences, one-sided at the
     borders and beside NaN, as the core's normals."""
@@ -66,17 +72,13 @@ class HorizonSums:
             low, high, weight = (
                 xp.asarray(v[first:stop, None, None]) for v in (s.sun_low, s.sun_high, s.sun_weight)
             )
-
-            # The solid angle of each strip's chord above the horizon, in 1 - sin e
-            # = 2 sin^2(pi/4 - e/2), which keeps its digits near the zenith
-            # (quantities.h).
-            def drop(e):
-                return 2 * xp.sin(np.float32(np.pi / 4) - e / 2) ** 2
-
-            lo, hi = drop(low), drop(high)
+            # The solid angle of each strip's chord above the horizon, in 1 - sin e.
+            lo, hi = one_minus_sin(low, xp), one_minus_sin(high, xp)
             span = lo - hi
             with np.errstate(invalid="ignore", divide="ignore"):
-                chord = xp.clip((xp.minimum(drop(g), lo) - hi) / xp.where(span > 0, span, 1), 0, 1)
+                chord = xp.clip(
+                    (xp.minimum(one_minus_sin(g, xp), lo) - hi) / xp.where(span > 0, span, 1), 0, 1
+                )
             visible = xp.where(span > 0, chord, (low > g).astype(xp.float32))
             self.sums["sun"] += (weight * visible).sum(axis=0)
 
@@ -100,9 +102,8 @@ class HorizonSums:
             sums["ao"] += w * term
         if "bent_normals" in sums:
             sa, ca = xp.sin(a), xp.cos(a)
-            # 1 - sin a = 2 sin^2(pi/4 - a/2), and the sums in its powers: without
-            # cancellation near the zenith (quantities.h)
-            drop = 2 * xp.sin(np.float32(math.pi / 4) - a / 2) ** 2
+            # The sums in powers of 1 - sin a: no cancellation near the zenith.
+            drop = one_minus_sin(a, xp)
             horizontal = nhu * (drop**2 * (2 + sa) / 3) + self.nz * ca**3 / 3
             up = nhu * ca**3 / 3 + self.nz * drop * (1 + sa + sa**2) / 3
             v = sums["bent_normals"]

@@ -675,8 +675,12 @@ class _NpyWindows:
     `_geotiff.WindowReader`)."""
 
     def __init__(self, path, shape: tuple, dtype):
-        self.path, self.shape, self.dtype, self.ndim = str(path), tuple(shape), dtype, 2
-        self.source = os.path.abspath(path)
+        self.source, self.shape, self.dtype, self.ndim = (
+            os.path.abspath(path),
+            tuple(shape),
+            dtype,
+            2,
+        )
 
     def __getitem__(self, key):
         return np.array(np.load(self.source, mmap_mode="r", allow_pickle=False)[key])

@@ -271,13 +271,19 @@ class Viewer:
         self.interop = None
 
 
+def _check_before_context(viewer_options: dict) -> None:
+    """`Viewer`'s options checked before a GL context is made (a bad one failed only
+    once the context, or the window, existed)."""
+    checked_options(**{k: v for k, v in viewer_options.items() if k in OPTIONS})
+    _backends.resolve(viewer_options.get("backend", "auto"))
+
+
 def render_offscreen(z, *, frames: int = 1, **viewer_options) -> Viewer:
     """Draw `frames` frames headless (EGL) and return the viewer, whose
     `renderer.screenshot()` and `stats()` tell the result. Keywords as `Viewer`'s."""
-    _validate.count(frames, "frames")  # all before a context is made
+    _validate.count(frames, "frames")
     checked_size(viewer_options.get("size", (1280, 720)))
-    checked_options(**{k: v for k, v in viewer_options.items() if k in OPTIONS})
-    _backends.resolve(viewer_options.get("backend", "auto"))
+    _check_before_context(viewer_options)
     viewer = Viewer(egl_context(), z, **viewer_options)
     try:
         for i in range(frames):
@@ -308,8 +314,7 @@ def run_window(z, *, frames: int | None = None, title: str = "hfao", on_close=No
     `on_close(viewer)` runs before the window goes (e.g. to take a screenshot)."""
     if frames is not None:
         _validate.count(frames, "frames")
-    checked_options(**{k: v for k, v in viewer_options.items() if k in OPTIONS})
-    _backends.resolve(viewer_options.get("backend", "auto"))
+    _check_before_context(viewer_options)
     try:
         import glfw
     except ImportError:
