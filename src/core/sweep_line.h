@@ -105,15 +105,22 @@ HFAO_HD void push_samples(const float* z, const SweepFrame& f, Index k0, Index a
 // every texel of the direction, so it is planned once (make_near_field).
 constexpr int kMaxNearField = 32;  // near_field steps at most
 
-// What the loop over a texel's samples reads, in the order it reads it: the bounds
-// are folded into two integers, so the loop tests each with one compare.
-struct NearSample {
-    int32_t last_major = 0;     // columns from the texel to the farthest texel read
-    int32_t top_minor = 0;      // minor texels from the texel to the highest texel read
-    float weight = 0.0f;        // weight of the second texel (0: the first alone)
-    float inv_distance = 0.0f;  // 1 / major steps from the texel centre to the sample
+// Where a sample lies: its two texels and the weight of the second, as the loop
+// over a texel's samples reads them, in one 16-byte record on the GPU. A sample on
+// a texel reads it twice (weight 0, `second` 0): the same bits, and no branch.
+struct alignas(16) NearRead {
     Index first = 0;            // element offset of the first texel from the centre
     Index second = 0;           // element offset of the second texel from the first
+    float weight = 0.0f;        // weight of the second texel
+    float inv_distance = 0.0f;  // 1 / major steps from the texel centre to the sample
+};
+
+// A planned sample: where it lies, and how far it reaches from the texel (the
+// bounds, folded into two integers that the loop's bounds are taken from).
+struct NearSample {
+    NearRead read;
+    int32_t last_major = 0;  // columns from the texel to the farthest texel read
+    int32_t top_minor = 0;   // minor texels from the texel to the highest texel read
 };
 
 // The stretch of the ray from the crossing before the radius to the radius, where
@@ -139,6 +146,7 @@ struct NearField {
     int far_start = 1;      // major steps ahead where the far field begins
     bool at_centre = true;  // the limit just off the centre counts (no minimum distance)
     int count = 0;
+    int32_t top_minor = 0;  // the highest top_minor of the samples (end.after's too)
     NearSample samples[2 * kMaxNearField];
     RadiusEnd end;
 };
@@ -183,12 +191,12 @@ HFAO_HD NearField make_near_field(const SweepFrame& f, int steps, double max_dis
         if (t_minor < j - kOnTexel) {  // a minor line first
             t = t_minor;
             const int column = static_cast<int>(ceil(t - kOnTexel));  // the crossing's far column
-            c.weight = static_cast<float>(t - (column - 1));
-            c.last_major = column - 1 + (c.weight != 0.0f ? 1 : 0);
+            c.read.weight = static_cast<float>(t - (column - 1));
+            c.last_major = column - 1 + (c.read.weight != 0.0f ? 1 : 0);
             c.top_minor = static_cast<int32_t>(m);
-            c.first = (column - 1) * f.stride_major + m * f.stride_minor;
-            c.second = f.stride_major;
-            c.inv_distance = static_cast<float>(1.0 / t);
+            c.read.first = (column - 1) * f.stride_major + m * f.stride_minor;
+            c.read.second = c.read.weight != 0.0f ? f.stride_major : 0;
+            c.read.inv_distance = static_cast<float>(1.0 / t);
             t_minor = static_cast<double>(++m) / s;
         } else {  // column j (a minor line through its texel centre is on it)
             t = j;
@@ -197,12 +205,12 @@ HFAO_HD NearField make_near_field(const SweepFrame& f, int steps, double max_dis
             const double on = floor(sj + 0.5);
             if (fabs(sj - on) < kOnTexel) sj = on;
             const Index minor = static_cast<Index>(floor(sj));
-            c.weight = static_cast<float>(sj - floor(sj));
+            c.read.weight = static_cast<float>(sj - floor(sj));
             c.last_major = j;
-            c.top_minor = static_cast<int32_t>(minor) + (c.weight != 0.0f ? 1 : 0);
-            c.first = j * f.stride_major + minor * f.stride_minor;
-            c.second = f.stride_minor;
-            c.inv_distance = 1.0f / static_cast<float>(j);
+            c.top_minor = static_cast<int32_t>(minor) + (c.read.weight != 0.0f ? 1 : 0);
+            c.read.first = j * f.stride_major + minor * f.stride_minor;
+            c.read.second = c.read.weight != 0.0f ? f.stride_minor : 0;
+            c.read.inv_distance = 1.0f / static_cast<float>(j);
             ++j;
         }
         if (t > reach) {  // beyond the radius: the point at it, where it falls short
@@ -213,6 +221,7 @@ HFAO_HD NearField make_near_field(const SweepFrame& f, int steps, double max_dis
                 RadiusEnd& e = nf.end;
                 e.present = true;
                 e.after = c;
+                if (c.top_minor > nf.top_minor) nf.top_minor = c.top_minor;
                 e.last_major = static_cast<int32_t>(major) + 1;
                 e.top_minor = static_cast<int32_t>(minor) + (s > 0.0 ? 1 : 0);
                 e.from = static_cast<float>(t_before);
@@ -231,6 +240,7 @@ HFAO_HD NearField make_near_field(const SweepFrame& f, int steps, double max_dis
         t_before = t;
         if (!before_planned) continue;
         nf.samples[nf.count++] = c;
+        if (c.top_minor > nf.top_minor) nf.top_minor = c.top_minor;
     }
 }
 
@@ -279,30 +289,30 @@ HFAO_HD typename L::F near_field_slope(const float* z, const SweepFrame& f, Inde
         }
         best = L::select(L::mask_and(ok, L::is_valid(derivative)), derivative, best);
     }
-    // Samples come in order of distance, so last_major never decreases: the first one
-    // off the end ends the loop. Minor offsets are >= 0 (0 <= s <= 1) and texel lanes
-    // lie on the grid, so only the top needs a test.
+    // Samples come in order of distance, so last_major never decreases: those that
+    // stay on the grid are a prefix, counted once a column (one test in the
+    // interior). Minor offsets are >= 0 (0 <= s <= 1) and texel lanes lie on the
+    // grid, so only the top needs a test, and only where some lane's highest sample
+    // could leave it.
     const Index columns_left = f.n_major - a;
     const Index room = f.n_minor - 1 - b0;  // minor texels above lane 0's texel
+    const bool clear = room - near.top_minor >= L::kWidth - 1;
     // The rise to sample r, and the lanes where it counts.
     auto rise_to = [&](const NearSample& r, M* counts) {
-        const M ok = L::mask_and(texels, L::lane_range(0, room - r.top_minor));
-        const float* p = centre + r.first;
+        const M ok = clear ? texels : L::mask_and(texels, L::lane_range(0, room - r.top_minor));
+        const NearRead d = r.read;
+        const float* p = centre + d.first;
         const F v0 = L::load(p, f.stride_minor, ok, 0.0f);
-        F v = v0;
-        if (r.weight != 0.0f) {
-            const F v1 = L::load(p + r.second, f.stride_minor, ok, 0.0f);
-            v = v0 + L::splat(r.weight) * (v1 - v0);
-        }
-        const F rise = (v - zt) * L::splat(r.inv_distance);
+        const F v1 = L::load(p + d.second, f.stride_minor, ok, 0.0f);
+        const F rise = (v0 + L::splat(d.weight) * (v1 - v0) - zt) * L::splat(d.inv_distance);
         *counts = L::mask_and(ok, L::is_valid(rise));
         return rise;
     };
-    for (int i = 0; i < near.count; ++i) {
-        const NearSample& r = near.samples[i];
-        if (r.last_major >= columns_left) break;  // off the end
+    int usable = near.count;
+    while (usable > 0 && near.samples[usable - 1].last_major >= columns_left) --usable;
+    for (int i = 0; i < usable; ++i) {
         M counts;
-        const F rise = rise_to(r, &counts);
+        const F rise = rise_to(near.samples[i], &counts);
         best = L::select(counts, L::max(best, rise), best);
     }
     const RadiusEnd& e = near.end;
