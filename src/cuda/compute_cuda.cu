@@ -47,18 +47,15 @@ struct DirectionLaunch {
     float* horizon = nullptr;  // its horizon plane (in its layout), or null
 };
 
-// A line's hull: its first slots in shared memory, the rest in its warp's slab of
-// the pool (one float2 a vertex).
-__device__ void place_hull(HullStack<L>* h, float2* shared, float2* slab, Index /*window*/) {
-    h->store.shared = shared;
-    h->store.shared_stride = kWarp * kWarpsPerBlock;
+// A line's hull: its warp's slab of the pool (one float2 a vertex).
+__device__ void place_hull(HullStack<L>* h, float2* slab, Index /*window*/) {
     h->store.global = slab;
     h->clear();
 }
 // A windowed hull: its near part as above, the others in the next three quarters of
 // the slab (capacity >= 4 windows).
-__device__ void place_hull(WindowedHull<L>* h, float2* shared, float2* slab, Index window) {
-    place_hull(&h->near, shared, slab, window);
+__device__ void place_hull(WindowedHull<L>* h, float2* slab, Index window) {
+    place_hull(&h->near, slab, window);
     CudaLanes::PoolStore* parts[3] = {&h->far.store, &h->samples, &h->popped};
     for (int i = 0; i < 3; ++i)
         parts[i]->global = slab + static_cast<int64_t>(i + 1) * window * kWarp;
@@ -88,13 +85,10 @@ __global__ void __launch_bounds__(kWarp* kWarpsPerBlock, 8)
     const int segment = static_cast<int>(warp % dl.segments);
     const Index k0 = static_cast<Index>(dl.first_gap + line_warp * kGapsPerWarp);  // lane 0's line
     const Index k = k0 + lane;
-    // The hull's two tiers: shared memory for its first slots, then the pool.
-    __shared__ float2 shared_hulls[CudaLanes::kSharedSlots * kWarp * kWarpsPerBlock];
     Hull hull;
     const int64_t slab =
         (static_cast<int64_t>(blockIdx.y) * warps_per_launch + local) * capacity * kWarp;
-    place_hull(&hull, shared_hulls + threadIdx.x,
-               reinterpret_cast<float2*>(hull_pool) + slab + lane, dl.window);
+    place_hull(&hull, reinterpret_cast<float2*>(hull_pool) + slab + lane, dl.window);
 
     // The columns any line of the warp visits.
     Index first, last;
