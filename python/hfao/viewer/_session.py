@@ -8,7 +8,7 @@ import statistics
 import sys
 import time
 import warnings
-from contextlib import ExitStack, contextmanager
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -152,9 +152,11 @@ class Viewer:
         if self.interop is None:
             yield dict(self.planes)
             return
-        with ExitStack() as stack:
-            yield {n: stack.enter_context(link.mapped(self.renderer.plane_shape(n)))
-                   for n, link in self.interop.items()}  # fmt: skip
+        from ._interop import mapped
+
+        shapes = {n: self.renderer.plane_shape(n) for n in self.interop}
+        with mapped(self.interop, shapes) as planes:
+            yield planes
 
     def frame(self, seconds: float) -> None:
         """Update, light, upload and draw one frame at animation time `seconds`."""
