@@ -159,8 +159,10 @@ def _free_devices(devices: tuple) -> queue.Queue:
 def by_tiles(z, plan, *, near_distance=None, coarsening=None, chunks=None) -> dict:
     """`api.compute` of an in-memory numpy field over `plan.devices` in tiles, one
     GPU per tile at a time: numpy results. `chunks` overrides the tile side."""
+    from . import _stream
+
+    da = _stream.require_dask("a field too large for each GPU (computed in tiles)")
     import dask
-    import dask.array as da
 
     from . import _dask
 

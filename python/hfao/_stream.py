@@ -17,6 +17,15 @@ import threading
 import numpy as np
 
 
+def require_dask(what: str):
+    """`dask.array`, or an ImportError that says what to install."""
+    try:
+        import dask.array as da
+    except ImportError:
+        raise ImportError(f"{what} needs Dask: pip install 'hfao[dask]'") from None
+    return da
+
+
 def peak_rss_bytes() -> int:
     """This process's peak resident memory (run on each worker by `Client.run`)."""
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss

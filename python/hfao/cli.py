@@ -683,9 +683,14 @@ def _stream_chunks(source, variable, names, directions, chunks, workers, schedul
         _memory_bytes(shape, names, directions) > MEMORY_SHARE * available
     )
     if workers is not None or scheduler is not None or too_big:
+        try:
+            import dask.system
+        except ImportError:
+            if workers is not None or scheduler is not None:
+                _fail("--workers and --scheduler need dask.distributed: pip install 'hfao[dask]'")
+            _fail(f"{source}: too large to compute in memory, and streaming it needs Dask: "
+                  "pip install 'hfao[dask]' (or try --in-memory)")  # fmt: skip
         # Tiles small enough that one per CPU fits (many horizon bands need small ones).
-        import dask.system
-
         budget = MEMORY_SHARE * available / max(1, dask.system.CPU_COUNT)
         side = DEFAULT_CHUNKS
         while side > MIN_CHUNKS and _memory_bytes((side, side), names, directions) > budget:

@@ -636,7 +636,7 @@ def open_chunked(path, chunks: int, *, variable: str | None = None):
     ``(array, meta)`` as `read_height_field`, with ``meta["nodata_count"]`` None
     where the cells were not read.
     """
-    import dask.array as da
+    da = _stream.require_dask("reading in chunks (io.open_chunked)")
 
     path = Path(path)
     ext = path.suffix.lower()

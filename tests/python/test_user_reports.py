@@ -1386,3 +1386,47 @@ def test_heights_too_large_only_once_scaled_blame_the_z_scale(run, tmp_path):
     z[0, 0] = 1e31  # large as stored: a void value, whatever the z_scale
     with pytest.raises(ValueError, match="undeclared nodata"):
         hfao.compute(z, "svf", z_scale=2.0)
+
+
+def _without(monkeypatch, *packages):
+    """Import as if `packages` were not installed (a base install without the extra)."""
+    for name in [m for m in sys.modules if m.split(".")[0] in packages] + list(packages):
+        monkeypatch.setitem(sys.modules, name, None)
+
+
+def test_reading_in_chunks_without_dask_names_the_extra(monkeypatch, tmp_path):
+    # A base install: io.open_chunked (README, "Large rasters") ended in "No module
+    # named 'dask'" from inside hfao.io.
+    np.save(tmp_path / "z.npy", _field(8, 8))
+    _without(monkeypatch, "dask", "distributed")
+    with pytest.raises(ImportError, match=re.escape("pip install 'hfao[dask]'")):
+        io.open_chunked(tmp_path / "z.npy", 64)
+
+
+def test_streaming_without_dask_is_a_one_line_error(run, tmp_path, monkeypatch):
+    # --workers, and a file too large for memory, streamed through Dask: on a base
+    # install both ended in a ModuleNotFoundError traceback before anything was read.
+    from hfao import _stream
+
+    np.save(tmp_path / "z.npy", _field(64, 64))
+    _without(monkeypatch, "dask", "distributed")
+    result = run("compute", "z.npy", "-o", "a.npy", "--workers", 2, "-q")
+    assert result.exit_code == 2, result.output
+    assert result.output.startswith("hfao: error: ") and result.output.count("\n") == 1
+    assert "pip install 'hfao[dask]'" in result.output
+    monkeypatch.setattr(_stream, "available_memory", lambda: 1000)  # the field is "too big"
+    result = run("compute", "z.npy", "-o", "b.npy", "-q")
+    assert result.exit_code == 2, result.output
+    assert "pip install 'hfao[dask]'" in result.output and "--in-memory" in result.output
+    assert not (tmp_path / "a.npy").exists() and not (tmp_path / "b.npy").exists()
+    assert run("compute", "z.npy", "-o", "c.npy", "-q", "--in-memory").exit_code == 0
+
+
+def test_tiles_over_gpus_without_dask_name_the_extra(monkeypatch):
+    # A numpy field too large for each GPU goes in tiles "as a Dask run does" (README,
+    # GPU): without Dask that was "No module named 'dask'" from inside _multi_gpu.
+    from hfao import _multi_gpu
+
+    _without(monkeypatch, "dask", "distributed")
+    with pytest.raises(ImportError, match=re.escape("pip install 'hfao[dask]'")):
+        _multi_gpu.by_tiles(_field(8, 8), plan=None)
