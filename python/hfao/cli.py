@@ -1072,8 +1072,11 @@ def compute(
     # Check the outputs before the (possibly long) computation, not after it. The
     # format is OUTPUT's, as typed (OUTPUT_<quantity>.ext share its extension).
     if output.suffix.lower() not in io.WRITERS:
+        missing_extra = io.FORMAT_EXTRAS.get(output.suffix.lower())
         raise click.BadParameter(
-            (
+            f"{output}: {missing_extra}"
+            if missing_extra
+            else (
                 f"{output}: cannot write {output.suffix}"
                 if output.suffix
                 else f"{output}: no extension to name the format"

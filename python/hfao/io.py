@@ -116,6 +116,9 @@ WRITERS: dict[str, Writer] = {
 #: quantity, written together by `write_arrays` or `store_writer`.
 STORES = (".zarr",)
 
+#: Formats that need an extra, by extension: what to install where it is missing.
+FORMAT_EXTRAS = {".exr": ".exr files need OpenEXR: pip install 'hfao[exr]'"}
+
 if _heightmap.exr_available():
     READERS[".exr"] = _heightmap.read_exr
     WRITERS[".exr"] = Writer(_heightmap.write_exr, _heightmap.check_exr)
@@ -128,6 +131,8 @@ def is_store(path) -> bool:
 
 def _lookup(table: dict, path: Path, what: str):
     ext = path.suffix.lower()
+    if ext not in table and ext in FORMAT_EXTRAS:
+        raise ImportError(f"{path}: {FORMAT_EXTRAS[ext]}")
     if ext not in table:
         known = ", ".join(sorted(table))
         raise ValueError(

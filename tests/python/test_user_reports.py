@@ -1430,3 +1430,22 @@ def test_tiles_over_gpus_without_dask_name_the_extra(monkeypatch):
     _without(monkeypatch, "dask", "distributed")
     with pytest.raises(ImportError, match=re.escape("pip install 'hfao[dask]'")):
         _multi_gpu.by_tiles(_field(8, 8), plan=None)
+
+
+def test_exr_without_openexr_names_the_extra(run, tmp_path, monkeypatch):
+    # Without the exr extra an .exr was "cannot read .exr; supported: ..." (and the
+    # same for writing), with no word of what would read it.
+    monkeypatch.delitem(io.READERS, ".exr", raising=False)
+    monkeypatch.delitem(io.WRITERS, ".exr", raising=False)
+    (tmp_path / "z.exr").write_bytes(b"\x76\x2f\x31\x01")
+    with pytest.raises(ImportError, match=re.escape("pip install 'hfao[exr]'")):
+        io.read_height_field(tmp_path / "z.exr")
+    with pytest.raises(ImportError, match=re.escape("pip install 'hfao[exr]'")):
+        io.write_array(tmp_path / "o.exr", _field(8, 8))
+    np.save(tmp_path / "z.npy", _field(8, 8))
+    for args in (("z.exr", "-o", "o.npy"), ("z.npy", "-o", "o.exr")):
+        result = run("compute", *args, "-q", "--directions", 4)
+        assert result.exit_code == 2, result.output
+        assert result.output.startswith("hfao: error: ") and result.output.count("\n") == 1
+        assert "pip install 'hfao[exr]'" in result.output
+    assert not (tmp_path / "o.exr").exists() and not (tmp_path / "o.npy").exists()
