@@ -111,7 +111,9 @@ class _Group(click.Group):
                 rv = super().main(
                     args, prog_name or "hfao", complete_var, standalone_mode=False, **extra
                 )
-        except click.exceptions.NoArgsIsHelpError as err:
+        # NoArgsIsHelpError is click 8.2's; older click (Python 3.9 gets 8.1) prints the
+        # help and exits 0 itself.
+        except getattr(click.exceptions, "NoArgsIsHelpError", ()) as err:
             err.show()
             rv = _EXIT_USAGE
         except click.UsageError as err:

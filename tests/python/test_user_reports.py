@@ -1449,3 +1449,17 @@ def test_exr_without_openexr_names_the_extra(run, tmp_path, monkeypatch):
         assert result.output.startswith("hfao: error: ") and result.output.count("\n") == 1
         assert "pip install 'hfao[exr]'" in result.output
     assert not (tmp_path / "o.exr").exists() and not (tmp_path / "o.npy").exists()
+
+
+def test_cli_errors_are_one_line_with_the_click_python_3_9_gets(run, tmp_path, monkeypatch):
+    # Python 3.9 installs click 8.1 (8.2 needs 3.10), which has no NoArgsIsHelpError:
+    # every error the CLI reported (a bad option, an existing output) ended instead in
+    # "AttributeError: module 'click.exceptions' has no attribute 'NoArgsIsHelpError'".
+    import click
+
+    monkeypatch.delattr(click.exceptions, "NoArgsIsHelpError", raising=False)
+    np.save(tmp_path / "z.npy", _field(8, 8))
+    for args in (("compute", "z.npy", "-o", "z.npy"), ("demo", "--directions", 0)):
+        result = run(*args)
+        assert result.exit_code == 2, result.output
+        assert result.output.startswith("hfao: error: ") and result.output.count("\n") == 1
