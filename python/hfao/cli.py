@@ -1351,7 +1351,7 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, va
     )
 
 
-@cli.command(short_help="Render a shaded-relief picture of a height-field file.")
+@cli.command("preview", short_help="Render a shaded-relief picture of a height-field file.")
 @_input_argument
 @_input_option
 @click.option(
@@ -1475,9 +1475,6 @@ def preview_command(
     if not quiet:
         what = " x ".join(["hillshade", *names])
         click.echo(f"{output}: {what} of {source} ({z.shape[1]} x {z.shape[0]} cells)")
-
-
-preview_command.name = "preview"
 
 
 class _Size(click.ParamType):

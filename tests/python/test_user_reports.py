@@ -1463,3 +1463,21 @@ def test_cli_errors_are_one_line_with_the_click_python_3_9_gets(run, tmp_path, m
         result = run(*args)
         assert result.exit_code == 2, result.output
         assert result.output.startswith("hfao: error: ") and result.output.count("\n") == 1
+
+
+def test_every_command_keeps_its_name_with_the_click_python_3_9_gets():
+    # click 8.1 names a command after its function ("preview_command" ->
+    # "preview-command"; 8.2 on drops a "_command" suffix), and setting .name after
+    # the group registered it changed nothing there: with click 8.1, 'hfao preview'
+    # was "No such command 'preview'". A command whose function's name is not its
+    # own names itself in its decorator.
+    import inspect
+
+    from hfao.cli import cli
+
+    assert set(cli.commands) == {"compute", "demo", "info", "preview", "view"}
+    for name, command in cli.commands.items():
+        assert command.name == name
+        derived = command.callback.__name__.lower().replace("_", "-")  # as click 8.1
+        declared = re.search(rf'@cli\.command\(\s*"{name}"', inspect.getsource(command.callback))
+        assert derived == name or declared, name
