@@ -111,7 +111,9 @@ class _Group(click.Group):
                 rv = super().main(
                     args, prog_name or "hfao", complete_var, standalone_mode=False, **extra
                 )
-        except click.exceptions.NoArgsIsHelpError as err:
+        # NoArgsIsHelpError is click 8.2's; older click (Python 3.9 gets 8.1) prints the
+        # help and exits 0 itself.
+        except getattr(click.exceptions, "NoArgsIsHelpError", ()) as err:
             err.show()
             rv = _EXIT_USAGE
         except click.UsageError as err:
@@ -683,9 +685,14 @@ def _stream_chunks(source, variable, names, directions, chunks, workers, schedul
         _memory_bytes(shape, names, directions) > MEMORY_SHARE * available
     )
     if workers is not None or scheduler is not None or too_big:
+        try:
+            import dask.system
+        except ImportError:
+            if workers is not None or scheduler is not None:
+                _fail("--workers and --scheduler need dask.distributed: pip install 'hfao[dask]'")
+            _fail(f"{source}: too large to compute in memory, and streaming it needs Dask: "
+                  "pip install 'hfao[dask]' (or try --in-memory)")  # fmt: skip
         # Tiles small enough that one per CPU fits (many horizon bands need small ones).
-        import dask.system
-
         budget = MEMORY_SHARE * available / max(1, dask.system.CPU_COUNT)
         side = DEFAULT_CHUNKS
         while side > MIN_CHUNKS and _memory_bytes((side, side), names, directions) > budget:
@@ -1067,8 +1074,11 @@ def compute(
     # Check the outputs before the (possibly long) computation, not after it. The
     # format is OUTPUT's, as typed (OUTPUT_<quantity>.ext share its extension).
     if output.suffix.lower() not in io.WRITERS:
+        missing_extra = io.FORMAT_EXTRAS.get(output.suffix.lower())
         raise click.BadParameter(
-            (
+            f"{output}: {missing_extra}"
+            if missing_extra
+            else (
                 f"{output}: cannot write {output.suffix}"
                 if output.suffix
                 else f"{output}: no extension to name the format"
@@ -1341,7 +1351,7 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, va
     )
 
 
-@cli.command(short_help="Render a shaded-relief picture of a height-field file.")
+@cli.command("preview", short_help="Render a shaded-relief picture of a height-field file.")
 @_input_argument
 @_input_option
 @click.option(
@@ -1465,9 +1475,6 @@ def preview_command(
     if not quiet:
         what = " x ".join(["hillshade", *names])
         click.echo(f"{output}: {what} of {source} ({z.shape[1]} x {z.shape[0]} cells)")
-
-
-preview_command.name = "preview"
 
 
 class _Size(click.ParamType):

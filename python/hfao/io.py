@@ -116,6 +116,9 @@ WRITERS: dict[str, Writer] = {
 #: quantity, written together by `write_arrays` or `store_writer`.
 STORES = (".zarr",)
 
+#: Formats that need an extra, by extension: what to install where it is missing.
+FORMAT_EXTRAS = {".exr": ".exr files need OpenEXR: pip install 'hfao[exr]'"}
+
 if _heightmap.exr_available():
     READERS[".exr"] = _heightmap.read_exr
     WRITERS[".exr"] = Writer(_heightmap.write_exr, _heightmap.check_exr)
@@ -128,6 +131,8 @@ def is_store(path) -> bool:
 
 def _lookup(table: dict, path: Path, what: str):
     ext = path.suffix.lower()
+    if ext not in table and ext in FORMAT_EXTRAS:
+        raise ImportError(f"{path}: {FORMAT_EXTRAS[ext]}")
     if ext not in table:
         known = ", ".join(sorted(table))
         raise ValueError(
@@ -636,7 +641,7 @@ def open_chunked(path, chunks: int, *, variable: str | None = None):
     ``(array, meta)`` as `read_height_field`, with ``meta["nodata_count"]`` None
     where the cells were not read.
     """
-    import dask.array as da
+    da = _stream.require_dask("reading in chunks (io.open_chunked)")
 
     path = Path(path)
     ext = path.suffix.lower()

@@ -1386,3 +1386,98 @@ def test_heights_too_large_only_once_scaled_blame_the_z_scale(run, tmp_path):
     z[0, 0] = 1e31  # large as stored: a void value, whatever the z_scale
     with pytest.raises(ValueError, match="undeclared nodata"):
         hfao.compute(z, "svf", z_scale=2.0)
+
+
+def _without(monkeypatch, *packages):
+    """Import as if `packages` were not installed (a base install without the extra)."""
+    for name in [m for m in sys.modules if m.split(".")[0] in packages] + list(packages):
+        monkeypatch.setitem(sys.modules, name, None)
+
+
+def test_reading_in_chunks_without_dask_names_the_extra(monkeypatch, tmp_path):
+    # A base install: io.open_chunked (README, "Large rasters") ended in "No module
+    # named 'dask'" from inside hfao.io.
+    np.save(tmp_path / "z.npy", _field(8, 8))
+    _without(monkeypatch, "dask", "distributed")
+    with pytest.raises(ImportError, match=re.escape("pip install 'hfao[dask]'")):
+        io.open_chunked(tmp_path / "z.npy", 64)
+
+
+def test_streaming_without_dask_is_a_one_line_error(run, tmp_path, monkeypatch):
+    # --workers, and a file too large for memory, streamed through Dask: on a base
+    # install both ended in a ModuleNotFoundError traceback before anything was read.
+    from hfao import _stream
+
+    np.save(tmp_path / "z.npy", _field(64, 64))
+    _without(monkeypatch, "dask", "distributed")
+    result = run("compute", "z.npy", "-o", "a.npy", "--workers", 2, "-q")
+    assert result.exit_code == 2, result.output
+    assert result.output.startswith("hfao: error: ") and result.output.count("\n") == 1
+    assert "pip install 'hfao[dask]'" in result.output
+    monkeypatch.setattr(_stream, "available_memory", lambda: 1000)  # the field is "too big"
+    result = run("compute", "z.npy", "-o", "b.npy", "-q")
+    assert result.exit_code == 2, result.output
+    assert "pip install 'hfao[dask]'" in result.output and "--in-memory" in result.output
+    assert not (tmp_path / "a.npy").exists() and not (tmp_path / "b.npy").exists()
+    assert run("compute", "z.npy", "-o", "c.npy", "-q", "--in-memory").exit_code == 0
+
+
+def test_tiles_over_gpus_without_dask_name_the_extra(monkeypatch):
+    # A numpy field too large for each GPU goes in tiles "as a Dask run does" (README,
+    # GPU): without Dask that was "No module named 'dask'" from inside _multi_gpu.
+    from hfao import _multi_gpu
+
+    _without(monkeypatch, "dask", "distributed")
+    with pytest.raises(ImportError, match=re.escape("pip install 'hfao[dask]'")):
+        _multi_gpu.by_tiles(_field(8, 8), plan=None)
+
+
+def test_exr_without_openexr_names_the_extra(run, tmp_path, monkeypatch):
+    # Without the exr extra an .exr was "cannot read .exr; supported: ..." (and the
+    # same for writing), with no word of what would read it.
+    monkeypatch.delitem(io.READERS, ".exr", raising=False)
+    monkeypatch.delitem(io.WRITERS, ".exr", raising=False)
+    (tmp_path / "z.exr").write_bytes(b"\x76\x2f\x31\x01")
+    with pytest.raises(ImportError, match=re.escape("pip install 'hfao[exr]'")):
+        io.read_height_field(tmp_path / "z.exr")
+    with pytest.raises(ImportError, match=re.escape("pip install 'hfao[exr]'")):
+        io.write_array(tmp_path / "o.exr", _field(8, 8))
+    np.save(tmp_path / "z.npy", _field(8, 8))
+    for args in (("z.exr", "-o", "o.npy"), ("z.npy", "-o", "o.exr")):
+        result = run("compute", *args, "-q", "--directions", 4)
+        assert result.exit_code == 2, result.output
+        assert result.output.startswith("hfao: error: ") and result.output.count("\n") == 1
+        assert "pip install 'hfao[exr]'" in result.output
+    assert not (tmp_path / "o.exr").exists() and not (tmp_path / "o.npy").exists()
+
+
+def test_cli_errors_are_one_line_with_the_click_python_3_9_gets(run, tmp_path, monkeypatch):
+    # Python 3.9 installs click 8.1 (8.2 needs 3.10), which has no NoArgsIsHelpError:
+    # every error the CLI reported (a bad option, an existing output) ended instead in
+    # "AttributeError: module 'click.exceptions' has no attribute 'NoArgsIsHelpError'".
+    import click
+
+    monkeypatch.delattr(click.exceptions, "NoArgsIsHelpError", raising=False)
+    np.save(tmp_path / "z.npy", _field(8, 8))
+    for args in (("compute", "z.npy", "-o", "z.npy"), ("demo", "--directions", 0)):
+        result = run(*args)
+        assert result.exit_code == 2, result.output
+        assert result.output.startswith("hfao: error: ") and result.output.count("\n") == 1
+
+
+def test_every_command_keeps_its_name_with_the_click_python_3_9_gets():
+    # click 8.1 names a command after its function ("preview_command" ->
+    # "preview-command"; 8.2 on drops a "_command" suffix), and setting .name after
+    # the group registered it changed nothing there: with click 8.1, 'hfao preview'
+    # was "No such command 'preview'". A command whose function's name is not its
+    # own names itself in its decorator.
+    import inspect
+
+    from hfao.cli import cli
+
+    assert set(cli.commands) == {"compute", "demo", "info", "preview", "view"}
+    for name, command in cli.commands.items():
+        assert command.name == name
+        derived = command.callback.__name__.lower().replace("_", "-")  # as click 8.1
+        declared = re.search(rf'@cli\.command\(\s*"{name}"', inspect.getsource(command.callback))
+        assert derived == name or declared, name
