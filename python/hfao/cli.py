@@ -244,6 +244,8 @@ def demo(out_dir: Path, directions: int, backend: str, threads: int | None):
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         _fail(f"cannot create {out_dir}: {_os_message(err)}", _EXIT_FAILURE)
+    if not os.access(out_dir, os.W_OK | os.X_OK):  # before the compute, not after it
+        _fail(f"{out_dir}: no permission to write there", _EXIT_FAILURE)
     z, meta = io.load_demo()
     dx, dy = meta["cell_size"]
     click.echo(f"input:      {meta['path']}")
@@ -1685,6 +1687,8 @@ def view(input_path, input_option, quantity, directions, sun_azimuth_deg, sun_el
             _viewer.run_window(z, frames=frames, title=f"hfao: {label}", on_close=finish, **options)
     except (ValueError, TypeError) as err:
         _fail(f"{label}: {err}")
+    except ImportError as err:  # a missing extra: the user can install it
+        _fail(str(err))
     except RuntimeError as err:
         _fail(str(err), _EXIT_FAILURE)
     st = result["stats"]

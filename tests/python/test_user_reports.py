@@ -1481,3 +1481,44 @@ def test_every_command_keeps_its_name_with_the_click_python_3_9_gets():
         derived = command.callback.__name__.lower().replace("_", "-")  # as click 8.1
         declared = re.search(rf'@cli\.command\(\s*"{name}"', inspect.getsource(command.callback))
         assert derived == name or declared, name
+
+
+def test_demo_into_a_folder_it_cannot_write_fails_before_computing(run, tmp_path, monkeypatch):
+    # An existing folder on a read-only mount: the demo computed for seconds, then
+    # failed naming its own temporary file. Now it stops first, naming the folder.
+    import hfao.cli
+
+    out = tmp_path / "ro"
+    out.mkdir()
+    real_access = os.access
+
+    def access(path, mode, *args, **kwargs):  # what a read-only mount answers
+        if Path(path) == out and mode & os.W_OK:
+            return False
+        return real_access(path, mode, *args, **kwargs)
+
+    def must_not_compute(*args, **kwargs):
+        raise AssertionError("computed before checking the output folder")
+
+    monkeypatch.setattr(hfao.cli.os, "access", access)
+    monkeypatch.setattr(hfao.cli.io, "load_demo", must_not_compute)
+    result = run("demo", "--out", out)
+    assert result.exit_code == 1, result.output
+    assert result.output == f"hfao: error: {out}: no permission to write there\n"
+
+
+def test_view_without_the_viewer_extra_is_a_usage_error(run, monkeypatch):
+    # A missing extra is for the user to install (exit 2, as for dask and zarr), not
+    # a failed run (1).
+    monkeypatch.setitem(sys.modules, "moderngl", None)  # import moderngl -> ImportError
+    result = run("view", "--offscreen", "--frames", "1", "--backend", "cpu", "--max-size", "16")
+    assert result.exit_code == 2, result.output
+    assert "pip install 'hfao[viewer]'" in result.output
+    assert result.output.count("\n") == 1
+
+
+def test_python_dash_m_hfao_is_the_command_line():
+    done = subprocess.run([sys.executable, "-m", "hfao", "--version"], capture_output=True,
+                          text=True, timeout=60)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().endswith(hfao.__version__)

@@ -30,7 +30,7 @@ def _gl_module():
     try:
         import moderngl
     except ImportError:
-        raise RuntimeError("the viewer needs moderngl: pip install 'hfao[viewer]'") from None
+        raise ImportError("the viewer needs moderngl: pip install 'hfao[viewer]'") from None
     return moderngl
 
 
@@ -320,7 +320,7 @@ def run_window(z, *, frames: int | None = None, title: str = "hfao", on_close=No
     try:
         import glfw
     except ImportError:
-        raise RuntimeError("the viewer window needs glfw: pip install 'hfao[viewer]'") from None
+        raise ImportError("the viewer window needs glfw: pip install 'hfao[viewer]'") from None
     moderngl = _gl_module()
     with warnings.catch_warnings():  # glfw warns, then returns False: the error below says it
         warnings.simplefilter("ignore")
