@@ -7,6 +7,7 @@ arrays. Each sweep is a `Sweep`: the azimuths and their per-direction terms.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -250,6 +251,31 @@ def cuda_available() -> bool:
 
 
 BACKENDS = {"cpu": cpu, "reference": reference, "cuda": cuda}
+
+#: What each lanes code of _core.cpu_lanes() means.
+CPU_LANES = {0: "scalar", 1: "AVX2 (8 lines a register)", 2: "AVX-512 (16 lines a register)"}
+
+
+def describe() -> dict:
+    """What this build and machine offer: the CPU's lanes and threads, whether the
+    build has the CUDA backend, the usable GPUs' memory, what ``auto`` picks."""
+    gpus = []
+    if _core.has_cuda:
+        for device in range(_core.cuda_device_count()):
+            free, total = _core.cuda_memory(device)
+            gpus.append({"device": device, "memory_bytes": int(total), "free_bytes": int(free)})
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on every platform
+        cores = os.cpu_count() or 1
+    threads = os.environ.get("OMP_NUM_THREADS")
+    return {
+        "cpu_lanes": CPU_LANES[_core.cpu_lanes()],
+        "cpu_threads": int(threads) if threads and threads.isdigit() else cores,
+        "cuda_built": bool(_core.has_cuda),
+        "gpus": gpus,
+        "auto": auto_backend(),
+    }
 
 
 def auto_backend() -> str:

@@ -1245,7 +1245,44 @@ def compute(
         )
 
 
-@cli.command(short_help="Show what hfao would assume about a height-field file.")
+#: The optional extras and a module each needs.
+_EXTRAS = {"xarray": "rioxarray", "dask": "dask.array", "exr": "OpenEXR", "zarr": "zarr",
+           "viewer": "moderngl", "test": "pytest"}  # fmt: skip
+
+
+def _machine_info(as_json: bool) -> None:
+    from importlib.util import find_spec
+
+    found = _backends.describe()
+    extras = {}
+    for extra, module in _EXTRAS.items():
+        try:
+            extras[extra] = find_spec(module) is not None
+        except (ImportError, ValueError):  # a parent package missing, or blocked
+            extras[extra] = False
+    found["extras"] = extras
+    if as_json:
+        click.echo(_json_text({"version": __version__, **found}))
+        return
+    click.echo(f"hfao:      {__version__}")
+    threads = found["cpu_threads"]
+    click.echo(f"CPU:       {found['cpu_lanes']}, {threads} thread{'s' if threads != 1 else ''}")
+    if not found["cuda_built"]:
+        gpus = "this build has no CUDA backend (hfao builds it when nvcc is found)"
+    elif not found["gpus"]:
+        gpus = "CUDA backend built; no usable GPU"
+    else:
+        gpus = ", ".join(f"GPU {g['device']} ({g['memory_bytes'] / 2**30:.0f} GiB)"
+                         for g in found["gpus"])  # fmt: skip
+    click.echo(f"CUDA:      {gpus}")
+    click.echo(f"auto:      backend={found['auto']!r}")
+    have = [e for e, ok in extras.items() if ok]
+    lack = [e for e, ok in extras.items() if not ok]
+    missing = f"; not {', '.join(lack)} (pip install 'hfao[NAME]')" if lack else ""
+    click.echo(f"extras:    {', '.join(have) or 'none'} installed{missing}")
+
+
+@cli.command(short_help="Show what hfao would assume about a file, or what it runs on.")
 @_input_argument
 @_input_option
 @_cell_size_option
@@ -1262,8 +1299,12 @@ def compute(
 @click.option("--json", "as_json", is_flag=True, help="Print the same as JSON.")
 def info(input_path, input_option, cell_size, quantities, directions, nodata, variable, as_json):
     """Print the size, CRS, cell size in metres, nodata and memory hfao would use
-    for INPUT, without computing anything.
+    for INPUT, without computing anything. Without INPUT: what this installation
+    computes on (CPU lanes and threads, the CUDA backend and GPUs, optional extras).
     """
+    if input_path is None and input_option is None:
+        _machine_info(as_json)
+        return
     source = _input_path(input_path, input_option)
     names = tuple(dict.fromkeys(n for group in quantities for n in group)) or ("svf",)
     z, meta = _read(source, nodata, variable)

@@ -1522,3 +1522,33 @@ def test_python_dash_m_hfao_is_the_command_line():
                           text=True, timeout=60)  # fmt: skip
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip().endswith(hfao.__version__)
+
+
+def test_info_without_a_file_says_what_hfao_computes_on(run, monkeypatch):
+    # No command said which backends an installation has: 'hfao info' alone now does
+    # (the CPU's lanes and threads, the CUDA backend and GPUs, what auto picks, the
+    # extras), as text and as JSON.
+    import importlib.util
+    import json
+
+    from hfao import _backends
+
+    real_find_spec = importlib.util.find_spec
+
+    def find_spec(name, *args):  # as if zarr were not installed
+        return None if name == "zarr" else real_find_spec(name, *args)
+
+    monkeypatch.setattr(importlib.util, "find_spec", find_spec)
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")
+    result = run("info", "--json")
+    assert result.exit_code == 0, result.output
+    found = json.loads(result.output)
+    assert found["version"] == hfao.__version__
+    assert found["auto"] == _backends.auto_backend()
+    assert found["cuda_built"] == bool(hfao._core.has_cuda)
+    assert found["cpu_threads"] == 3
+    assert found["extras"]["zarr"] is False and found["extras"]["test"] is True
+    text = run("info")
+    assert text.exit_code == 0, text.output
+    assert "3 threads" in text.output and f"backend={found['auto']!r}" in text.output
+    assert "not zarr (pip install 'hfao[NAME]')" in text.output
