@@ -13,6 +13,7 @@ import resource
 import signal
 import sys
 import threading
+import uuid
 
 import numpy as np
 
@@ -55,6 +56,12 @@ class _Counted:
 
     def __init__(self, target, report):
         self.target, self.report = target, report
+        self.token = uuid.uuid4().hex
+
+    def __dask_tokenize__(self):
+        # dask.array.store tokenizes its targets; by default that pickles them, and
+        # an .npy output's memory map then pickles with every cell of the file.
+        return self.token
 
     def __setitem__(self, key, block):
         self.target[key] = block

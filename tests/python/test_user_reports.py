@@ -1386,3 +1386,28 @@ def test_heights_too_large_only_once_scaled_blame_the_z_scale(run, tmp_path):
     z[0, 0] = 1e31  # large as stored: a void value, whatever the z_scale
     with pytest.raises(ValueError, match="undeclared nodata"):
         hfao.compute(z, "svf", z_scale=2.0)
+
+
+def test_a_streamed_npy_output_is_not_copied_whole_into_memory(tmp_path):
+    # A streamed run into .npy took about three times the output's size in memory
+    # before its first tile (an 8000² svf: 0.8 GiB more): dask.array.store tokenizes
+    # its targets, and tokenizing the memory-mapped output pickled every cell of it.
+    import tracemalloc
+
+    da = pytest.importorskip("dask.array")
+    from hfao import _stream
+
+    shape = (1024, 1024)
+    values = da.fromfunction(lambda i, j: i * shape[1] + j, shape=shape, chunks=128,
+                             dtype=np.float32)  # fmt: skip
+    with io.chunk_writer(tmp_path / "warm.npy", (256, 256), io.write_meta()) as target:
+        _stream.write_blocks({"a": values[:256, :256]}, {"a": target})  # the imports
+    with io.chunk_writer(tmp_path / "out.npy", shape, io.write_meta()) as target:
+        tracemalloc.start()
+        try:
+            _stream.write_blocks({"a": values}, {"a": target}, threads=1)
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+    assert peak < 4 * shape[0] * shape[1] / 4, peak  # 4 MiB of output: a few blocks held
+    np.testing.assert_array_equal(np.load(tmp_path / "out.npy"), values.compute())
