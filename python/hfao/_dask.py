@@ -182,9 +182,12 @@ def compute(z, plan, *, near_distance=None, coarsening=None) -> dict:
     shape = z.shape
     radius, pad = _boundary.reach(shape, plan.boundary, plan.max_distance, plan.dx, plan.dy)
     plan = replace(plan, max_distance=radius)
-    field = z.map_blocks(_heights, plan.z_scale, plan.dx, plan.dy, dtype=np.float32)
-    if pad != (0, 0):
-        field = _extended(field, plan.boundary, pad)
+
+    def heights(source):
+        field = source.map_blocks(_heights, plan.z_scale, plan.dx, plan.dy, dtype=np.float32)
+        return _extended(field, plan.boundary, pad) if pad != (0, 0) else field
+
+    field = heights(z)
     base = _boundary.placement(shape, pad)
     origin, raster = base[:2], (base[2:] if pad != (0, 0) else field.shape)
 
@@ -192,12 +195,26 @@ def compute(z, plan, *, near_distance=None, coarsening=None) -> dict:
         reach = plan.max_distance
         stack = _exact_tiles(field, plan, origin, raster, reach)
     else:
-        stack = _near_and_far_tiles(field, plan, origin, raster, near_distance, coarsening)
+        copy = _read_again(z, heights)
+        stack = _near_and_far_tiles(field, copy, plan, origin, raster, near_distance, coarsening)
     if pad != (0, 0):
         stack = stack[:, pad[0] : pad[0] + shape[0], pad[1] : pad[1] + shape[1]]
         # The padded field's blocks straddle the input's: back on the input's chunks.
         stack = stack.rechunk((stack.chunks[0], *z.chunks))
     return _split(stack, plan)
+
+
+def _read_again(z, heights):
+    """`heights(z)` from a copy of `z`'s graph, for the coarse pass of the far field:
+    the tiles wait for the coarse sweep, which waits for every block, so blocks the
+    two shared were all held until the end (the whole raster in memory). Read twice,
+    each block is freed once used. Shared where `z` was rechunked: dask (2026.11)
+    fails to fuse a clone of a rechunk ("Cannot fuse tasks with multiple outputs")."""
+    from dask.graph_manipulation import clone
+
+    if any(name.startswith("rechunk") for name in z.dask.layers):
+        return heights(z)
+    return heights(clone(z))
 
 
 def _extended(field, boundary: str, pad: tuple):
@@ -387,15 +404,17 @@ def _near_far_tile(window, far_block, block_index, *, plan, layout: Layout,
     return _stacked(result, plan, xp)
 
 
-def _near_and_far_tiles(field, plan, origin, raster, near_distance, coarsening):
+def _near_and_far_tiles(field, copy, plan, origin, raster, near_distance, coarsening):
+    """The near/far tiles of `field`; `copy`: the same field, read for the coarse pass."""
     far = FarField.choose(plan, field.shape, field.chunks, near_distance, coarsening)
     f = far.coarsening
     halo = _halo(plan, far.near_distance, field.shape)
     chunks = [_merged(_aligned(c, f), h) for c, h in zip(field.chunks, halo)]
+    copy = copy.rechunk(tuple(chunks))
     field = field.rechunk(tuple(chunks))
     layout = Layout(_starts(chunks[0]), _starts(chunks[1]), halo, tuple(origin), tuple(raster))
     coarse_chunks = [tuple(math.ceil(c / f) for c in axis) for axis in chunks]
-    coarse_field = field.map_blocks(_block_mean, f, chunks=coarse_chunks, dtype=np.float32)
+    coarse_field = copy.map_blocks(_block_mean, f, chunks=coarse_chunks, dtype=np.float32)
     coarse_shape = tuple(sum(c) for c in coarse_chunks)
     bands = sum(len(s.azimuths) for _, s, _, _ in plan.sweeps())
     # One task sweeps the whole coarse field; its horizons are then cut into the

@@ -1411,3 +1411,36 @@ def test_a_streamed_npy_output_is_not_copied_whole_into_memory(tmp_path):
             tracemalloc.stop()
     assert peak < 4 * shape[0] * shape[1] / 4, peak  # 4 MiB of output: a few blocks held
     np.testing.assert_array_equal(np.load(tmp_path / "out.npy"), values.compute())
+
+
+def test_a_streamed_run_without_a_radius_does_not_hold_the_whole_raster(tmp_path, monkeypatch):
+    # Without --max-distance a streamed 8000² GeoTIFF took 2.2 times the raster's
+    # size in memory (0.5 GiB more than with a radius): the tiles and the coarse
+    # copy shared their blocks, the tiles wait for the coarse sweep, which waits for
+    # every block, so every block read was held until its tile ran.
+    import weakref
+
+    da = pytest.importorskip("dask.array")
+    from hfao import _dask, _stream
+
+    heights, count = _dask._heights, {"live": 0, "most": 0}
+
+    def freed():
+        count["live"] -= 1
+
+    def counted(*args):  # each block read, as the sweep's float32 heights
+        block = heights(*args)
+        count["live"] += 1
+        count["most"] = max(count["most"], count["live"])
+        weakref.finalize(block, freed)
+        return block
+
+    monkeypatch.setattr(_dask, "_heights", counted)
+    z = _field(1024, 1024)
+    out = hfao.compute(da.from_array(z, chunks=128), ("svf",), directions=4, near_distance=16.0,
+                       coarsening=8)  # fmt: skip
+    with io.chunk_writer(tmp_path / "svf.npy", z.shape, io.write_meta()) as target:
+        _stream.write_blocks({"svf": out["svf"]}, {"svf": target}, threads=1)
+    # 64 blocks (8 x 8), swept row by row: those of the rows around the tile at a time.
+    assert count["most"] <= 3 * 8, count
+    np.testing.assert_array_equal(np.load(tmp_path / "svf.npy"), out["svf"].compute())
