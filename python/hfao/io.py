@@ -512,6 +512,8 @@ def write_arrays(path, arrays: dict, *, meta: dict | None = None, overwrite: boo
         Quantity name -> numpy or Dask array, shaped as `hfao.compute` returns them.
         Dask arrays are computed and written block by block (threaded scheduler,
         `threads` threads), so a result larger than memory streams.
+        Into a ``.tif`` (tiled, compressed, with overviews; not a COG) or ``.npy``
+        too; other formats compute them whole.
     meta : dict, optional
         From `write_meta`: the georeference (its quantity is ignored: each array's
         is its name).
@@ -540,7 +542,13 @@ def write_arrays(path, arrays: dict, *, meta: dict | None = None, overwrite: boo
         if len(arrays) != 1:
             raise ValueError(f"{path}: holds one array; {len(arrays)} given (use a .zarr store)")
         ((name, array),) = arrays.items()
-        write_array(path, array, overwrite, meta={**meta, "quantity": name})
+        meta = {**meta, "quantity": name}
+        if hasattr(array, "dask") and path.suffix.lower() in CHUNK_WRITERS:
+            # Block by block, as into a store: write_array would compute it whole.
+            with chunk_writer(path, array.shape, meta, overwrite=overwrite) as target:
+                _stream.write_blocks({name: array}, {name: target}, threads=threads)
+            return
+        write_array(path, array, overwrite, meta=meta)
         return
     if not any(hasattr(a, "dask") for a in arrays.values()):
         for array in arrays.values():

@@ -1444,3 +1444,29 @@ def test_a_streamed_run_without_a_radius_does_not_hold_the_whole_raster(tmp_path
     # 64 blocks (8 x 8), swept row by row: those of the rows around the tile at a time.
     assert count["most"] <= 3 * 8, count
     np.testing.assert_array_equal(np.load(tmp_path / "svf.npy"), out["svf"].compute())
+
+
+@pytest.mark.parametrize("suffix", [".tif", ".npy"])
+def test_write_arrays_writes_a_dask_array_to_a_file_block_by_block(tmp_path, suffix):
+    # io.write_arrays says Dask arrays are written block by block, so that a result
+    # larger than memory streams; into a .tif or .npy it computed the whole array
+    # in memory first (only .zarr streamed).
+    import tracemalloc
+
+    da = pytest.importorskip("dask.array")
+    shape = (1024, 1024)
+    values = da.fromfunction(lambda i, j: (i * 3 + j) % 17, shape=shape, chunks=128,
+                             dtype=np.float32)  # fmt: skip
+    path = tmp_path / f"svf{suffix}"
+    io.write_arrays(tmp_path / f"warm{suffix}", {"svf": values[:128, :128]})  # the imports
+    tracemalloc.start()
+    try:
+        io.write_arrays(path, {"svf": values}, threads=1)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 4 * shape[0] * shape[1] / 4, peak  # 4 MiB of results: a few blocks
+    got, meta = io.read_height_field(path)
+    np.testing.assert_array_equal(got, values.compute())
+    with pytest.raises(FileExistsError):
+        io.write_arrays(path, {"svf": values})
