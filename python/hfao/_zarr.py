@@ -70,8 +70,18 @@ def read(path: Path, variable: str | None = None, chunks: int | None = None):
             ds = xr.open_zarr(str(path), chunks=None, decode_coords="all")
     except Exception as err:
         raise ValueError(f"{path}: not an xarray Dataset ({err})") from None
+    # A grid mapping (a 0-D variable with the CRS) that no variable names is written
+    # so when to_zarr's encoding= replaced rioxarray's: a coordinate, not heights.
+    mappings = [
+        n
+        for n, v in ds.data_vars.items()
+        if v.ndim == 0 and ("crs_wkt" in v.attrs or "grid_mapping_name" in v.attrs)
+    ]
+    ds = ds.set_coords(mappings)
     name = _variable(path, ds, variable)
     da = ds[name]
+    if len(mappings) == 1 and "grid_mapping" not in {**da.attrs, **da.encoding}:
+        da.encoding["grid_mapping"] = mappings[0]  # the only grid's CRS
     return _heights(path, da, chunks, {"format": "Zarr", "variable": name})
 
 

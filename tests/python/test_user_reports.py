@@ -1470,3 +1470,32 @@ def test_write_arrays_writes_a_dask_array_to_a_file_block_by_block(tmp_path, suf
     np.testing.assert_array_equal(got, values.compute())
     with pytest.raises(FileExistsError):
         io.write_arrays(path, {"svf": values})
+
+
+@pytest.mark.filterwarnings("ignore:Consolidated metadata")
+def test_a_zarr_store_written_with_its_own_chunks_keeps_its_crs(run, tmp_path):
+    # rioxarray's DEM saved with to_zarr(encoding={"dem": {"chunks": ...}}): the
+    # encoding replaces rioxarray's, so no variable names the grid mapping, which
+    # xarray then stores as a second data variable. hfao refused the store ("holds
+    # 2 data variables (dem, spatial_ref)"), and with --variable dem lost the CRS.
+    pytest.importorskip("zarr")
+    xr = pytest.importorskip("xarray")
+    pytest.importorskip("rioxarray")
+    rows, cols = 48, 40
+    dem = xr.DataArray(
+        _field(rows, cols),
+        dims=("y", "x"),
+        coords={"y": 5e6 - 2.0 * np.arange(rows) - 1, "x": 5e5 + 2.0 * np.arange(cols) + 1},
+    ).rio.write_crs("EPSG:32633")
+    dem.to_dataset(name="dem").to_zarr(
+        tmp_path / "dem.zarr", encoding={"dem": {"chunks": (16, 20)}}
+    )
+    z, meta = io.read_height_field(tmp_path / "dem.zarr")
+    np.testing.assert_array_equal(z, dem.values)
+    assert meta["crs"].to_epsg() == 32633 and meta["cell_size"] == (2.0, 2.0)
+    result = run("compute", "dem.zarr", "-o", "svf.tif", "--directions", 4, "-q", "--chunks", 64)
+    assert result.exit_code == 0, result.output
+    import rasterio
+
+    with rasterio.open(tmp_path / "svf.tif") as ds:
+        assert ds.crs.to_epsg() == 32633 and ds.transform.a == 2.0
