@@ -1552,3 +1552,116 @@ def test_info_without_a_file_says_what_hfao_computes_on(run, monkeypatch):
     assert text.exit_code == 0, text.output
     assert "3 threads" in text.output and f"backend={found['auto']!r}" in text.output
     assert "not zarr (pip install 'hfao[NAME]')" in text.output
+
+
+def test_a_streamed_npy_output_is_not_copied_whole_into_memory(tmp_path):
+    # A streamed run into .npy took about three times the output's size in memory
+    # before its first tile (an 8000² svf: 0.8 GiB more): dask.array.store tokenizes
+    # its targets, and tokenizing the memory-mapped output pickled every cell of it.
+    import tracemalloc
+
+    da = pytest.importorskip("dask.array")
+    from hfao import _stream
+
+    shape = (1024, 1024)
+    values = da.fromfunction(lambda i, j: i * shape[1] + j, shape=shape, chunks=128,
+                             dtype=np.float32)  # fmt: skip
+    with io.chunk_writer(tmp_path / "warm.npy", (256, 256), io.write_meta()) as target:
+        _stream.write_blocks({"a": values[:256, :256]}, {"a": target})  # the imports
+    with io.chunk_writer(tmp_path / "out.npy", shape, io.write_meta()) as target:
+        tracemalloc.start()
+        try:
+            _stream.write_blocks({"a": values}, {"a": target}, threads=1)
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+    assert peak < 4 * shape[0] * shape[1] / 4, peak  # 4 MiB of output: a few blocks held
+    np.testing.assert_array_equal(np.load(tmp_path / "out.npy"), values.compute())
+
+
+def test_a_streamed_run_without_a_radius_does_not_hold_the_whole_raster(tmp_path, monkeypatch):
+    # Without --max-distance a streamed 8000² GeoTIFF took 2.2 times the raster's
+    # size in memory (0.5 GiB more than with a radius): the tiles and the coarse
+    # copy shared their blocks, the tiles wait for the coarse sweep, which waits for
+    # every block, so every block read was held until its tile ran.
+    import weakref
+
+    da = pytest.importorskip("dask.array")
+    from hfao import _dask, _stream
+
+    heights, count = _dask._heights, {"live": 0, "most": 0}
+
+    def freed():
+        count["live"] -= 1
+
+    def counted(*args):  # each block read, as the sweep's float32 heights
+        block = heights(*args)
+        count["live"] += 1
+        count["most"] = max(count["most"], count["live"])
+        weakref.finalize(block, freed)
+        return block
+
+    monkeypatch.setattr(_dask, "_heights", counted)
+    z = _field(1024, 1024)
+    out = hfao.compute(da.from_array(z, chunks=128), ("svf",), directions=4, near_distance=16.0,
+                       coarsening=8)  # fmt: skip
+    with io.chunk_writer(tmp_path / "svf.npy", z.shape, io.write_meta()) as target:
+        _stream.write_blocks({"svf": out["svf"]}, {"svf": target}, threads=1)
+    # 64 blocks (8 x 8), swept row by row: those of the rows around the tile at a time.
+    assert count["most"] <= 3 * 8, count
+    np.testing.assert_array_equal(np.load(tmp_path / "svf.npy"), out["svf"].compute())
+
+
+@pytest.mark.parametrize("suffix", [".tif", ".npy"])
+def test_write_arrays_writes_a_dask_array_to_a_file_block_by_block(tmp_path, suffix):
+    # io.write_arrays says Dask arrays are written block by block, so that a result
+    # larger than memory streams; into a .tif or .npy it computed the whole array
+    # in memory first (only .zarr streamed).
+    import tracemalloc
+
+    da = pytest.importorskip("dask.array")
+    shape = (1024, 1024)
+    values = da.fromfunction(lambda i, j: (i * 3 + j) % 17, shape=shape, chunks=128,
+                             dtype=np.float32)  # fmt: skip
+    path = tmp_path / f"svf{suffix}"
+    io.write_arrays(tmp_path / f"warm{suffix}", {"svf": values[:128, :128]})  # the imports
+    tracemalloc.start()
+    try:
+        io.write_arrays(path, {"svf": values}, threads=1)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 4 * shape[0] * shape[1] / 4, peak  # 4 MiB of results: a few blocks
+    got, meta = io.read_height_field(path)
+    np.testing.assert_array_equal(got, values.compute())
+    with pytest.raises(FileExistsError):
+        io.write_arrays(path, {"svf": values})
+
+
+@pytest.mark.filterwarnings("ignore:Consolidated metadata")
+def test_a_zarr_store_written_with_its_own_chunks_keeps_its_crs(run, tmp_path):
+    # rioxarray's DEM saved with to_zarr(encoding={"dem": {"chunks": ...}}): the
+    # encoding replaces rioxarray's, so no variable names the grid mapping, which
+    # xarray then stores as a second data variable. hfao refused the store ("holds
+    # 2 data variables (dem, spatial_ref)"), and with --variable dem lost the CRS.
+    pytest.importorskip("zarr")
+    xr = pytest.importorskip("xarray")
+    pytest.importorskip("rioxarray")
+    rows, cols = 48, 40
+    dem = xr.DataArray(
+        _field(rows, cols),
+        dims=("y", "x"),
+        coords={"y": 5e6 - 2.0 * np.arange(rows) - 1, "x": 5e5 + 2.0 * np.arange(cols) + 1},
+    ).rio.write_crs("EPSG:32633")
+    dem.to_dataset(name="dem").to_zarr(
+        tmp_path / "dem.zarr", encoding={"dem": {"chunks": (16, 20)}}
+    )
+    z, meta = io.read_height_field(tmp_path / "dem.zarr")
+    np.testing.assert_array_equal(z, dem.values)
+    assert meta["crs"].to_epsg() == 32633 and meta["cell_size"] == (2.0, 2.0)
+    result = run("compute", "dem.zarr", "-o", "svf.tif", "--directions", 4, "-q", "--chunks", 64)
+    assert result.exit_code == 0, result.output
+    import rasterio
+
+    with rasterio.open(tmp_path / "svf.tif") as ds:
+        assert ds.crs.to_epsg() == 32633 and ds.transform.a == 2.0
