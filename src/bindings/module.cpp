@@ -4,7 +4,6 @@
 #include <nanobind/ndarray.h>
 #include <nanobind/stl/array.h>
 #include <nanobind/stl/optional.h>
-#include <nanobind/stl/vector.h>
 
 #include <array>
 #include <cmath>
@@ -320,31 +319,20 @@ NB_MODULE(_core, m) {
         },
         "gl_buffer"_a, "Register a GL buffer object with CUDA (its context current); a handle");
     m.def(
-        "gl_map_buffers",
-        [](const std::vector<uintptr_t>& handles, uintptr_t stream) {
-            const int n = static_cast<int>(handles.size());
-            std::vector<void*> resources(n), ptrs(n);
-            std::vector<size_t> bytes(n);
-            for (int i = 0; i < n; ++i) resources[i] = reinterpret_cast<void*>(handles[i]);
-            hfao::gl_map_buffers(resources.data(), n, reinterpret_cast<void*>(stream), ptrs.data(),
-                                 bytes.data());
-            nb::list mapped;
-            for (int i = 0; i < n; ++i)
-                mapped.append(nb::make_tuple(reinterpret_cast<uintptr_t>(ptrs[i]), bytes[i]));
-            return mapped;
+        "gl_map_buffer",
+        [](uintptr_t handle, uintptr_t stream) {
+            size_t bytes = 0;
+            void* ptr = hfao::gl_map_buffer(reinterpret_cast<void*>(handle),
+                                            reinterpret_cast<void*>(stream), &bytes);
+            return nb::make_tuple(reinterpret_cast<uintptr_t>(ptr), bytes);
         },
-        "handles"_a, "stream"_a = 0,
-        "Map registered GL buffers at once: a list of (device pointer, bytes)");
+        "handle"_a, "stream"_a = 0, "Map a registered GL buffer: (device pointer, bytes)");
     m.def(
-        "gl_unmap_buffers",
-        [](const std::vector<uintptr_t>& handles, uintptr_t stream) {
-            std::vector<void*> resources(handles.size());
-            for (size_t i = 0; i < handles.size(); ++i)
-                resources[i] = reinterpret_cast<void*>(handles[i]);
-            hfao::gl_unmap_buffers(resources.data(), static_cast<int>(resources.size()),
-                                   reinterpret_cast<void*>(stream));
+        "gl_unmap_buffer",
+        [](uintptr_t handle, uintptr_t stream) {
+            hfao::gl_unmap_buffer(reinterpret_cast<void*>(handle), reinterpret_cast<void*>(stream));
         },
-        "handles"_a, "stream"_a = 0);
+        "handle"_a, "stream"_a = 0);
     m.def(
         "gl_unregister_buffer",
         [](uintptr_t handle) { hfao::gl_unregister_buffer(reinterpret_cast<void*>(handle)); },

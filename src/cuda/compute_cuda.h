@@ -39,9 +39,8 @@ void compute_cuda_host(const HeightField& field, const Direction* directions, in
 // mapped to a device pointer while CUDA writes into it. The GL context that owns the
 // buffer must be current on the calling thread; handles are cudaGraphicsResource*.
 void* gl_register_buffer(unsigned int gl_buffer);
-// n buffers at once: their device pointers and sizes into ptrs[i], bytes[i].
-void gl_map_buffers(void* const* resources, int n, void* stream, void** ptrs, size_t* bytes);
-void gl_unmap_buffers(void* const* resources, int n, void* stream);
+void* gl_map_buffer(void* resource, void* stream, size_t* bytes);  // the device pointer
+void gl_unmap_buffer(void* resource, void* stream);
 void gl_unregister_buffer(void* resource);
 
 }  // namespace hfao

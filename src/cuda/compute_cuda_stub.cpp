@@ -30,8 +30,11 @@ void* gl_register_buffer(unsigned int) {
     absent();
     return nullptr;
 }
-void gl_map_buffers(void* const*, int, void*, void**, size_t*) { absent(); }
-void gl_unmap_buffers(void* const*, int, void*) { absent(); }
+void* gl_map_buffer(void*, void*, size_t*) {
+    absent();
+    return nullptr;
+}
+void gl_unmap_buffer(void*, void*) { absent(); }
 void gl_unregister_buffer(void*) { absent(); }
 
 }  // namespace hfao

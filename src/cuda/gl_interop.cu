@@ -7,7 +7,6 @@
 #include <cuda_runtime_api.h>
 
 #include <stdexcept>
-#include <vector>
 
 #include "compute_cuda.h"
 #include "cuda_check.h"
@@ -34,23 +33,22 @@ void* gl_register_buffer(unsigned int gl_buffer) {
     return resource;
 }
 
-// All of a frame's buffers in one call: each call waits on OpenGL's work.
-void gl_map_buffers(void* const* handles, int n, void* stream, void** ptrs, size_t* bytes) {
-    std::vector<cudaGraphicsResource*> resources(n);
-    for (int i = 0; i < n; ++i) resources[i] = as_resource(handles[i]);
+void* gl_map_buffer(void* handle, void* stream, size_t* bytes) {
+    cudaGraphicsResource* resource = as_resource(handle);
     const auto s = static_cast<cudaStream_t>(stream);
-    check(cudaGraphicsMapResources(n, resources.data(), s), "cudaGraphicsMapResources");
-    cudaError_t e = cudaSuccess;
-    for (int i = 0; i < n && e == cudaSuccess; ++i)
-        e = cudaGraphicsResourceGetMappedPointer(&ptrs[i], &bytes[i], resources[i]);
-    if (e != cudaSuccess) cudaGraphicsUnmapResources(n, resources.data(), s);
+    check(cudaGraphicsMapResources(1, &resource, s), "cudaGraphicsMapResources");
+    void* ptr = nullptr;
+    size_t size = 0;
+    const cudaError_t e = cudaGraphicsResourceGetMappedPointer(&ptr, &size, resource);
+    if (e != cudaSuccess) cudaGraphicsUnmapResources(1, &resource, s);
     check(e, "cudaGraphicsResourceGetMappedPointer");
+    *bytes = size;
+    return ptr;
 }
 
-void gl_unmap_buffers(void* const* handles, int n, void* stream) {
-    std::vector<cudaGraphicsResource*> resources(n);
-    for (int i = 0; i < n; ++i) resources[i] = as_resource(handles[i]);
-    check(cudaGraphicsUnmapResources(n, resources.data(), static_cast<cudaStream_t>(stream)),
+void gl_unmap_buffer(void* handle, void* stream) {
+    cudaGraphicsResource* resource = as_resource(handle);
+    check(cudaGraphicsUnmapResources(1, &resource, static_cast<cudaStream_t>(stream)),
           "cudaGraphicsUnmapResources");
 }
 

@@ -10,35 +10,27 @@ from .. import _core
 
 
 class DeviceBuffer:
-    """A moderngl buffer registered with CUDA (`mapped` gives it to CuPy)."""
+    """A moderngl buffer registered with CUDA; `mapped` gives it as a CuPy array."""
 
     def __init__(self, buffer):
         self.buffer = buffer
         self.handle = _core.gl_register_buffer(buffer.glo)
 
+    @contextmanager
+    def mapped(self, shape: tuple):
+        """The buffer as a float32 CuPy array of `shape` on the current stream; unmapped
+        (and so handed back to OpenGL, after the stream's work) on leaving."""
+        import cupy
+
+        stream = cupy.cuda.get_current_stream().ptr
+        ptr, size = _core.gl_map_buffer(self.handle, stream)
+        try:
+            memory = cupy.cuda.UnownedMemory(ptr, size, self)
+            yield cupy.ndarray(shape, cupy.float32, cupy.cuda.MemoryPointer(memory, 0))
+        finally:
+            _core.gl_unmap_buffer(self.handle, stream)
+
     def release(self) -> None:
         if self.handle:
             _core.gl_unregister_buffer(self.handle)
             self.handle = 0
-
-
-@contextmanager
-def mapped(buffers: dict, shapes: dict):
-    """Each DeviceBuffer of `buffers` as a float32 CuPy array of its shape in `shapes`,
-    on the current stream; all mapped in one call and unmapped in one on leaving (and
-    so handed back to OpenGL, after the stream's work): each call waits on OpenGL."""
-    import cupy
-
-    stream = cupy.cuda.get_current_stream().ptr
-    names = list(buffers)
-    handles = [buffers[n].handle for n in names]
-    pointers = _core.gl_map_buffers(handles, stream)
-    try:
-        arrays = {}
-        for name, (ptr, size) in zip(names, pointers):
-            memory = cupy.cuda.UnownedMemory(ptr, size, buffers[name])
-            pointer = cupy.cuda.MemoryPointer(memory, 0)
-            arrays[name] = cupy.ndarray(shapes[name], cupy.float32, pointer)
-        yield arrays
-    finally:
-        _core.gl_unmap_buffers(handles, stream)

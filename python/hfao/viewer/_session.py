@@ -8,7 +8,7 @@ import statistics
 import sys
 import time
 import warnings
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 
 import numpy as np
 
@@ -152,11 +152,9 @@ class Viewer:
         if self.interop is None:
             yield dict(self.planes)
             return
-        from ._interop import mapped
-
-        shapes = {n: self.renderer.plane_shape(n) for n in self.interop}
-        with mapped(self.interop, shapes) as planes:
-            yield planes
+        with ExitStack() as stack:
+            yield {n: stack.enter_context(link.mapped(self.renderer.plane_shape(n)))
+                   for n, link in self.interop.items()}  # fmt: skip
 
     def frame(self, seconds: float) -> None:
         """Update, light, upload and draw one frame at animation time `seconds`."""
