@@ -82,12 +82,17 @@ class Sweep:
         low = np.clip(centre - half, -np.pi / 2, np.pi / 2)
         high = np.clip(centre + half, -np.pi / 2, np.pi / 2)
         area = np.sin(high) - np.sin(low)  # the strip's solid angle over its width
+        # Shares in whole 2^-24ths that add up to 2^24: float32 sums of them are exact
+        # in any order, so a fully visible disk gives 1, not an ulp under (as
+        # area / area.sum() in float32 did, on open ground).
+        share = np.rint(area / area.sum() * 2.0**24)
+        share[np.argmax(share)] += 2.0**24 - share.sum()
         return Sweep(
             (azimuth + offset) % (2 * np.pi),
             np.zeros(strips, np.float32),
             low.astype(np.float32),
             high.astype(np.float32),
-            (area / area.sum()).astype(np.float32),
+            (share / 2.0**24).astype(np.float32),
         )
 
 

@@ -246,3 +246,14 @@ def test_a_sun_disk_at_or_near_the_zenith_lights_open_ground(radius):
             for backend in ("cpu", "reference"):
                 s = hfao.sun_shadow(z, 0.3, elevation, radius, backend=backend)
                 np.testing.assert_allclose(s, 1.0, rtol=0, atol=1e-6, err_msg=backend)
+
+
+@pytest.mark.parametrize("radius", [0.00465, 0.01, 0.05, 0.3])
+def test_a_soft_sun_over_open_ground_lights_it_fully_exactly(radius):
+    # A flat texture under a high sun came out 0.99999994, not 1: the strips' float32
+    # weights summed to an ulp under one, so a `shadow < 1` mask took in every texel.
+    z = np.zeros((12, 12), np.float32)
+    for azimuth, elevation in ((1.0, 0.5), (0.3, 0.9), (4.0, 1.2), (2.0, np.pi / 2)):
+        for backend in ("cpu", "reference"):
+            s = hfao.sun_shadow(z, azimuth, elevation, radius, boundary="wrap", backend=backend)
+            np.testing.assert_array_equal(s, 1.0, err_msg=(backend, azimuth, elevation))
