@@ -127,7 +127,11 @@ def compute(
         the cost of an open field; along the axes nothing farther could rise more
         steeply, in other directions copies beyond are left out), and reflect sees
         one copy of the field beyond each edge (~2.3x); with one, only the copies
-        within reach.
+        within reach. Wrap's period is the field's shape: a heightmap whose last
+        row and column repeat its first (a 2^n+1 terrain tile with shared edge
+        vertices, period 2^n) would see that row and column twice; compute
+        ``z[:-1, :-1]`` and append the first row and column of each result
+        (``np.pad(a, ((0, 1), (0, 1)), mode="wrap")``).
     progress : callable(done, total), optional
         Called as directions finish (summed over this call's sweeps; one or two at
         a time on the CPU, a batch at a time on a GPU) on the calling thread. An
