@@ -247,11 +247,11 @@ BAD_FILES = {
     "text.tif": (lambda p: p.write_text("elevation,x,y\n1,2,3\n"), "not a readable GeoTIFF"),
     "truncated.tif": (_truncated_tif, "truncated or corrupt"),
     "rgb.tif": (_rgb_tif, "3 bands"),
-    "rgb.png": (_rgb_png, "RGB"),
-    "zero.png": (_zero_width_png, "png"),
-    "empty.tif": (lambda p: p.write_bytes(b""), "GeoTIFF"),
-    "empty.png": (lambda p: p.write_bytes(b""), "PNG"),
-    "empty.r16": (lambda p: p.write_bytes(b""), "empty"),
+    "rgb.png": (_rgb_png, "3-band RGB image"),
+    "zero.png": (_zero_width_png, "not a readable PNG"),
+    "empty.tif": (lambda p: p.write_bytes(b""), "not a readable GeoTIFF"),
+    "empty.png": (lambda p: p.write_bytes(b""), "not a readable PNG"),
+    "empty.r16": (lambda p: p.write_bytes(b""), "the file is empty"),
     "odd.r16": (lambda p: p.write_bytes(b"\0" * 2 * 12), "square"),
     # Bytes Pillow takes for the start of another format: its ValueError had no path.
     "pgm_header.png": (lambda p: p.write_bytes(b"P5"), "not a readable PNG"),
@@ -270,8 +270,11 @@ def test_bad_files_raise_one_clear_value_error(tmp_path, name):
     with pytest.raises(ValueError) as err:
         io.read_height_field(path)
     message = str(err.value)
-    assert message.startswith(str(path)) and "\n" not in message
-    assert words.lower() in message.lower()
+    assert message.startswith(f"{path}: ") and "\n" not in message
+    # After the path (and without any path repeated in the cause): "png", "rgb" and
+    # "empty" were found in the file names themselves.
+    said = message[len(f"{path}: ") :].replace(str(path), "")
+    assert words.lower() in said.lower(), message
 
 
 @pytest.mark.parametrize("ext", [".tif", ".png", ".r16", ".npy"])
