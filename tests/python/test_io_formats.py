@@ -83,7 +83,10 @@ def test_large_geotiff_output_is_a_tiled_cog_with_overviews(tmp_path):
         assert ds.block_shapes[0] == (512, 512)
         assert ds.overviews(1) == [2, 4]  # until an overview fits one 512 block
         assert ds.compression.name.upper() in ("ZSTD", "DEFLATE")
-        assert ds.tags(ns="IMAGE_STRUCTURE").get("LAYOUT", "COG") == "COG"
+        # GDAL reads LAYOUT=COG from the file's own structure (the COG driver's and
+        # GTiff's COPY_SRC_OVERVIEWS alike); a tiled GeoTIFF whose overviews were added
+        # after its data has no LAYOUT at all, which .get("LAYOUT", "COG") let pass.
+        assert ds.tags(ns="IMAGE_STRUCTURE").get("LAYOUT") == "COG"
         np.testing.assert_array_equal(ds.read(1), z)
 
 
