@@ -18,6 +18,12 @@ WRAPPERS = {
 }
 
 
+#: float32 rounding of the sums and angles, beside float64 formulas or the same
+#: quantities of the transformed grid: measured 7.2e-7 at most (openness, rad; svf,
+#: ao and bent normals 2.4e-7 to 3.6e-7; horizons equal bit for bit).
+TOL = 2e-6
+
+
 @pytest.fixture(scope="module")
 def field(crop):
     """A non-square piece of real terrain (1 m cells) with a nodata hole."""
@@ -58,7 +64,7 @@ def test_output_shapes_and_bent_normals_are_unit_length(field):
         assert value.dtype == np.float32
     valid = ~np.isnan(field)
     norm = np.linalg.norm(out["bent_normals"][valid].astype(np.float64), axis=-1)
-    np.testing.assert_allclose(norm, 1.0, atol=1e-5)
+    np.testing.assert_allclose(norm, 1.0, atol=TOL)
     assert (out["bent_normals"][valid][:, 2] > 0).all()  # the sky is up
     assert (out["svf"][valid] >= 0).all() and (out["svf"][valid] <= 1).all()
     assert (out["ao"][valid] >= 0).all() and (out["ao"][valid] <= 1 + 1e-6).all()
@@ -68,8 +74,8 @@ def test_output_shapes_and_bent_normals_are_unit_length(field):
 def test_svf_and_openness_follow_from_the_horizon_angles(rough, cell):
     out = hfao.compute(rough, ("svf", "openness", "horizon"), cell_size=cell, directions=24)
     g = out["horizon"].astype(np.float64)
-    np.testing.assert_allclose(out["svf"], 1 - np.mean(np.sin(np.maximum(g, 0)), axis=0), atol=1e-5)
-    np.testing.assert_allclose(out["openness"], np.mean(np.pi / 2 - g, axis=0), atol=1e-5)
+    np.testing.assert_allclose(out["svf"], 1 - np.mean(np.sin(np.maximum(g, 0)), axis=0), atol=TOL)
+    np.testing.assert_allclose(out["openness"], np.mean(np.pi / 2 - g, axis=0), atol=TOL)
 
 
 @pytest.mark.parametrize("cell", [1.0, (0.5, 3.0)])
@@ -85,9 +91,9 @@ def test_ao_and_bent_normals_follow_from_the_horizon_angles(rough, field, cell):
             z, out["horizon"].astype(np.float64), azimuths, dx, dy, {"ao", "bent_normals"}
         )
         valid = ~np.isnan(z)
-        np.testing.assert_allclose(out["ao"][valid], want["ao"][valid], atol=1e-5)
+        np.testing.assert_allclose(out["ao"][valid], want["ao"][valid], atol=TOL)
         np.testing.assert_allclose(
-            out["bent_normals"][valid], want["bent_normals"][valid], atol=1e-5
+            out["bent_normals"][valid], want["bent_normals"][valid], atol=TOL
         )
 
 
@@ -149,12 +155,12 @@ def test_quantities_transform_with_the_grid(name, directions, cell, field, rough
             np.ascontiguousarray(transform(z)), SWEEP, cell_size=new_cell, directions=directions
         )
         for q in ("svf", "ao", "openness"):
-            np.testing.assert_allclose(new[q], transform(old[q]), atol=1e-5, err_msg=q)
+            np.testing.assert_allclose(new[q], transform(old[q]), atol=TOL, err_msg=q)
         k_old = [old_index(k, directions) for k in range(directions)]
         np.testing.assert_allclose(
-            new["horizon"], transform(old["horizon"][k_old]), atol=1e-5, err_msg="horizon"
+            new["horizon"], transform(old["horizon"][k_old]), atol=TOL, err_msg="horizon"
         )
         b = np.moveaxis(old["bent_normals"], -1, 0)
         e, n = vector(b[0], b[1])
         want = np.stack([transform(e), transform(n), transform(b[2])], axis=-1)
-        np.testing.assert_allclose(new["bent_normals"], want, atol=1e-5, err_msg="bent_normals")
+        np.testing.assert_allclose(new["bent_normals"], want, atol=TOL, err_msg="bent_normals")

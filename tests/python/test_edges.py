@@ -52,7 +52,9 @@ def test_pillar_on_the_grid_edge_blocks_a_ray_through_its_centre(k, cell, edge):
     z[pillar] = PILLAR
     g = hfao.horizon_angles(z, cell_size=cell, directions=D)
     got = float(g[(k, *texel)])
-    assert got == pytest.approx(expected, abs=1e-5), (
+    # measured 3.3e-8 rad at most (one float32 ulp of the angle); 1e-5 let an atan
+    # 50 times worse than its 2e-7 pass.
+    assert got == pytest.approx(expected, abs=1e-6), (
         f"azimuth {np.degrees(2 * np.pi * k / D):.0f} deg from {texel}: pillar at {pillar} "
         f"gives horizon {np.degrees(got):.2f} deg, expected {np.degrees(expected):.2f} deg"
     )

@@ -7,6 +7,10 @@ import pytest
 
 import hfao
 
+#: float32 rounding of the angles: measured 1.9e-7 rad at most over these cases (the
+#: float32 atan is good to 2e-7); 1e-5 let an atan 50 times worse pass.
+TOL = 1e-6
+
 # Azimuth index k of D = 8 -> (row step, col step) of a ray through texel centres.
 STEPS = {
     0: (-1, 0),
@@ -56,7 +60,7 @@ def test_axis_rays_equal_a_scan_of_every_sample(near_field, cell, holes):
     for k in range(4):
         dr, dc = STEPS[2 * k]
         want = scan(z, dr, dc, *cell)
-        np.testing.assert_allclose(g[k], want, atol=1e-5, err_msg=f"azimuth {90 * k} deg")
+        np.testing.assert_allclose(g[k], want, atol=TOL, err_msg=f"azimuth {90 * k} deg")
 
 
 def first_cell_derivative(z: np.ndarray, dr: int, dc: int, step: float) -> np.ndarray:
@@ -92,4 +96,4 @@ def test_diagonal_rays_on_square_cells_equal_a_scan_of_every_sample(near_field, 
             scan(z, dr, dc, cell, cell), first_cell_derivative(z, dr, dc, np.hypot(cell, cell))
         )
         want[np.isnan(z)] = np.nan
-        np.testing.assert_allclose(g[k], want, atol=1e-5, err_msg=f"azimuth {45 * k} deg")
+        np.testing.assert_allclose(g[k], want, atol=TOL, err_msg=f"azimuth {45 * k} deg")

@@ -150,8 +150,8 @@ def test_horizon_directions_are_clockwise_from_north():
     z = ridge_field()
     g = hfao.horizon_angles(z, directions=4)  # north, east, south, west
     r, c = 20, 20
-    np.testing.assert_allclose(g[0, r, c], np.arctan(15 / 10), atol=1e-5)  # north ridge
-    np.testing.assert_allclose(g[1, r, c], np.arctan(15 / 10), atol=1e-5)  # east ridge
+    np.testing.assert_allclose(g[0, r, c], np.arctan(15 / 10), atol=1e-6)  # north ridge
+    np.testing.assert_allclose(g[1, r, c], np.arctan(15 / 10), atol=1e-6)  # east ridge
     np.testing.assert_allclose(g[2, r, c], 0.0, atol=1e-6)
     np.testing.assert_allclose(g[3, r, c], 0.0, atol=1e-6)
 
