@@ -150,9 +150,17 @@ def test_cpu_simd_levels_agree_under_a_radius(crop, lanes):
     np.testing.assert_array_equal(outs[1], outs[0])
 
 
-@pytest.mark.parametrize("bad", [0, -3.0, float("nan"), "10"])
-def test_max_distance_must_be_a_positive_number(bad):
-    with pytest.raises((ValueError, TypeError), match="max_distance"):
+@pytest.mark.parametrize(
+    ("bad", "error", "match"),
+    [
+        (0, ValueError, "max_distance must be positive"),
+        (-3.0, ValueError, "max_distance must be positive"),
+        (float("nan"), ValueError, "max_distance must be positive"),
+        ("10", TypeError, "max_distance must be a number"),
+    ],
+)
+def test_max_distance_must_be_a_positive_number(bad, error, match):
+    with pytest.raises(error, match=match):
         hfao.sky_view_factor(np.zeros((8, 8)), max_distance=bad)
 
 
@@ -254,7 +262,8 @@ def test_a_radius_shorter_than_a_cell_is_exact_at_any_height():
             kw = dict(directions=8, max_distance=radius)
             g = hfao.horizon_angles(z + np.float32(base), **kw)[:, 1, 1]
             ref = hfao.horizon_angles(z + np.float32(base), backend="reference", **kw)[:, 1, 1]
-            np.testing.assert_allclose(g, ref, atol=2e-5, err_msg=f"base {base}, R {radius}")
+            # Measured 2.4e-7 rad at most (float32 rounding; was 2e-5, 80x that).
+            np.testing.assert_allclose(g, ref, atol=1e-6, err_msg=f"base {base}, R {radius}")
 
 
 def test_horizons_stay_nested_for_radii_inside_one_cell():
