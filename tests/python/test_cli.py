@@ -37,6 +37,9 @@ def test_compute_refuses_to_overwrite_without_the_flag(run, tmp_path):
     np.save(tmp_path / "out.npy", np.ones(3))
     result = run("compute", "-i", "dem.npy", "-o", "out.npy", "--quantity", "ao")
     assert result.exit_code == 2
+    assert result.output.strip().splitlines() == [
+        "hfao: error: out.npy: already exists (use --overwrite to replace it)"
+    ], result.output
     assert np.load(tmp_path / "out.npy").shape == (3,)  # untouched
     assert (
         run(

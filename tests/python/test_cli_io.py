@@ -191,11 +191,20 @@ def test_max_distance_and_boundary_reach_the_computation(run, tmp_path):
         assert not np.array_equal(ds.read(1), hfao.sky_view_factor(z, directions=8))
 
 
-@pytest.mark.parametrize("bad", [["--max-distance", "0"], ["--max-distance", "-5"],
-                                 ["--boundary", "periodic"]])  # fmt: skip
-def test_bad_radius_or_boundary_is_a_usage_error(run, bad):
+@pytest.mark.parametrize(("bad", "words"), [
+    (["--max-distance", "0"], ["'--max-distance'", "0.0 is not in the range x>0.0"]),
+    (["--max-distance", "-5"], ["'--max-distance'", "-5.0 is not in the range x>0.0"]),
+    (["--boundary", "periodic"], ["'--boundary'", "'periodic' is not one of", "'wrap'"]),
+])  # fmt: skip
+def test_bad_radius_or_boundary_is_a_usage_error(run, tmp_path, bad, words):
     result = run("compute", "-i", MINNESOTA, "-o", "x.tif", *bad)
     assert result.exit_code == 2 and "Traceback" not in result.output
+    # Exit 2 alone is any usage error (a missing input gives it too): the one line
+    # names the option and its value.
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("hfao: error:"), result.output
+    assert all(w in lines[0] for w in words), lines[0]
+    assert not (tmp_path / "x.tif").exists()
 
 
 @pytest.mark.parametrize("stream", [False, True])
