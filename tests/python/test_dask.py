@@ -76,6 +76,10 @@ def client():
 
 
 def _max_diff(got: dict, want: dict) -> dict:
+    """Per quantity, max |got - want| where both are numbers, once NaN is where it
+    should be (nanmax alone let a result with NaN in place of numbers pass)."""
+    for q in want:
+        np.testing.assert_array_equal(np.isnan(got[q]), np.isnan(want[q]), err_msg=f"{q}: NaN")
     return {q: float(np.nanmax(np.abs(np.asarray(got[q]) - want[q]))) for q in want}
 
 
@@ -148,7 +152,9 @@ def test_the_accumulated_quantities_match_the_core_when_the_near_field_covers_al
     want = hfao.compute(z, names, **kw)
     got = hfao.compute(da.from_array(z, chunks=90), names, near_distance=1e4, **kw)
     diffs = _max_diff({q: v.compute() for q, v in got.items()}, want)
-    assert max(diffs.values()) <= 2e-5, diffs
+    # float32 rounding of sums in another order: measured 2.0e-6 (shadow) and at most
+    # 7.2e-7 for the rest (negative openness, rad); one 2e-5 for all was 28x that.
+    assert diffs.pop("shadow") <= 5e-6 and max(diffs.values()) <= 2e-6, diffs
 
 
 def test_unlimited_radius_on_a_cluster_is_within_the_bound(field, in_memory, client):
