@@ -37,8 +37,11 @@ def test_out_is_written_by_the_sweep_itself():
     # Open boundary: no copy, so the arrays are the core's own outputs.
     z = np.random.default_rng(1).random((30, 20)).astype(np.float32)
     svf = np.full(z.shape, -7.0, np.float32)
-    hfao.compute(z, ("svf",), directions=8, out={"svf": svf})
-    assert (svf >= 0).all() and (svf <= 1).all()
+    got = hfao.compute(z, ("svf",), directions=8, out={"svf": svf})["svf"]
+    # Every texel written, with the sweep's own answer (a range check passed any
+    # numbers in 0..1, a half-written or zeroed array among them).
+    assert got is svf
+    np.testing.assert_array_equal(svf, hfao.compute(z, ("svf",), directions=8)["svf"])
 
 
 @pytest.mark.parametrize(
