@@ -14,6 +14,8 @@ BOUNDARIES = {
     "open": "nothing: rays leave the grid unobstructed",
     "wrap": "the field repeated periodically (seamless, tileable textures)",
     "reflect": "the field mirrored at its edges (edge texels not repeated, as numpy's 'reflect')",
+    "wrap-shared": "wrap, the last row and column being the first again (2^n+1 engine tiles, "
+    "whose edge vertices are shared: period 2^n)",
 }
 
 
@@ -59,6 +61,8 @@ def reach(shape: tuple, boundary: str, max_distance: float, dx: float, dy: float
     field's texels), or, with `memory` (bytes available: an in-memory run), one
     whose PADDED_TEXEL_BYTES a texel do not fit, is refused before anything is
     allocated."""
+    if boundary == "wrap-shared":  # swept as wrap, without the repeated row and column
+        return reach(interior_shape(shape), "wrap", max_distance, dx, dy, memory)
     rows, cols = shape
     if boundary == "open":
         return max_distance, (0, 0)
@@ -105,6 +109,42 @@ def _padding(max_distance: float, dx: float, dy: float) -> tuple:
     the texel its last sample interpolates from included."""
     steps = (max_distance / dy, max_distance / dx)
     return tuple(math.ceil(n) + 1.0 if n < 2**52 else n for n in steps)
+
+
+def interior_shape(shape: tuple) -> tuple:
+    """The period of a wrap-shared field of `shape`: one row and column less."""
+    if shape[0] < 3 or shape[1] < 3:
+        raise ValueError(f"boundary='wrap-shared' needs at least 3 x 3 cells (its last row and "
+                         f"column repeat the first), got {shape[0]} x {shape[1]}")  # fmt: skip
+    return (shape[0] - 1, shape[1] - 1)
+
+
+def shared_edges_differ(z, xp) -> float:
+    """How far a wrap-shared field's last row and column are from its first (0: they
+    repeat it; NaN in the same places counts as equal)."""
+    pairs = ((z[0], z[-1]), (z[:, 0], z[:, -1]))
+    worst = 0.0
+    for first, last in pairs:
+        first, last = xp.asarray(first, dtype=xp.float64), xp.asarray(last, dtype=xp.float64)
+        gap = xp.abs(first - last)
+        same_void = xp.isnan(first) & xp.isnan(last)
+        gap = xp.where(same_void, 0.0, xp.where(xp.isnan(gap), xp.inf, gap))
+        worst = max(worst, float(gap.max()))
+    return worst
+
+
+def append_first_row_and_column(result: dict, concatenate) -> dict:
+    """Each output of the interior with its first row and column repeated after its
+    last: the wrap-shared field's shape, the shared edges the same texels."""
+    out = {}
+    for key, value in result.items():
+        # Bent normals are (rows, cols, 3); the others (rows, cols) or (D, rows, cols).
+        row = 0 if key == "bent_normals" else value.ndim - 2
+        for axis in (row, row + 1):
+            first = value[(slice(None),) * axis + (slice(0, 1),)]
+            value = concatenate([value, first], axis=axis)
+        out[key] = value
+    return out
 
 
 def extend(z, boundary: str, pad: tuple, xp):

@@ -119,7 +119,7 @@ def compute(
         unlimited (``math.inf`` is accepted for None). On an open boundary the cost
         grows little with it; wrap and reflect pad the field by it on every side,
         so their time and memory grow with its square.
-    boundary : {"open", "wrap", "reflect"}
+    boundary : {"open", "wrap", "reflect", "wrap-shared"}
         Beyond the edges: nothing (``"open"``), the field repeated periodically
         (``"wrap"``, for tileable textures: the result tiles without a seam), or
         mirrored (``"reflect"``). Without a radius, wrap's horizons reach one
@@ -127,11 +127,11 @@ def compute(
         the cost of an open field; along the axes nothing farther could rise more
         steeply, in other directions copies beyond are left out), and reflect sees
         one copy of the field beyond each edge (~2.3x); with one, only the copies
-        within reach. Wrap's period is the field's shape: a heightmap whose last
-        row and column repeat its first (a 2^n+1 terrain tile with shared edge
-        vertices, period 2^n) would see that row and column twice; compute
-        ``z[:-1, :-1]`` and append the first row and column of each result
-        (``np.pad(a, ((0, 1), (0, 1)), mode="wrap")``).
+        within reach. Wrap's period is the field's shape; for a heightmap whose
+        last row and column repeat its first (a 2^n+1 terrain tile with shared
+        edge vertices, period 2^n) pass ``"wrap-shared"``: swept as wrap without
+        them, they then take the first row's and column's results (a warning
+        says so where they differ).
     progress : callable(done, total), optional
         Called as directions finish (summed over this call's sweeps; one or two at
         a time on the CPU, a batch at a time on a GPU) on the calling thread. An
@@ -191,6 +191,19 @@ def compute(
     )
     if progress is not None and not callable(progress):
         raise TypeError(f"progress must be callable(done, total), got {progress!r}")
+    shaped = z if hasattr(z, "ndim") or plan.boundary != "wrap-shared" else np.asarray(z)
+    if plan.boundary == "wrap-shared" and shaped.ndim == 2:  # others: the checks below say why
+
+        def wrapped(interior):
+            return compute(interior, quantities, cell_size=cell_size, directions=directions,
+                           z_scale=z_scale, backend=backend, threads=threads,
+                           sun_azimuth=sun_azimuth, sun_elevation=sun_elevation,
+                           sun_radius=sun_radius, near_field=near_field,
+                           max_distance=max_distance, boundary="wrap", progress=progress,
+                           near_distance=near_distance, coarsening=coarsening,
+                           devices=devices)  # fmt: skip
+
+        return _shared_edges(shaped, plan, out, wrapped)
     if _dask_tiling.is_dask_array(z):
         if out is not None:
             raise ValueError("out= is not supported for Dask arrays (the result is lazy)")
@@ -227,6 +240,29 @@ def compute(
                         outputs_within=(*pad, *shape), progress=progress,
                         out=out if pad == (0, 0) else {})  # fmt: skip
     return _into(out, _boundary.centre(result, pad, shape))
+
+
+def _shared_edges(z, plan: Plan, out, wrapped) -> dict:
+    """boundary="wrap-shared": the field swept as wrap without its last row and
+    column (they repeat the first: the same texels), which then take the first's
+    results, so the result tiles with the same shared edges."""
+    lazy = _dask_tiling.is_dask_array(z)
+    if lazy and out is not None:
+        raise ValueError("out= is not supported for Dask arrays (the result is lazy)")
+    _boundary.interior_shape(z.shape)
+    if lazy:
+        import dask.array as xp
+    else:
+        xp = _backends.array_module(z)
+        gap = _boundary.shared_edges_differ(z, xp)
+        if gap > 0:
+            warnings.warn(f"boundary='wrap-shared': the last row and column differ from the first "
+                          f"(by up to {gap:.6g}); they get the first's results",
+                          RuntimeWarning, stacklevel=4)  # fmt: skip
+    shapes = {q: _backends.output_shape(q, z.shape, plan.directions) for q in plan.names}
+    out = _validate.outputs(out, plan.names, shapes, xp)
+    result = wrapped(z[:-1, :-1])
+    return _into(out, _boundary.append_first_row_and_column(result, xp.concatenate))
 
 
 def _into(out: dict, result: dict) -> dict:

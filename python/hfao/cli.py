@@ -625,11 +625,12 @@ _max_distance_option = click.option(
 )
 _boundary_option = click.option(
     "--boundary",
-    type=click.Choice(("open", "wrap", "reflect")),
+    type=click.Choice(("open", "wrap", "reflect", "wrap-shared")),
     default="open",
     show_default=True,
     help="Beyond the edges: nothing (open), the field repeated (wrap: seamless "
-    "tileable textures), or mirrored (reflect).",
+    "tileable textures), mirrored (reflect), or repeated with the last row and column "
+    "the first again (wrap-shared: 2^n+1 engine tiles with shared edge vertices).",
 )
 
 

@@ -159,3 +159,83 @@ def test_outputs_within_a_window_are_those_of_the_whole_field(max_distance):
     with pytest.raises(ValueError, match="outputs_within"):
         _backends.run("cpu", z, 1.0, 1.0, plan.sweeps()[0][1], {"sky_view_factor"}, threads=1,
                       near_field=4, outputs_within=(50, 0, 10, 10))  # fmt: skip
+
+
+# -- wrap-shared: 2^n+1 engine tiles whose last row and column repeat the first --------
+
+
+def shared_edge_tile(rows: int, cols: int, seed: int) -> np.ndarray:
+    """A (rows+1) x (cols+1) tile of a field of period (rows, cols), its last row and
+    column the first again (shared edge vertices)."""
+    return np.pad(periodic_field(rows, cols, seed), ((0, 1), (0, 1)), mode="wrap")
+
+
+QUANTITIES = ("svf", "ao", "horizon", "bent-normals", "openness")
+
+
+@pytest.mark.parametrize("max_distance", [None, 9.0])
+def test_wrap_shared_is_wrap_over_one_period_with_the_edges_shared(max_distance):
+    tile = shared_edge_tile(32, 40, seed=5)
+    kw = dict(directions=16, max_distance=max_distance, cell_size=(1.0, 1.5))
+    got = hfao.compute(tile, QUANTITIES, boundary="wrap-shared", **kw)
+    period = hfao.compute(tile[:-1, :-1], QUANTITIES, boundary="wrap", **kw)
+    for q, a in got.items():
+        inner = a[:-1, :-1] if q == "bent_normals" else a[..., :-1, :-1]
+        np.testing.assert_array_equal(inner, period[q], err_msg=q)
+        first_row, last_row = (
+            (a[0], a[-1]) if q == "bent_normals" else (a[..., 0, :], a[..., -1, :])
+        )
+        np.testing.assert_array_equal(first_row, last_row, err_msg=q)
+    # Plain wrap of the same tile sees the shared row and column twice: a seam.
+    doubled = hfao.compute(tile, ("ao",), boundary="wrap", **kw)["ao"]
+    assert np.abs(doubled[:-1, :-1] - period["ao"]).max() > 1e-3
+
+
+def test_wrap_shared_through_dask_out_and_dataarray_is_the_same():
+    da = pytest.importorskip("dask.array")
+    xr = pytest.importorskip("xarray")
+    tile = shared_edge_tile(30, 36, seed=6)
+    kw = dict(directions=8, max_distance=6.0, boundary="wrap-shared")
+    want = hfao.compute(tile, ("svf", "ao"), **kw)
+    lazy = hfao.compute(da.from_array(tile, chunks=(11, 13)), ("svf", "ao"), **kw)
+    out = {"svf": np.full(tile.shape, -1.0, np.float32)}
+    given = hfao.compute(tile, ("svf", "ao"), out=out, **kw)
+    array = xr.DataArray(
+        tile, dims=("y", "x"), coords={"y": -np.arange(31.0), "x": np.arange(37.0)}
+    )
+    labelled = hfao.compute(array, ("svf", "ao"), **kw)
+    assert given["svf"] is out["svf"]
+    for q in ("svf", "ao"):
+        np.testing.assert_array_equal(lazy[q].compute(), want[q], err_msg=q)
+        np.testing.assert_array_equal(given[q], want[q], err_msg=q)
+        np.testing.assert_array_equal(labelled[q].values, want[q], err_msg=q)
+        assert labelled[q].dims == ("y", "x")
+
+
+def test_wrap_shared_warns_where_the_edges_differ_and_needs_3x3():
+    z = periodic_field(20, 24, seed=7)  # its last row and column are not its first
+    with pytest.warns(RuntimeWarning, match="last row and column differ from the first"):
+        hfao.sky_view_factor(z, directions=8, boundary="wrap-shared")
+    with pytest.raises(ValueError, match=r"needs at least 3 x 3 cells.*got 2 x 9"):
+        hfao.sky_view_factor(np.zeros((2, 9)), boundary="wrap-shared")
+
+
+def test_wrap_shared_on_the_command_line_streamed_or_not(run, tmp_path):
+    tile = shared_edge_tile(80, 72, seed=8)
+    np.save(tmp_path / "tile.npy", tile)
+    common = (
+        "--quantity",
+        "ao",
+        "--directions",
+        8,
+        "--boundary",
+        "wrap-shared",
+        "--max-distance",
+        6,
+    )
+    whole = run("compute", "tile.npy", "-o", "whole.npy", *common)
+    tiled = run("compute", "tile.npy", "-o", "tiled.npy", "--chunks", 64, *common)
+    assert whole.exit_code == 0 and tiled.exit_code == 0, whole.output + tiled.output
+    want = hfao.ambient_occlusion(tile, directions=8, boundary="wrap-shared", max_distance=6.0)
+    np.testing.assert_array_equal(np.load(tmp_path / "whole.npy"), want)
+    np.testing.assert_array_equal(np.load(tmp_path / "tiled.npy"), want)
