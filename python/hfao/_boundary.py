@@ -133,17 +133,17 @@ def shared_edges_differ(z, xp) -> float:
     return worst
 
 
-def append_first_row_and_column(result: dict, concatenate) -> dict:
+def append_first_row_and_column(result: dict, pad) -> dict:
     """Each output of the interior with its first row and column repeated after its
-    last: the wrap-shared field's shape, the shared edges the same texels."""
+    last (`pad`: numpy's, CuPy's or Dask's): the wrap-shared field's shape, the
+    shared edges the same texels."""
     out = {}
     for key, value in result.items():
         # Bent normals are (rows, cols, 3); the others (rows, cols) or (D, rows, cols).
         row = 0 if key == "bent_normals" else value.ndim - 2
-        for axis in (row, row + 1):
-            first = value[(slice(None),) * axis + (slice(0, 1),)]
-            value = concatenate([value, first], axis=axis)
-        out[key] = value
+        width = [(0, 0)] * value.ndim
+        width[row] = width[row + 1] = (0, 1)
+        out[key] = pad(value, width, mode="wrap")
     return out
 
 

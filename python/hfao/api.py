@@ -191,19 +191,20 @@ def compute(
     )
     if progress is not None and not callable(progress):
         raise TypeError(f"progress must be callable(done, total), got {progress!r}")
-    shaped = z if hasattr(z, "ndim") or plan.boundary != "wrap-shared" else np.asarray(z)
-    if plan.boundary == "wrap-shared" and shaped.ndim == 2:  # others: the checks below say why
+    if plan.boundary == "wrap-shared":
+        shaped = z if hasattr(z, "ndim") else np.asarray(z)  # a nested list
+        if shaped.ndim == 2:  # others: the checks below say why
 
-        def wrapped(interior):
-            return compute(interior, quantities, cell_size=cell_size, directions=directions,
-                           z_scale=z_scale, backend=backend, threads=threads,
-                           sun_azimuth=sun_azimuth, sun_elevation=sun_elevation,
-                           sun_radius=sun_radius, near_field=near_field,
-                           max_distance=max_distance, boundary="wrap", progress=progress,
-                           near_distance=near_distance, coarsening=coarsening,
-                           devices=devices)  # fmt: skip
+            def wrapped(interior):
+                return compute(interior, quantities, cell_size=cell_size, directions=directions,
+                               z_scale=z_scale, backend=backend, threads=threads,
+                               sun_azimuth=sun_azimuth, sun_elevation=sun_elevation,
+                               sun_radius=sun_radius, near_field=near_field,
+                               max_distance=max_distance, boundary="wrap", progress=progress,
+                               near_distance=near_distance, coarsening=coarsening,
+                               devices=devices)  # fmt: skip
 
-        return _shared_edges(shaped, plan, out, wrapped)
+            return _shared_edges(shaped, plan, out, wrapped)
     if _dask_tiling.is_dask_array(z):
         if out is not None:
             raise ValueError("out= is not supported for Dask arrays (the result is lazy)")
@@ -262,7 +263,7 @@ def _shared_edges(z, plan: Plan, out, wrapped) -> dict:
     shapes = {q: _backends.output_shape(q, z.shape, plan.directions) for q in plan.names}
     out = _validate.outputs(out, plan.names, shapes, xp)
     result = wrapped(z[:-1, :-1])
-    return _into(out, _boundary.append_first_row_and_column(result, xp.concatenate))
+    return _into(out, _boundary.append_first_row_and_column(result, xp.pad))
 
 
 def _into(out: dict, result: dict) -> dict:

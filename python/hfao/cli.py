@@ -625,7 +625,7 @@ _max_distance_option = click.option(
 )
 _boundary_option = click.option(
     "--boundary",
-    type=click.Choice(("open", "wrap", "reflect", "wrap-shared")),
+    type=click.Choice(tuple(_boundary.BOUNDARIES)),
     default="open",
     show_default=True,
     help="Beyond the edges: nothing (open), the field repeated (wrap: seamless "

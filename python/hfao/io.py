@@ -688,12 +688,8 @@ class _NpyWindows:
     `_geotiff.WindowReader`)."""
 
     def __init__(self, path, shape: tuple, dtype):
-        self.source, self.shape, self.dtype, self.ndim = (
-            os.path.abspath(path),
-            tuple(shape),
-            dtype,
-            2,
-        )
+        self.source = os.path.abspath(path)
+        self.shape, self.dtype, self.ndim = tuple(shape), dtype, 2
 
     def __getitem__(self, key):
         return np.array(np.load(self.source, mmap_mode="r", allow_pickle=False)[key])
