@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import warnings
 
 import numpy as np
 
@@ -35,15 +36,19 @@ def height_field(z, z_scale: float, cell_size: tuple | None = None):
         out = xp.array(arr, dtype=xp.float32, order="C", copy=True)
         if z_scale != 1.0:
             out *= xp.float32(z_scale)
-    if bool(xp.isinf(out).any()):
+    # One reduction for every check below, read back at once (on a GPU: one wait,
+    # not four): an infinity is the lowest or the highest, all NaN leaves NaN.
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN: reported below
+        low, high = xp.stack((xp.nanmin(out), xp.nanmax(out))).tolist()
+    if math.isinf(low) or math.isinf(high):
         if arr.dtype.kind == "f" and bool(xp.isinf(arr).any()):
             raise ValueError("height field contains infinite values (use NaN for nodata)")
         if z_scale != 1.0:
             raise ValueError(f"height field values times z_scale {z_scale:g} overflow float32")
         raise ValueError("height field values overflow float32 (undeclared nodata value?)")
-    if bool(xp.isnan(out).all()):
+    if math.isnan(low):
         raise ValueError("height field has no valid cells (all NaN)")
-    low, high = float(xp.nanmin(out)), float(xp.nanmax(out))
     if max(-low, high) > 1e30:
         if z_scale != 1.0 and max(-low, high) / z_scale <= 1e30:  # large only once scaled
             raise ValueError(
