@@ -7,8 +7,9 @@ frame, lit by hfao every frame, drawn at 1280x720.
 
 Each frame: travelling waves added to the shipped LiDAR tile (mirrored to the size),
 AO (D directions) and the sun's soft shadow from hfao, upload (CUDA-GL interop on
-the GPU) and drawing through EGL. The GPU is synchronised between phases, so the
-split is real; frames/s is end to end, those waits included, after one warm-up
+the GPU) and drawing through EGL, with no wait between phases (one frame's drawing
+overlaps the next one's lighting); each phase timed by the GPU's own clocks (CUDA
+events, OpenGL timer queries), frames start to start; frames/s after one warm-up
 frame. --mesh draws with each of the given mesh sizes (most quads along the longer
 side; the lighting is computed at the field's full resolution whatever the mesh).
 Prints Markdown; --out also writes JSON.

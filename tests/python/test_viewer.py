@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import time
 
 import numpy as np
 import pytest
@@ -168,19 +169,25 @@ def test_brush_under_the_cursor_raises_the_terrain(gl):
 
 
 def test_stats_report_the_phases(gl):
+    started = time.perf_counter()
     viewer = render(waves_field(), frames=3)
     stats = viewer.stats()
+    elapsed = time.perf_counter() - started
     viewer.release()
     assert stats["frames"] == 3 and stats["warmup_frames"] == 1
     assert stats["backend"] == "cpu" and stats["interop"] is False
     assert set(stats["ms_median"]) == {"heights", "lighting", "upload", "draw", "frame"}
-    # A frame is its four phases end to end (t4 - t0 of the same clock readings), so
-    # the means add up to rounding; so do the medians of the 2 frames after warm-up
-    # (a median of two is their mean).
-    for stat in ("ms_mean", "ms_median"):
-        phases = sum(stats[stat][p] for p in ("heights", "lighting", "upload", "draw"))
-        assert stats[stat]["frame"] == pytest.approx(phases, rel=1e-9, abs=0), stat
-    assert stats["fps"] > 0
+    times = viewer.times
+    # Every phase of every frame timed once, the frames in flight included.
+    assert {p: len(t) for p, t in times.items()} == dict.fromkeys(stats["ms_median"], 3)
+    assert all(t > 0 for t in times["lighting"] + times["upload"] + times["draw"])
+    # Frames are timed start to start (the last to the end of its drawing): each holds
+    # its own host phases (numpy's heights and lighting run on the host, in the
+    # frame), and together they are the run, less what came before the first.
+    for i in range(3):
+        assert times["frame"][i] >= times["heights"][i] + times["lighting"][i]
+    assert sum(times["frame"]) <= elapsed
+    assert stats["fps"] == pytest.approx(2 / sum(times["frame"][1:]), rel=1e-12)
 
 
 @pytest.mark.parametrize("mode", MODES)

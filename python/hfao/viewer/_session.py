@@ -1,6 +1,6 @@
 """The frame loop shared by the window and headless modes: heights, lighting,
-upload, draw, each timed (the GPU is synchronised between phases so the split is
-real; the frame rate includes those waits)."""
+upload, draw, each timed by the GPU (_timing.py) without waiting between phases,
+so one frame's drawing overlaps the next one's lighting."""
 
 from __future__ import annotations
 
@@ -17,8 +17,8 @@ from ._controls import Camera, ViewState, apply_key, help_lines
 from ._lighting import SKY_QUANTITY, Lighter
 from ._render import PLANES, Renderer, checked_size
 from ._terrain import Terrain
+from ._timing import FrameClock
 
-PHASES = ("heights", "lighting", "upload", "draw", "frame")
 #: Animation time per frame in headless runs (fixed, so runs are reproducible).
 FRAME_SECONDS = 1.0 / 60.0
 #: Seconds between overlay refreshes (rasterising text each frame would cost more
@@ -109,7 +109,8 @@ class Viewer:
         )  # fmt: skip
         self.camera = camera or Camera()
         self.state = state or ViewState()
-        self.times = {phase: [] for phase in PHASES}
+        self.clock = FrameClock(ctx, self.xp)
+        self.times = self.clock.times  # seconds per phase (_timing.PHASES), frame by frame
         self.interop, self.interop_error, self.uses_interop = None, None, False
         if self.backend == "cuda":
             self._link_buffers()
@@ -141,10 +142,6 @@ class Viewer:
 
     # -- one frame ----------------------------------------------------------------
 
-    def _sync(self) -> None:
-        if self.xp is not np:
-            self.xp.cuda.get_current_stream().synchronize()
-
     @contextmanager
     def _writable_planes(self):
         """The arrays hfao writes this frame: OpenGL's own buffers, mapped into CUDA
@@ -166,31 +163,27 @@ class Viewer:
         written = ["heights", "sun"]
         written += ["sky"] if SKY_QUANTITY[state.quantity] else []
         written += ["bent"] if state.quantity == "bent_normals" else []
+        clock = self.clock
+        clock.start()
         with self._writable_planes() as planes:
-            t0 = time.perf_counter()
+            clock.mark()
             self.terrain.update(seconds if state.animate else None)
             if self.interop is not None:  # into OpenGL's buffer
                 planes["heights"][...] = self.terrain.heights
             else:
                 planes["heights"] = self.terrain.heights
-            self._sync()
-            t1 = time.perf_counter()
+            clock.mark()
             self.lighter(planes["heights"], state, out={n: planes[n] for n in written[1:]})
-            self._sync()
-            t2 = time.perf_counter()
-        if self.interop is not None:  # unmapped: OpenGL copies buffer -> texture on the GPU
-            self.renderer.upload_from_buffers({n: self.interop[n].buffer for n in written})
-        elif self.xp is not np:  # CUDA without interop: through the host (said in stats)
-            self.renderer.upload({n: planes[n].get() for n in written})
-        else:
-            self.renderer.upload({n: planes[n] for n in written})
-        self.ctx.finish()
-        t3 = time.perf_counter()
-        self.renderer.draw(self.camera, state, self._overlay_text() if state.overlay else None)
-        self.ctx.finish()
-        t4 = time.perf_counter()
-        for phase, dt in zip(PHASES, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t4 - t0)):
-            self.times[phase].append(dt)
+            clock.mark()
+        with clock.gl("upload"):
+            if self.interop is not None:  # unmapped: OpenGL copies buffer -> texture on the GPU
+                self.renderer.upload_from_buffers({n: self.interop[n].buffer for n in written})
+            elif self.xp is not np:  # CUDA without interop: through the host (said in stats)
+                self.renderer.upload({n: planes[n].get() for n in written})
+            else:
+                self.renderer.upload({n: planes[n] for n in written})
+        with clock.gl("draw"):
+            self.renderer.draw(self.camera, state, self._overlay_text() if state.overlay else None)
 
     def _overlay_text(self) -> str:
         now = time.perf_counter()
@@ -238,7 +231,9 @@ class Viewer:
         return True
 
     def stats(self, warmup: int = 1) -> dict:
-        """Frame rate and per-phase medians (ms), the first `warmup` frames left out."""
+        """Frame rate and per-phase medians (ms), the first `warmup` frames left out
+        (the frames in flight are waited for first)."""
+        self.settle()
         frames = len(self.times["frame"])
         used = {p: t[warmup:] if frames > warmup else t for p, t in self.times.items()}
         total = sum(used["frame"])
@@ -262,6 +257,11 @@ class Viewer:
             "ms_median": {p: 1e3 * statistics.median(t) for p, t in used.items() if t},
             "ms_mean": {p: 1e3 * statistics.fmean(t) for p, t in used.items() if t},
         }
+
+    def settle(self) -> None:
+        """Wait for the frames still in flight on the GPU and take their timings."""
+        with self.ctx:
+            self.clock.settle()
 
     def release(self) -> None:
         """Unregister the interop buffers (needs the GL context; done before it goes)."""
@@ -290,6 +290,7 @@ def render_offscreen(z, *, frames: int = 1, **viewer_options) -> Viewer:
             if i == frames - 1 and i > 0:  # the overlay of the picture left (a screenshot)
                 viewer._text = None  # tells the timings, whatever OVERLAY_PERIOD says
             viewer.frame(i * FRAME_SECONDS)
+        viewer.settle()
     except BaseException:
         viewer.release()
         raise
@@ -340,6 +341,7 @@ def run_window(z, *, frames: int | None = None, title: str = "hfao", on_close=No
         viewer = Viewer(ctx, z, size=glfw.get_framebuffer_size(window), **viewer_options)
         print("hfao view: " + "; ".join(help_lines()), file=sys.stderr)
         _drive(glfw, window, viewer, frames)
+        viewer.settle()
         if on_close is not None:
             on_close(viewer)
         viewer.release()
