@@ -28,6 +28,8 @@ WGS84 = (6378137.0, 1.0 / 298.257223563)
 STRIP_TOLERANCE = 0.0025
 
 _ELLIPSOID_WKT = re.compile(r'(?:SPHEROID|ELLIPSOID)\["[^"]*",\s*([0-9.eE+-]+),\s*([0-9.eE+-]+)')
+#: The unit of a compound CRS's vertical part (WKT1 VERT_CS, WKT2 VERTCRS).
+_VERTICAL_UNIT_WKT = re.compile(r'VERT(?:_CS|CRS)\[.*?UNIT\["([^"]+)",\s*([0-9.eE+-]+)', re.DOTALL)
 
 
 def ellipsoid(crs) -> tuple[float, float]:
@@ -39,6 +41,36 @@ def ellipsoid(crs) -> tuple[float, float]:
         return WGS84
     a, inverse_f = float(match.group(1)), float(match.group(2))
     return a, (1.0 / inverse_f if inverse_f else 0.0)
+
+
+def height_unit(crs):
+    """(name, metres per unit) of the heights where `crs` is compound (a vertical
+    part, e.g. EPSG:26915+6360: NAVD88 heights in US survey feet), else None."""
+    if crs is None:
+        return None
+    match = _VERTICAL_UNIT_WKT.search(crs.to_wkt() if hasattr(crs, "to_wkt") else str(crs))
+    return None if match is None else (match.group(1), float(match.group(2)))
+
+
+def height_z_scale(crs, geographic: bool):
+    """(factor, heights' unit, cells' unit) where `crs` is compound and its vertical
+    part gives the heights in another unit than the cells' (metres for geographic
+    grids): the --z-scale that takes the heights into the cells' unit. Else None."""
+    vertical = height_unit(crs)
+    if vertical is None:
+        return None
+    height_name, metres_per_height = vertical
+    if geographic:
+        cell_unit, metres_per_cell = "metre", 1.0
+    else:
+        try:
+            cell_unit, metres_per_cell = crs.linear_units_factor
+        except (AttributeError, ValueError):  # no linear unit (rasterio's CRSError): unknown
+            return None
+    factor = metres_per_height / metres_per_cell
+    if not (math.isfinite(factor) and factor > 0) or abs(factor - 1.0) < 1e-6:
+        return None
+    return factor, height_name, cell_unit
 
 
 def row_cell_sizes(latitudes_deg, dlon_deg: float, dlat_deg: float, crs=None):

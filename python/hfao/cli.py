@@ -1123,6 +1123,7 @@ def compute(
     if not quiet:
         _warn_if_codes(source, meta, cell_size, z_scale)
     grid = _grid_of(source, z, meta, cell_size)
+    _warn_if_height_units(source, grid, cell_size, z_scale)
     like = {"crs": meta.get("crs"), "transform": meta.get("transform")}
     write_metas = {}
     for name, path in outputs.items():
@@ -1384,9 +1385,15 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, va
         click.echo(f"heights:   {heights[0]:.6g} .. {heights[1]:.6g}{how}")
     if problem:
         click.echo(f"problem:   {problem}; compute, preview and view refuse it")
+    height_units = None if degrees else _geo.height_z_scale(crs, geographic)
     if transform is None:
         click.echo("note:      no georeference: give --cell-size and --z-scale")
-    elif cell_size is None and not geographic and units not in ("metre", "map units (no CRS)"):
+    elif cell_size is None and height_units is not None:
+        factor, heights, cells = height_units
+        click.echo(f"note:      the vertical CRS gives the heights in {heights}, the cells are in "
+                   f"{cells}: give --z-scale {factor:.7g}")  # fmt: skip
+    elif (cell_size is None and not geographic and _geo.height_unit(crs) is None
+          and units not in ("metre", "map units (no CRS)")):  # fmt: skip
         click.echo(f"note:      heights are taken in {units} too, as the cells; for heights in "
                    "metres give --z-scale (e.g. 3.2808 over feet)")  # fmt: skip
     click.echo(
@@ -1477,6 +1484,7 @@ def preview_command(
     _backend_name(backend)
     z, meta = _read(source, nodata, variable)
     grid = _grid_of(source, z, meta, cell_size)
+    _warn_if_height_units(source, grid, cell_size, z_scale)
     crs, transform, geographic, dx, dy = grid
     names = () if light == "none" else (light,)
     sun = {}
@@ -1560,6 +1568,21 @@ def _warn_if_codes(source, meta: dict, cell_size, z_scale: float) -> None:
         )
 
 
+def _warn_if_height_units(source, grid, cell_size, z_scale: float) -> None:
+    """A compound CRS whose vertical part gives the heights in another unit than the
+    cells' (feet over metres): said, with the --z-scale that converts them, since the
+    relief is otherwise off by that factor."""
+    crs, _, geographic, _, _ = grid
+    units = _geo.height_z_scale(crs, geographic) if cell_size is None else None
+    if units is not None and z_scale == 1.0:
+        factor, heights, cells = units
+        click.echo(
+            f"hfao: warning: {source}: its vertical CRS gives the heights in {heights}, the "
+            f"cells are in {cells}; pass --z-scale {factor:.7g} to take the heights in {cells}",
+            err=True,
+        )
+
+
 def _view_field(input_path, cell_size, max_size: int, nodata=None, variable=None, z_scale=1.0):
     """Heights, cell size and a label for `hfao view`: the demo tile without INPUT;
     a field over `max_size` cells a side is averaged down (only for showing)."""
@@ -1570,7 +1593,9 @@ def _view_field(input_path, cell_size, max_size: int, nodata=None, variable=None
         return z, meta["cell_size"], "demo terrain"
     z, meta = _read(input_path, nodata, variable)
     _warn_if_codes(input_path, meta, cell_size, z_scale)
-    _, _, _, dx, dy = _grid_of(input_path, z, meta, cell_size)
+    grid = _grid_of(input_path, z, meta, cell_size)
+    _warn_if_height_units(input_path, grid, cell_size, z_scale)
+    _, _, _, dx, dy = grid
     cell = (float(dx.mean()), float(dy.mean()))
     if z.ndim != 2 or min(z.shape) < 2:  # refused by the viewer, with the input's shape
         return z, cell, str(input_path)

@@ -1665,3 +1665,43 @@ def test_a_zarr_store_written_with_its_own_chunks_keeps_its_crs(run, tmp_path):
 
     with rasterio.open(tmp_path / "svf.tif") as ds:
         assert ds.crs.to_epsg() == 32633 and ds.transform.a == 2.0
+
+
+def _geotiff(path, z, crs, cell=1.0):
+    import rasterio
+    from rasterio.transform import from_origin
+
+    rows, cols = z.shape
+    profile = dict(driver="GTiff", width=cols, height=rows, count=1, dtype="float32",
+                   crs=crs, transform=from_origin(5e5, 5e6, cell, cell))  # fmt: skip
+    with rasterio.open(path, "w", **profile) as ds:
+        ds.write(z, 1)
+
+
+def test_heights_in_feet_declared_by_a_vertical_crs_over_metre_cells_are_pointed_out(run, tmp_path):
+    # A US LiDAR DEM: UTM cells in metres + NAVD88 heights in US survey feet
+    # (EPSG:26915+6360). hfao took the feet as metres (relief 3.28x, svf too low)
+    # without a word, and info said nothing; on state-plane feet cells with NAVD88
+    # heights in metres (EPSG:2263+5703) info claimed the heights were in feet.
+    pytest.importorskip("rasterio")
+    _geotiff(tmp_path / "ft.tif", _field(32, 32), "EPSG:26915+6360")
+    result = run("info", "ft.tif")
+    assert result.exit_code == 0, result.output
+    assert "US survey foot" in result.output and "--z-scale 0.3048006" in result.output
+    result = run("compute", "ft.tif", "-o", "svf.tif", "--directions", 4, "-q")
+    assert result.exit_code == 0, result.output
+    assert "warning" in result.output and "--z-scale 0.3048006" in result.output
+    result = run("compute", "ft.tif", "-o", "svf2.tif", "--directions", 4, "-q",
+                 "--z-scale", 0.3048006)  # fmt: skip
+    assert result.exit_code == 0 and "warning" not in result.output, result.output
+
+    _geotiff(tmp_path / "m.tif", _field(32, 32), "EPSG:2263+5703", cell=3.0)
+    result = run("info", "m.tif")
+    assert result.exit_code == 0, result.output
+    assert "heights are taken in US survey foot" not in result.output
+    assert "--z-scale 3.28083" in result.output
+    # Heights in the cells' own unit: nothing to say.
+    _geotiff(tmp_path / "same.tif", _field(32, 32), "EPSG:26915+5703")
+    assert "note" not in run("info", "same.tif").output
+    result = run("compute", "same.tif", "-o", "svf3.tif", "--directions", 4, "-q")
+    assert result.exit_code == 0 and "warning" not in result.output, result.output
