@@ -29,6 +29,7 @@ _VALUE_ATTRS = {"_FillValue", "missing_value", "scale_factor", "add_offset", "un
                 "long_name", "standard_name", "valid_min", "valid_max", "valid_range",
                 "nodata"}  # fmt: skip
 _UNITS = {"openness": "rad", "negative_openness": "rad", "horizon": "rad"}
+_AZIMUTH_ATTRS = {"long_name": "azimuth, clockwise from north", "units": "rad"}
 
 
 def is_dataarray(obj) -> bool:
@@ -194,7 +195,8 @@ def wrap(value, da, name: str):
     coords = {k: c for k, c in da.coords.items()}
     dims = _result_dims(da.dims, name)
     if name == "horizon":
-        coords["azimuth"] = ("azimuth", 2 * np.pi * np.arange(value.shape[0]) / value.shape[0])
+        azimuths = 2 * np.pi * np.arange(value.shape[0]) / value.shape[0]
+        coords["azimuth"] = ("azimuth", azimuths, _AZIMUTH_ATTRS)
     elif name == "bent_normals":
         coords["component"] = ("component", ["east", "north", "up"])
     out = xr.DataArray(value, dims=dims, coords=coords, attrs=attrs, name=name)

@@ -1705,3 +1705,25 @@ def test_heights_in_feet_declared_by_a_vertical_crs_over_metre_cells_are_pointed
     assert "note" not in run("info", "same.tif").output
     result = run("compute", "same.tif", "-o", "svf3.tif", "--directions", 4, "-q")
     assert result.exit_code == 0 and "warning" not in result.output, result.output
+
+
+def test_the_azimuth_coordinate_of_horizons_says_its_unit(run, tmp_path):
+    # A horizon DataArray (and the Zarr store hfao compute writes) had azimuths
+    # 0 .. 5.5 without units, while the GeoTIFF bands name theirs in degrees
+    # ("horizon_azimuth_22.5_deg"): radians or degrees? clockwise from where?
+    xr = pytest.importorskip("xarray")
+    z = _field(16, 16)
+    dem = xr.DataArray(
+        z, dims=("y", "x"), coords={"y": np.arange(16.0)[::-1], "x": np.arange(16.0)}
+    )
+    azimuth = hfao.horizon_angles(dem, directions=8).azimuth
+    assert azimuth.attrs["units"] == "rad" and "clockwise from north" in azimuth.attrs["long_name"]
+    pytest.importorskip("zarr")
+    np.save(tmp_path / "z.npy", z)
+    result = run(
+        "compute", "z.npy", "-o", "h.zarr", "--quantity", "horizon", "--directions", 8, "-q"
+    )
+    assert result.exit_code == 0, result.output
+    with xr.open_zarr(tmp_path / "h.zarr") as ds:
+        assert ds.azimuth.attrs["units"] == "rad", ds.azimuth.attrs
+        np.testing.assert_allclose(ds.azimuth, 2 * np.pi * np.arange(8) / 8)
