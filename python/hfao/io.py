@@ -192,6 +192,8 @@ def read_height_field(path, *, variable: str | None = None) -> tuple[np.ndarray,
 
 
 def _checked_reader(path: Path, variable):
+    if path.is_dir() and not is_store(path):  # named as one, whatever its extension
+        raise IsADirectoryError(f"{path}: is a directory, not a height-field file")
     reader = _lookup(READERS, path, "read")
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such file")
@@ -199,8 +201,6 @@ def _checked_reader(path: Path, variable):
         return reader
     if variable is not None:
         raise ValueError(f"{path}: a variable name applies only to Zarr stores")
-    if path.is_dir():
-        raise IsADirectoryError(f"{path}: is a directory, not a height-field file")
     return reader
 
 

@@ -1727,3 +1727,17 @@ def test_the_azimuth_coordinate_of_horizons_says_its_unit(run, tmp_path):
     with xr.open_zarr(tmp_path / "h.zarr") as ds:
         assert ds.azimuth.attrs["units"] == "rad", ds.azimuth.attrs
         np.testing.assert_allclose(ds.azimuth, 2 * np.pi * np.arange(8) / 8)
+
+
+def test_a_directory_given_as_input_is_named_as_one(run, tmp_path):
+    # An ESRI grid folder (or a folder of tiles) as INPUT: "cannot read files without
+    # an extension; supported: ..." sent the user renaming it.
+    (tmp_path / "dem").mkdir()
+    (tmp_path / "dem" / "hdr.adf").write_bytes(b"")
+    for command in ("compute", "info"):
+        args = (command, "dem", "-o", "svf.tif") if command == "compute" else (command, "dem")
+        result = run(*args)
+        assert result.exit_code == 2, result.output
+        assert "dem: is a directory" in result.output and "extension" not in result.output
+    with pytest.raises(IsADirectoryError, match="is a directory"):
+        io.read_height_field(tmp_path / "dem")
