@@ -23,9 +23,9 @@ from ._meta import as_bands, band_count
 
 _BLOCK = 512
 #: Raster extensions read through GDAL like GeoTIFFs (one band; a window at a time
-#: when streamed): mosaics (.vrt), ASCII and binary grids, SRTM tiles, SAGA, ...
+#: when streamed): mosaics (.vrt), ASCII and binary grids, SRTM and DTED tiles, SAGA, ...
 GDAL_EXTENSIONS = (".tif", ".tiff", ".vrt", ".asc", ".img", ".bil", ".hgt", ".dem", ".sdat",
-                   ".flt", ".grd", ".rst", ".ers", ".jp2")  # fmt: skip
+                   ".flt", ".grd", ".rst", ".ers", ".jp2", ".dt0", ".dt1", ".dt2")  # fmt: skip
 #: Bytes of one tile of all bands together (what GDAL holds per tile of a
 #: pixel-interleaved file: horizon maps have a band per direction).
 _TILE_BYTES = 64 * 2**20

@@ -1741,3 +1741,31 @@ def test_a_directory_given_as_input_is_named_as_one(run, tmp_path):
         assert "dem: is a directory" in result.output and "extension" not in result.output
     with pytest.raises(IsADirectoryError, match="is a directory"):
         io.read_height_field(tmp_path / "dem")
+
+
+@pytest.mark.parametrize("ext", [".dt0", ".dt1", ".dt2"])
+def test_dted_elevation_files_are_read(run, tmp_path, ext):
+    # DTED (levels 0-2), the military elevation format GDAL reads, was refused as
+    # "cannot read .dt0" while the same tile as a GeoTIFF went through.
+    pytest.importorskip("rasterio")
+    import rasterio
+    import rasterio.shutil
+    from rasterio.transform import from_origin
+
+    z = (_field(121, 121) * 20 + 100).astype(np.int16)
+    z[60, 60] = -32767  # DTED's void
+    d = 1 / 120  # DTED level 0: 30" over one degree
+    profile = dict(driver="GTiff", width=121, height=121, count=1, dtype="int16",
+                   crs="EPSG:4326", transform=from_origin(-122 - d / 2, 47 + d / 2, d, d),
+                   nodata=-32767)  # fmt: skip
+    with rasterio.open(tmp_path / "z.tif", "w", **profile) as ds:
+        ds.write(z, 1)
+    with rasterio.open(tmp_path / "z.tif") as src:
+        rasterio.shutil.copy(src, str(tmp_path / f"n46w122{ext}"), driver="DTED")
+    result = run("compute", f"n46w122{ext}", "-o", "svf.tif", "--directions", 8, "-q")
+    assert result.exit_code == 0, result.output
+    assert run("compute", "z.tif", "-o", "want.tif", "--directions", 8, "-q").exit_code == 0
+    got, _ = io.read_height_field(tmp_path / "svf.tif")
+    want, _ = io.read_height_field(tmp_path / "want.tif")
+    np.testing.assert_array_equal(got, want)
+    assert np.isnan(got[60, 60]) and np.isnan(got).sum() == 1
