@@ -91,12 +91,22 @@ def read(path: Path) -> tuple[np.ndarray, dict]:
     with _opened(path) as ds:
         meta = _describe(path, ds)
         try:
-            band = ds.read(1, masked=True)
+            band = _read_band(ds, meta["alpha"])
         except RasterioError as err:
             raise ValueError(f"{path}: truncated or corrupt ({_reason(err)})") from None
     values, mask = _heights(band, meta["nodata"], meta["scale"], meta["offset"])
     meta["nodata_count"] = int(mask.sum())
     return values, meta
+
+
+def _read_band(ds, alpha: bool, window=None):
+    """Band 1, masked where it is nodata or, with `alpha`, where band 2 (its alpha, as
+    gdalwarp -dstalpha writes it) is 0. GDAL takes an alpha band for the mask only
+    where it is 8 or 16-bit, and gdalwarp gives it the heights' type."""
+    band = ds.read(1, window=window, masked=True)
+    if alpha:
+        band.mask = np.ma.getmaskarray(band) | (ds.read(2, window=window) == 0)
+    return band
 
 
 def _heights(band, nodata, scale: float = 1.0, offset: float = 0.0):
@@ -134,7 +144,7 @@ class WindowReader:
     def __init__(self, path, meta: dict):
         self.path, self.nodata = str(path), meta["nodata"]
         self.source = os.path.abspath(path)
-        self.scale, self.offset = meta["scale"], meta["offset"]
+        self.scale, self.offset, self.alpha = meta["scale"], meta["offset"], meta["alpha"]
         self.shape, self.dtype, self.ndim = tuple(meta["shape"]), meta["dtype"], 2
 
     def __getitem__(self, key):
@@ -151,7 +161,7 @@ class WindowReader:
             failure = None
             try:
                 with rasterio.open(self.source) as ds:
-                    band = ds.read(1, window=window, masked=True)
+                    band = _read_band(ds, self.alpha, window)
             except RasterioError as err:
                 failure = _reason(err)
         if failure is not None:
@@ -164,7 +174,11 @@ class WindowReader:
 
 
 def _describe(path: Path, ds) -> dict:
-    if ds.count != 1:
+    from rasterio.enums import ColorInterp
+
+    # Heights and their alpha band (gdalwarp -dstalpha): one band, masked by the other.
+    alpha = ds.count == 2 and tuple(ds.colorinterp) == (ColorInterp.gray, ColorInterp.alpha)
+    if ds.count != 1 and not alpha:
         kinds = ", ".join(c.name for c in ds.colorinterp)
         raise ValueError(
             f"{path}: {ds.count} bands ({kinds}); a height field has one band "
@@ -193,6 +207,7 @@ def _describe(path: Path, ds) -> dict:
         "source_dtype": ds.dtypes[0],
         "scale": scale,  # heights = scale * stored + offset
         "offset": offset,
+        "alpha": alpha,  # band 2 is band 1's alpha: 0 marks nodata
     }
 
 

@@ -1376,6 +1376,8 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, va
     declared, given = meta.get("nodata"), meta.get("nodata_given")
     share = f" ({100 * nan_cells / z.size:.2f} %)" if nan_cells else ""
     said = "declared " + repr(declared) if declared is not None else "none declared"
+    if meta.get("alpha"):
+        said += ", alpha band"
     if given is not None:
         said += f", --nodata {given!r}"
     click.echo(f"nodata:    {said}, {nan_cells} cells{share} become NaN")

@@ -1769,3 +1769,37 @@ def test_dted_elevation_files_are_read(run, tmp_path, ext):
     want, _ = io.read_height_field(tmp_path / "want.tif")
     np.testing.assert_array_equal(got, want)
     assert np.isnan(got[60, 60]) and np.isnan(got).sum() == 1
+
+
+@pytest.mark.parametrize("streamed", [False, True])
+def test_a_height_band_with_an_alpha_band_is_read_with_its_mask(run, tmp_path, streamed):
+    # gdalwarp -dstalpha (a reprojected DEM) writes the heights and an alpha band of
+    # the same type: 0 outside the source, where the heights are 0 too. hfao refused
+    # the two bands and said "pick one first, e.g. gdal_translate -b 1", which turns
+    # the area outside into 0 m pits that shade everything around them.
+    pytest.importorskip("rasterio")
+    import rasterio
+    from rasterio.enums import ColorInterp
+    from rasterio.transform import from_origin
+
+    z = _field(96, 80) + 300
+    outside = np.zeros(z.shape, bool)
+    outside[:20, :30] = True
+    profile = dict(driver="GTiff", width=80, height=96, count=2, dtype="float32",
+                   crs="EPSG:32633", transform=from_origin(5e5, 5e6, 1, 1))  # fmt: skip
+    with rasterio.open(tmp_path / "warped.tif", "w", **profile) as ds:
+        ds.write(np.where(outside, 0, z), 1)
+        ds.write(np.where(outside, 0, 255).astype(np.float32), 2)
+        ds.colorinterp = (ColorInterp.gray, ColorInterp.alpha)
+    holes = np.where(outside, np.nan, z).astype(np.float32)
+    np.save(tmp_path / "want.npy", holes)
+    chunks = ("--chunks", 64) if streamed else ()
+    result = run("compute", "warped.tif", "-o", "svf.npy", "--directions", 8, "--max-distance", 20,
+                 "-q", *chunks)  # fmt: skip
+    assert result.exit_code == 0, result.output
+    got = np.load(tmp_path / "svf.npy")
+    assert (np.isnan(got) == outside).all()
+    want = hfao.sky_view_factor(holes, cell_size=1.0, directions=8, max_distance=20)
+    np.testing.assert_allclose(got, want, atol=1e-6)
+    said = run("info", "warped.tif").output
+    assert f"alpha band, {outside.sum()} cells" in said, said
