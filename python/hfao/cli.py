@@ -1002,7 +1002,8 @@ def _write_streamed(source, out, outputs, write_metas, overwrite, quiet, threads
     type=click.FloatRange(min=0.0, min_open=True),
     default=None,
     help="Streaming without --max-distance: horizons exact within this distance (map "
-    "units), from a coarsened copy of the field beyond [default: chunk / 8 cells].",
+    "units, metres for geographic inputs), from a coarsened copy of the field beyond "
+    "[default: chunk / 8 cells].",
 )
 @click.option(
     "--coarsening",
@@ -1300,9 +1301,10 @@ def _machine_info(as_json: bool) -> None:
 @_variable_option
 @click.option("--json", "as_json", is_flag=True, help="Print the same as JSON.")
 def info(input_path, input_option, cell_size, quantities, directions, nodata, variable, as_json):
-    """Print the size, CRS, cell size in metres, nodata and memory hfao would use
-    for INPUT, without computing anything. Without INPUT: what this installation
-    computes on (CPU lanes and threads, the CUDA backend and GPUs, optional extras).
+    """Print the size, CRS, cell size (metres for geographic CRSs, else map units),
+    nodata and memory hfao would use for INPUT, without computing anything. Without
+    INPUT: what this installation computes on (CPU lanes and threads, the CUDA backend
+    and GPUs, optional extras).
     """
     if input_path is None and input_option is None:
         _machine_info(as_json)

@@ -1803,3 +1803,13 @@ def test_a_height_band_with_an_alpha_band_is_read_with_its_mask(run, tmp_path, s
     np.testing.assert_allclose(got, want, atol=1e-6)
     said = run("info", "warped.tif").output
     assert f"alpha band, {outside.sum()} cells" in said, said
+
+
+def test_help_says_distances_of_geographic_inputs_are_metres(run):
+    # --near-distance is taken in metres on a geographic DEM, as --max-distance is,
+    # but its help said "map units" (degrees there); info's said "cell size in
+    # metres", while on a CRS in feet it shows feet.
+    text = " ".join(run("compute", "--help").output.split())
+    assert "exact within this distance (map units, metres for geographic inputs)" in text
+    text = " ".join(run("info", "--help").output.split())
+    assert "cell size in metres," not in text and "cell size (metres for geographic" in text
