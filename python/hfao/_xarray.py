@@ -11,6 +11,9 @@ from __future__ import annotations
 import functools
 import inspect
 import math
+import os
+import sys
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -209,6 +212,16 @@ def wrap(value, da, name: str):
     return out
 
 
+def _outside_hfao() -> int:
+    """The stacklevel, for a warning raised by the caller, of its nearest caller
+    outside hfao (the user's line, however many wrappers lie between)."""
+    package = os.path.dirname(os.path.abspath(__file__))
+    frame, level = sys._getframe(1), 1
+    while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(package):
+        frame, level = frame.f_back, level + 1
+    return level
+
+
 def compute_dataarray(compute, da, *args, **kwargs) -> dict:
     """`compute` of a DataArray: a dict of DataArrays named after the quantities."""
     extra = [d for d in da.dims if da.sizes[d] == 1] if da.ndim > 2 else []
@@ -243,6 +256,12 @@ def compute_dataarray(compute, da, *args, **kwargs) -> dict:
         out = compute_dataarray(compute, da.transpose(), quantities, **kwargs)
         return {name: value.transpose(*_result_dims(da.dims, name)) for name, value in out.items()}
     where = grid(da, cell_size_given="cell_size" in kwargs)
+    units = None if "cell_size" in kwargs else _geo.height_z_scale(where.crs, where.geographic)
+    if units is not None and kwargs.get("z_scale", 1.0) == 1.0:
+        factor, height_unit, cell_unit = units
+        warnings.warn(f"the DataArray's vertical CRS gives the heights in {height_unit}, its cells "
+                      f"are in {cell_unit}; pass z_scale={factor:.7g} to take the heights in "
+                      f"{cell_unit}", UserWarning, stacklevel=_outside_hfao())  # fmt: skip
     z = heights(da)
     if where.south_up:
         z = z[::-1]  # the same terrain with row 0 north, as the core wants it

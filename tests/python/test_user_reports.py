@@ -1813,3 +1813,20 @@ def test_help_says_distances_of_geographic_inputs_are_metres(run):
     assert "exact within this distance (map units, metres for geographic inputs)" in text
     text = " ".join(run("info", "--help").output.split())
     assert "cell size in metres," not in text and "cell size (metres for geographic" in text
+
+
+def test_a_dataarray_with_heights_in_feet_over_metre_cells_is_warned_of(tmp_path):
+    # As the CLI warns (above): hfao.open of a UTM + NAVD88 (ftUS) DEM took the feet
+    # for metres without a word.
+    pytest.importorskip("rioxarray")
+    import warnings
+
+    _geotiff(tmp_path / "ft.tif", _field(32, 32), "EPSG:26915+6360")
+    dem = hfao.open(tmp_path / "ft.tif")
+    with pytest.warns(UserWarning, match=r"US survey foot.*z_scale=0\.3048006") as caught:
+        hfao.sky_view_factor(dem, directions=4)
+    assert caught[0].filename == __file__  # points at the caller's line
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        hfao.sky_view_factor(dem, directions=4, z_scale=0.3048006)
+        hfao.sky_view_factor(dem, directions=4, cell_size=1.0)
