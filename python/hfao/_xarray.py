@@ -11,6 +11,9 @@ from __future__ import annotations
 import functools
 import inspect
 import math
+import os
+import sys
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,6 +32,7 @@ _VALUE_ATTRS = {"_FillValue", "missing_value", "scale_factor", "add_offset", "un
                 "long_name", "standard_name", "valid_min", "valid_max", "valid_range",
                 "nodata"}  # fmt: skip
 _UNITS = {"openness": "rad", "negative_openness": "rad", "horizon": "rad"}
+_AZIMUTH_ATTRS = {"long_name": "azimuth, clockwise from north", "units": "rad"}
 
 
 def is_dataarray(obj) -> bool:
@@ -194,7 +198,8 @@ def wrap(value, da, name: str):
     coords = {k: c for k, c in da.coords.items()}
     dims = _result_dims(da.dims, name)
     if name == "horizon":
-        coords["azimuth"] = ("azimuth", 2 * np.pi * np.arange(value.shape[0]) / value.shape[0])
+        azimuths = 2 * np.pi * np.arange(value.shape[0]) / value.shape[0]
+        coords["azimuth"] = ("azimuth", azimuths, _AZIMUTH_ATTRS)
     elif name == "bent_normals":
         coords["component"] = ("component", ["east", "north", "up"])
     out = xr.DataArray(value, dims=dims, coords=coords, attrs=attrs, name=name)
@@ -205,6 +210,16 @@ def wrap(value, da, name: str):
         out.rio.write_crs(rio.crs, inplace=True)
         out.rio.write_nodata(np.nan, encoded=False, inplace=True)
     return out
+
+
+def _outside_hfao() -> int:
+    """The stacklevel, for a warning raised by the caller, of its nearest caller
+    outside hfao (the user's line, however many wrappers lie between)."""
+    package = os.path.dirname(os.path.abspath(__file__))
+    frame, level = sys._getframe(1), 1
+    while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(package):
+        frame, level = frame.f_back, level + 1
+    return level
 
 
 def compute_dataarray(compute, da, *args, **kwargs) -> dict:
@@ -241,6 +256,12 @@ def compute_dataarray(compute, da, *args, **kwargs) -> dict:
         out = compute_dataarray(compute, da.transpose(), quantities, **kwargs)
         return {name: value.transpose(*_result_dims(da.dims, name)) for name, value in out.items()}
     where = grid(da, cell_size_given="cell_size" in kwargs)
+    units = None if "cell_size" in kwargs else _geo.height_z_scale(where.crs, where.geographic)
+    if units is not None and kwargs.get("z_scale", 1.0) == 1.0:
+        factor, height_unit, cell_unit = units
+        warnings.warn(f"the DataArray's vertical CRS gives the heights in {height_unit}, its cells "
+                      f"are in {cell_unit}; pass z_scale={factor:.7g} to take the heights in "
+                      f"{cell_unit}", UserWarning, stacklevel=_outside_hfao())  # fmt: skip
     z = heights(da)
     if where.south_up:
         z = z[::-1]  # the same terrain with row 0 north, as the core wants it

@@ -1665,3 +1665,168 @@ def test_a_zarr_store_written_with_its_own_chunks_keeps_its_crs(run, tmp_path):
 
     with rasterio.open(tmp_path / "svf.tif") as ds:
         assert ds.crs.to_epsg() == 32633 and ds.transform.a == 2.0
+
+
+def _geotiff(path, z, crs, cell=1.0):
+    import rasterio
+    from rasterio.transform import from_origin
+
+    rows, cols = z.shape
+    profile = dict(driver="GTiff", width=cols, height=rows, count=1, dtype="float32",
+                   crs=crs, transform=from_origin(5e5, 5e6, cell, cell))  # fmt: skip
+    with rasterio.open(path, "w", **profile) as ds:
+        ds.write(z, 1)
+
+
+def test_heights_in_feet_declared_by_a_vertical_crs_over_metre_cells_are_pointed_out(run, tmp_path):
+    # A US LiDAR DEM: UTM cells in metres + NAVD88 heights in US survey feet
+    # (EPSG:26915+6360). hfao took the feet as metres (relief 3.28x, svf too low)
+    # without a word, and info said nothing; on state-plane feet cells with NAVD88
+    # heights in metres (EPSG:2263+5703) info claimed the heights were in feet.
+    pytest.importorskip("rasterio")
+    _geotiff(tmp_path / "ft.tif", _field(32, 32), "EPSG:26915+6360")
+    result = run("info", "ft.tif")
+    assert result.exit_code == 0, result.output
+    assert "US survey foot" in result.output and "--z-scale 0.3048006" in result.output
+    result = run("compute", "ft.tif", "-o", "svf.tif", "--directions", 4, "-q")
+    assert result.exit_code == 0, result.output
+    assert "warning" in result.output and "--z-scale 0.3048006" in result.output
+    result = run("compute", "ft.tif", "-o", "svf2.tif", "--directions", 4, "-q",
+                 "--z-scale", 0.3048006)  # fmt: skip
+    assert result.exit_code == 0 and "warning" not in result.output, result.output
+
+    _geotiff(tmp_path / "m.tif", _field(32, 32), "EPSG:2263+5703", cell=3.0)
+    result = run("info", "m.tif")
+    assert result.exit_code == 0, result.output
+    assert "heights are taken in US survey foot" not in result.output
+    assert "--z-scale 3.28083" in result.output
+    # Heights in the cells' own unit: nothing to say.
+    _geotiff(tmp_path / "same.tif", _field(32, 32), "EPSG:26915+5703")
+    assert "note" not in run("info", "same.tif").output
+    result = run("compute", "same.tif", "-o", "svf3.tif", "--directions", 4, "-q")
+    assert result.exit_code == 0 and "warning" not in result.output, result.output
+
+
+def test_the_azimuth_coordinate_of_horizons_says_its_unit(run, tmp_path):
+    # A horizon DataArray (and the Zarr store hfao compute writes) had azimuths
+    # 0 .. 5.5 without units, while the GeoTIFF bands name theirs in degrees
+    # ("horizon_azimuth_22.5_deg"): radians or degrees? clockwise from where?
+    xr = pytest.importorskip("xarray")
+    z = _field(16, 16)
+    dem = xr.DataArray(
+        z, dims=("y", "x"), coords={"y": np.arange(16.0)[::-1], "x": np.arange(16.0)}
+    )
+    azimuth = hfao.horizon_angles(dem, directions=8).azimuth
+    assert azimuth.attrs["units"] == "rad" and "clockwise from north" in azimuth.attrs["long_name"]
+    pytest.importorskip("zarr")
+    np.save(tmp_path / "z.npy", z)
+    result = run(
+        "compute", "z.npy", "-o", "h.zarr", "--quantity", "horizon", "--directions", 8, "-q"
+    )
+    assert result.exit_code == 0, result.output
+    with xr.open_zarr(tmp_path / "h.zarr") as ds:
+        assert ds.azimuth.attrs["units"] == "rad", ds.azimuth.attrs
+        np.testing.assert_allclose(ds.azimuth, 2 * np.pi * np.arange(8) / 8)
+
+
+def test_a_directory_given_as_input_is_named_as_one(run, tmp_path):
+    # An ESRI grid folder (or a folder of tiles) as INPUT: "cannot read files without
+    # an extension; supported: ..." sent the user renaming it.
+    (tmp_path / "dem").mkdir()
+    (tmp_path / "dem" / "hdr.adf").write_bytes(b"")
+    for command in ("compute", "info"):
+        args = (command, "dem", "-o", "svf.tif") if command == "compute" else (command, "dem")
+        result = run(*args)
+        assert result.exit_code == 2, result.output
+        assert "dem: is a directory" in result.output and "extension" not in result.output
+    with pytest.raises(IsADirectoryError, match="is a directory"):
+        io.read_height_field(tmp_path / "dem")
+
+
+@pytest.mark.parametrize("ext", [".dt0", ".dt1", ".dt2"])
+def test_dted_elevation_files_are_read(run, tmp_path, ext):
+    # DTED (levels 0-2), the military elevation format GDAL reads, was refused as
+    # "cannot read .dt0" while the same tile as a GeoTIFF went through.
+    pytest.importorskip("rasterio")
+    import rasterio
+    import rasterio.shutil
+    from rasterio.transform import from_origin
+
+    z = (_field(121, 121) * 20 + 100).astype(np.int16)
+    z[60, 60] = -32767  # DTED's void
+    d = 1 / 120  # DTED level 0: 30" over one degree
+    profile = dict(driver="GTiff", width=121, height=121, count=1, dtype="int16",
+                   crs="EPSG:4326", transform=from_origin(-122 - d / 2, 47 + d / 2, d, d),
+                   nodata=-32767)  # fmt: skip
+    with rasterio.open(tmp_path / "z.tif", "w", **profile) as ds:
+        ds.write(z, 1)
+    with rasterio.open(tmp_path / "z.tif") as src:
+        rasterio.shutil.copy(src, str(tmp_path / f"n46w122{ext}"), driver="DTED")
+    result = run("compute", f"n46w122{ext}", "-o", "svf.tif", "--directions", 8, "-q")
+    assert result.exit_code == 0, result.output
+    assert run("compute", "z.tif", "-o", "want.tif", "--directions", 8, "-q").exit_code == 0
+    got, _ = io.read_height_field(tmp_path / "svf.tif")
+    want, _ = io.read_height_field(tmp_path / "want.tif")
+    np.testing.assert_array_equal(got, want)
+    assert np.isnan(got[60, 60]) and np.isnan(got).sum() == 1
+
+
+@pytest.mark.parametrize("streamed", [False, True])
+def test_a_height_band_with_an_alpha_band_is_read_with_its_mask(run, tmp_path, streamed):
+    # gdalwarp -dstalpha (a reprojected DEM) writes the heights and an alpha band of
+    # the same type: 0 outside the source, where the heights are 0 too. hfao refused
+    # the two bands and said "pick one first, e.g. gdal_translate -b 1", which turns
+    # the area outside into 0 m pits that shade everything around them.
+    pytest.importorskip("rasterio")
+    import rasterio
+    from rasterio.enums import ColorInterp
+    from rasterio.transform import from_origin
+
+    z = _field(96, 80) + 300
+    outside = np.zeros(z.shape, bool)
+    outside[:20, :30] = True
+    profile = dict(driver="GTiff", width=80, height=96, count=2, dtype="float32",
+                   crs="EPSG:32633", transform=from_origin(5e5, 5e6, 1, 1))  # fmt: skip
+    with rasterio.open(tmp_path / "warped.tif", "w", **profile) as ds:
+        ds.write(np.where(outside, 0, z), 1)
+        ds.write(np.where(outside, 0, 255).astype(np.float32), 2)
+        ds.colorinterp = (ColorInterp.gray, ColorInterp.alpha)
+    holes = np.where(outside, np.nan, z).astype(np.float32)
+    np.save(tmp_path / "want.npy", holes)
+    chunks = ("--chunks", 64) if streamed else ()
+    result = run("compute", "warped.tif", "-o", "svf.npy", "--directions", 8, "--max-distance", 20,
+                 "-q", *chunks)  # fmt: skip
+    assert result.exit_code == 0, result.output
+    got = np.load(tmp_path / "svf.npy")
+    assert (np.isnan(got) == outside).all()
+    want = hfao.sky_view_factor(holes, cell_size=1.0, directions=8, max_distance=20)
+    np.testing.assert_allclose(got, want, atol=1e-6)
+    said = run("info", "warped.tif").output
+    assert f"alpha band, {outside.sum()} cells" in said, said
+
+
+def test_help_says_distances_of_geographic_inputs_are_metres(run):
+    # --near-distance is taken in metres on a geographic DEM, as --max-distance is,
+    # but its help said "map units" (degrees there); info's said "cell size in
+    # metres", while on a CRS in feet it shows feet.
+    text = " ".join(run("compute", "--help").output.split())
+    assert "exact within this distance (map units, metres for geographic inputs)" in text
+    text = " ".join(run("info", "--help").output.split())
+    assert "cell size in metres," not in text and "cell size (metres for geographic" in text
+
+
+def test_a_dataarray_with_heights_in_feet_over_metre_cells_is_warned_of(tmp_path):
+    # As the CLI warns (above): hfao.open of a UTM + NAVD88 (ftUS) DEM took the feet
+    # for metres without a word.
+    pytest.importorskip("rioxarray")
+    import warnings
+
+    _geotiff(tmp_path / "ft.tif", _field(32, 32), "EPSG:26915+6360")
+    dem = hfao.open(tmp_path / "ft.tif")
+    with pytest.warns(UserWarning, match=r"US survey foot.*z_scale=0\.3048006") as caught:
+        hfao.sky_view_factor(dem, directions=4)
+    assert caught[0].filename == __file__  # points at the caller's line
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        hfao.sky_view_factor(dem, directions=4, z_scale=0.3048006)
+        hfao.sky_view_factor(dem, directions=4, cell_size=1.0)
