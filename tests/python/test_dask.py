@@ -222,6 +222,25 @@ def test_an_all_nodata_chunk_gives_nan_not_an_error():
     np.testing.assert_allclose(out.compute(), want, rtol=0, atol=EXACT)
 
 
+def test_masked_chunks_masked_cells_are_nodata():
+    # In memory a masked array's masked cells are nodata; in Dask chunks (da.ma, or
+    # da.from_array of a masked array) the mask was dropped and the values under it
+    # taken as heights.
+    z = fbm(200, seed=4)
+    mask = np.zeros(z.shape, bool)
+    mask[40:50, 90:110] = True  # across a seam of the 100 chunking
+    spiked = z.copy()
+    spiked[mask] = 1e4  # what lies under the mask must not matter
+    holes = np.where(mask, np.nan, z)
+    want = hfao.sky_view_factor(holes, directions=8, max_distance=20.0)
+    lazy_ma = da.ma.masked_array(da.from_array(spiked, chunks=100), mask=da.from_array(mask, 100))
+    of_masked = da.from_array(np.ma.masked_array(spiked, mask=mask), chunks=100, asarray=False)
+    for lazy in (lazy_ma, of_masked):
+        got = np.asarray(hfao.sky_view_factor(lazy, directions=8, max_distance=20.0).compute())
+        np.testing.assert_array_equal(np.isnan(got), mask)
+        np.testing.assert_allclose(got, want, rtol=0, atol=EXACT)
+
+
 def test_tiling_keywords_are_refused_where_they_mean_nothing():
     z = fbm(64, seed=1)
     with pytest.raises(ValueError, match="only to Dask"):
