@@ -169,6 +169,9 @@ def compute(z, plan, *, near_distance=None, coarsening=None) -> dict:
 
     if z.dtype.kind not in "iuf":
         raise TypeError(f"height field must be a real numeric array, got dtype {z.dtype}")
+    if any(math.isnan(size) for size in z.shape):
+        raise ValueError(f"height field has unknown chunk sizes (shape {z.shape}); call "
+                         "z.compute_chunk_sizes() first")  # fmt: skip
     if z.ndim != 2 or min(z.shape) < 2:
         raise ValueError(f"height field must be 2-D with at least 2x2 texels, got {z.shape}")
     if near_distance is not None:  # checked here: a single block never uses them

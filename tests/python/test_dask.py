@@ -241,6 +241,17 @@ def test_masked_chunks_masked_cells_are_nodata():
         np.testing.assert_allclose(got, want, rtol=0, atol=EXACT)
 
 
+def test_unknown_chunk_sizes_are_refused_clearly():
+    # Boolean indexing leaves rows of unknown count: a one-chunk array got "cannot
+    # convert float NaN to integer".
+    for chunks in (32, 64):
+        z = da.from_array(fbm(64, seed=1), chunks=chunks)
+        unknown = z[z[:, 0] > -1e9]
+        for radius in (5.0, None):
+            with pytest.raises(ValueError, match="unknown chunk sizes.*compute_chunk_sizes"):
+                hfao.compute(unknown, "svf", max_distance=radius)
+
+
 def test_tiling_keywords_are_refused_where_they_mean_nothing():
     z = fbm(64, seed=1)
     with pytest.raises(ValueError, match="only to Dask"):
