@@ -371,6 +371,10 @@ def save(array, path, *, like=None, quantity=None, overwrite=False, creation_opt
     """
     from . import io
 
+    if isinstance(array, dict):
+        raise TypeError("save writes one array; for the dict compute returns save each "
+                        "(hfao.save(out['svf'], ...)) or write them all to one .zarr store "
+                        "with hfao.io.write_arrays(path, out)")  # fmt: skip
     values, georef, quantity = plain(array, quantity, like)
     if hasattr(values, "dask"):
         values = values.compute()

@@ -1665,3 +1665,12 @@ def test_a_zarr_store_written_with_its_own_chunks_keeps_its_crs(run, tmp_path):
 
     with rasterio.open(tmp_path / "svf.tif") as ds:
         assert ds.crs.to_epsg() == 32633 and ds.transform.a == 2.0
+
+
+def test_save_of_computes_dict_says_what_to_do(tmp_path):
+    # hfao.save(hfao.compute(...), "out.tif") failed with "refusing to write dtype
+    # object; only real numbers", which named neither the dict nor a way out.
+    out = hfao.compute(_field(), ("svf", "ao"), directions=4)
+    with pytest.raises(TypeError, match=r"one array.*write_arrays"):
+        hfao.save(out, tmp_path / "out.tif")
+    assert list(tmp_path.iterdir()) == []
