@@ -547,7 +547,9 @@ def write_arrays(path, arrays: dict, *, meta: dict | None = None, overwrite: boo
         if len(arrays) != 1:
             raise ValueError(f"{path}: holds one array; {len(arrays)} given (use a .zarr store)")
         ((name, array),) = arrays.items()
-        meta = {**meta, "quantity": name}
+        # The name is the quantity, and so gives the fixed range unless meta has one.
+        meta = {**meta, "quantity": name,
+                "value_range": meta.get("value_range") or VALUE_RANGES.get(name)}  # fmt: skip
         if hasattr(array, "dask") and path.suffix.lower() in CHUNK_WRITERS:
             # Block by block, as into a store: write_array would compute it whole.
             with chunk_writer(path, array.shape, meta, overwrite=overwrite) as target:

@@ -302,3 +302,25 @@ def test_existing_output_is_kept_without_overwrite(tmp_path):
     assert path.read_bytes() == b"keep"
     io.write_array(path, np.zeros((4, 4)), overwrite=True, meta=io.write_meta(quantity="svf"))
     assert io.read_height_field(path)[0].shape == (4, 4)
+
+
+def test_write_arrays_maps_each_quantitys_fixed_range_into_integer_formats(tmp_path):
+    # write_arrays takes each array's quantity from its name, but not its value range:
+    # io.write_arrays("svf.png", {"svf": svf}) failed with "a 16-bit file needs a
+    # fixed value range", the bent normals' 8-bit map too.
+    from PIL import Image
+
+    svf = np.linspace(0.0, 1.0, 12, dtype=np.float32).reshape(3, 4)
+    io.write_arrays(tmp_path / "svf.png", {"svf": svf})
+    with Image.open(tmp_path / "svf.png") as image:
+        codes = np.asarray(image)
+    assert codes[0, 0] == 0 and codes[-1, -1] == 65535
+    bent = np.zeros((3, 4, 3), np.float32)
+    bent[..., 2] = 1.0
+    io.write_arrays(tmp_path / "bn.png", {"bent_normals": bent})
+    with Image.open(tmp_path / "bn.png") as image:
+        assert (np.asarray(image) == (128, 128, 255)).all()
+    # A range given in meta still wins.
+    io.write_arrays(tmp_path / "half.png", {"svf": svf}, meta=io.write_meta(value_range=(0, 2)))
+    with Image.open(tmp_path / "half.png") as image:
+        assert np.asarray(image)[-1, -1] == 32768
