@@ -415,7 +415,7 @@ def plain(array, quantity=None, like=None) -> tuple:
                 quantity = "bent_normals"
         values = array.data
     else:
-        values = array if hasattr(array, "dask") else np.asarray(array)
+        values = array if hasattr(array, "dask") else io._plain_values(array)
     if quantity is not None:
         quantity = str(quantity).replace("-", "_")  # as compute takes them
     if quantity is not None and quantity not in QUANTITIES:

@@ -463,6 +463,14 @@ def stored_dtype(path, meta: dict | None = None) -> str:
     return _heightmap.stored_dtype(Path(path), meta or {}) or "float32"
 
 
+def _plain_values(array) -> np.ndarray:
+    """`array` as a numpy array; a masked array's masked cells become NaN (nodata), as
+    they are read."""
+    if isinstance(array, np.ma.MaskedArray):
+        return np.ma.masked_array(array, dtype=np.float32).filled(np.nan)
+    return np.asarray(array)
+
+
 def write_array(path, array, overwrite: bool = False, *, meta: dict | None = None) -> None:
     """Write a numeric array to `path` atomically, in the format its extension names.
 
@@ -491,7 +499,7 @@ def write_array(path, array, overwrite: bool = False, *, meta: dict | None = Non
     """
     path = Path(path)
     writer = _lookup(WRITERS, path, "write")
-    arr = np.asarray(array)
+    arr = _plain_values(array)
     if arr.dtype.kind not in "biuf":
         raise ValueError(f"{path}: refusing to write dtype {arr.dtype}; only real numbers")
     meta = meta or write_meta()
@@ -543,6 +551,8 @@ def write_arrays(path, arrays: dict, *, meta: dict | None = None, overwrite: boo
         arrays = {name: values for name, (values, _, _) in plain.items()}
         meta = meta or write_meta(next(iter(plain.values()))[1])
     meta = meta or write_meta()
+    arrays = {name: _plain_values(a) if isinstance(a, np.ma.MaskedArray) else a
+              for name, a in arrays.items()}  # fmt: skip
     if not is_store(path):
         if len(arrays) != 1:
             raise ValueError(f"{path}: holds one array; {len(arrays)} given (use a .zarr store)")

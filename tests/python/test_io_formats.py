@@ -324,3 +324,22 @@ def test_write_arrays_maps_each_quantitys_fixed_range_into_integer_formats(tmp_p
     io.write_arrays(tmp_path / "half.png", {"svf": svf}, meta=io.write_meta(value_range=(0, 2)))
     with Image.open(tmp_path / "half.png") as image:
         assert np.asarray(image)[-1, -1] == 32768
+
+
+@pytest.mark.parametrize("ext", [".tif", ".npy", ".zarr"])
+def test_a_masked_arrays_masked_cells_are_written_as_nodata(tmp_path, ext):
+    # Masked cells of an input are nodata; those of an array written were written as
+    # the values under the mask, as if valid (a water mask over svf, say).
+    if ext == ".zarr":
+        pytest.importorskip("zarr")
+    import hfao
+
+    svf = np.linspace(0.0, 1.0, 20, dtype=np.float32).reshape(4, 5)
+    masked = np.ma.masked_less(svf, 0.5)
+    hfao.save(masked, tmp_path / f"save{ext}", quantity="svf")
+    io.write_array(tmp_path / f"array{ext}", masked, meta=io.write_meta(quantity="svf"))
+    io.write_arrays(tmp_path / f"arrays{ext}", {"svf": masked})
+    for name in ("save", "array", "arrays"):
+        back, _ = io.read_height_field(tmp_path / f"{name}{ext}")
+        np.testing.assert_array_equal(np.isnan(back), masked.mask, err_msg=name)
+        np.testing.assert_array_equal(back[~masked.mask], svf[~masked.mask])
