@@ -436,6 +436,12 @@ def write_meta(
     if creation_options is not None and not isinstance(creation_options, Mapping):
         raise TypeError("creation_options must be a dict of option names to values (e.g. "
                         f"{{'COMPRESS': 'DEFLATE'}}), got {creation_options!r}")  # fmt: skip
+    if quantity is not None:
+        from .api import QUANTITIES
+
+        quantity = str(quantity).replace("-", "_")  # as compute takes them (the CLI's)
+        if quantity not in QUANTITIES:
+            raise ValueError(f"unknown quantity {quantity!r}; choose from {', '.join(QUANTITIES)}")
     if value_range is not None:
         value_range = _validate.value_range(value_range)
     elif quantity is not None:

@@ -343,3 +343,15 @@ def test_a_masked_arrays_masked_cells_are_written_as_nodata(tmp_path, ext):
         back, _ = io.read_height_field(tmp_path / f"{name}{ext}")
         np.testing.assert_array_equal(np.isnan(back), masked.mask, err_msg=name)
         np.testing.assert_array_equal(back[~masked.mask], svf[~masked.mask])
+
+
+def test_write_meta_takes_the_clis_spelling_and_names_an_unknown_quantity(tmp_path):
+    # write_meta(quantity="bent-normals") (the CLI's spelling, which compute and save
+    # take) was no quantity it knew: the normal map was refused as "a PNG holds one
+    # band, this has 4", and a misspelt name as wanting a value range.
+    bent = np.zeros((4, 5, 3), np.float32)
+    bent[..., 2] = 1.0
+    io.write_array(tmp_path / "bn.png", bent, meta=io.write_meta(quantity="bent-normals"))
+    assert io.write_meta(quantity="negative-openness")["value_range"] == (0.0, math.pi)
+    with pytest.raises(ValueError, match="unknown quantity 'skyview'"):
+        io.write_meta(quantity="skyview")
