@@ -1674,3 +1674,23 @@ def test_save_of_computes_dict_says_what_to_do(tmp_path):
     with pytest.raises(TypeError, match=r"one array.*write_arrays"):
         hfao.save(out, tmp_path / "out.tif")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_warnings_name_the_callers_line_through_every_entry_point():
+    # Through the per-quantity functions and DataArrays the warnings pointed into hfao
+    # (api.py, _xarray.py), so filters by module and the printed line were hfao's.
+    z = _field(20, 30)  # its last row and column are not its first
+    calls = [
+        lambda: hfao.compute(z, ("svf",), directions=4, boundary="wrap-shared"),
+        lambda: hfao.ambient_occlusion(z, directions=4, boundary="wrap-shared"),
+        lambda: hfao.sun_shadow(z, 1.0, 0.5, boundary="wrap-shared"),
+    ]
+    xr = pytest.importorskip("xarray")
+    calls.append(lambda: hfao.openness(xr.DataArray(z, dims=("y", "x")), directions=4,
+                                       boundary="wrap-shared"))  # fmt: skip
+    da = pytest.importorskip("dask.array")
+    calls.append(lambda: hfao.sky_view_factor(da.from_array(z), directions=4, progress=print))
+    for call in calls:
+        with pytest.warns(RuntimeWarning) as record:
+            call()
+        assert [w.filename for w in record] == [__file__], [w.filename for w in record]
