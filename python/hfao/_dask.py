@@ -119,6 +119,8 @@ def _heights(block, z_scale: float, dx: float, dy: float):
     """A block as float32 in map units (the in-memory path's `_validate.height_field`
     less its whole-field checks: a block may be all nodata)."""
     xp = _backends.array_module(block)
+    if isinstance(block, np.ma.MaskedArray):  # masked cells are nodata, as in memory
+        block = np.ma.masked_array(block, dtype=np.float32).filled(np.nan)
     with np.errstate(over="ignore", invalid="ignore"):
         out = xp.array(block, dtype=xp.float32, order="C", copy=True)
         if z_scale != 1.0:
@@ -167,6 +169,9 @@ def compute(z, plan, *, near_distance=None, coarsening=None) -> dict:
 
     if z.dtype.kind not in "iuf":
         raise TypeError(f"height field must be a real numeric array, got dtype {z.dtype}")
+    if any(math.isnan(size) for size in z.shape):
+        raise ValueError(f"height field has unknown chunk sizes (shape {z.shape}); call "
+                         "z.compute_chunk_sizes() first")  # fmt: skip
     if z.ndim != 2 or min(z.shape) < 2:
         raise ValueError(f"height field must be 2-D with at least 2x2 texels, got {z.shape}")
     if near_distance is not None:  # checked here: a single block never uses them

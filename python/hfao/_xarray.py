@@ -392,6 +392,10 @@ def save(array, path, *, like=None, quantity=None, overwrite=False, creation_opt
     """
     from . import io
 
+    if isinstance(array, dict):
+        raise TypeError("save writes one array; for the dict compute returns save each "
+                        "(hfao.save(out['svf'], ...)) or write them all to one .zarr store "
+                        "with hfao.io.write_arrays(path, out)")  # fmt: skip
     values, georef, quantity = plain(array, quantity, like)
     if hasattr(values, "dask"):
         values = values.compute()
@@ -432,7 +436,7 @@ def plain(array, quantity=None, like=None) -> tuple:
                 quantity = "bent_normals"
         values = array.data
     else:
-        values = array if hasattr(array, "dask") else np.asarray(array)
+        values = array if hasattr(array, "dask") else io._plain_values(array)
     if quantity is not None:
         quantity = str(quantity).replace("-", "_")  # as compute takes them
     if quantity is not None and quantity not in QUANTITIES:

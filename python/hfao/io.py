@@ -436,6 +436,12 @@ def write_meta(
     if creation_options is not None and not isinstance(creation_options, Mapping):
         raise TypeError("creation_options must be a dict of option names to values (e.g. "
                         f"{{'COMPRESS': 'DEFLATE'}}), got {creation_options!r}")  # fmt: skip
+    if quantity is not None:
+        from .api import QUANTITIES
+
+        quantity = str(quantity).replace("-", "_")  # as compute takes them (the CLI's)
+        if quantity not in QUANTITIES:
+            raise ValueError(f"unknown quantity {quantity!r}; choose from {', '.join(QUANTITIES)}")
     if value_range is not None:
         value_range = _validate.value_range(value_range)
     elif quantity is not None:
@@ -461,6 +467,14 @@ def stored_dtype(path, meta: dict | None = None) -> str:
     """The dtype `write_array` stores at `path` with `meta`: the fixed-range integer
     codes of PNG and R16/RAW heightmaps, float32 otherwise."""
     return _heightmap.stored_dtype(Path(path), meta or {}) or "float32"
+
+
+def _plain_values(array) -> np.ndarray:
+    """`array` as a numpy array; a masked array's masked cells become NaN (nodata), as
+    they are read."""
+    if isinstance(array, np.ma.MaskedArray):
+        return np.ma.masked_array(array, dtype=np.float32).filled(np.nan)
+    return np.asarray(array)
 
 
 def write_array(path, array, overwrite: bool = False, *, meta: dict | None = None) -> None:
@@ -491,7 +505,7 @@ def write_array(path, array, overwrite: bool = False, *, meta: dict | None = Non
     """
     path = Path(path)
     writer = _lookup(WRITERS, path, "write")
-    arr = np.asarray(array)
+    arr = _plain_values(array)
     if arr.dtype.kind not in "biuf":
         raise ValueError(f"{path}: refusing to write dtype {arr.dtype}; only real numbers")
     meta = meta or write_meta()
@@ -543,11 +557,15 @@ def write_arrays(path, arrays: dict, *, meta: dict | None = None, overwrite: boo
         arrays = {name: values for name, (values, _, _) in plain.items()}
         meta = meta or write_meta(next(iter(plain.values()))[1])
     meta = meta or write_meta()
+    arrays = {name: _plain_values(a) if isinstance(a, np.ma.MaskedArray) else a
+              for name, a in arrays.items()}  # fmt: skip
     if not is_store(path):
         if len(arrays) != 1:
             raise ValueError(f"{path}: holds one array; {len(arrays)} given (use a .zarr store)")
         ((name, array),) = arrays.items()
-        meta = {**meta, "quantity": name}
+        # The name is the quantity, and so gives the fixed range unless meta has one.
+        meta = {**meta, "quantity": name,
+                "value_range": meta.get("value_range") or VALUE_RANGES.get(name)}  # fmt: skip
         if hasattr(array, "dask") and path.suffix.lower() in CHUNK_WRITERS:
             # Block by block, as into a store: write_array would compute it whole.
             with chunk_writer(path, array.shape, meta, overwrite=overwrite) as target:

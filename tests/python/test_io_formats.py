@@ -302,3 +302,56 @@ def test_existing_output_is_kept_without_overwrite(tmp_path):
     assert path.read_bytes() == b"keep"
     io.write_array(path, np.zeros((4, 4)), overwrite=True, meta=io.write_meta(quantity="svf"))
     assert io.read_height_field(path)[0].shape == (4, 4)
+
+
+def test_write_arrays_maps_each_quantitys_fixed_range_into_integer_formats(tmp_path):
+    # write_arrays takes each array's quantity from its name, but not its value range:
+    # io.write_arrays("svf.png", {"svf": svf}) failed with "a 16-bit file needs a
+    # fixed value range", the bent normals' 8-bit map too.
+    from PIL import Image
+
+    svf = np.linspace(0.0, 1.0, 12, dtype=np.float32).reshape(3, 4)
+    io.write_arrays(tmp_path / "svf.png", {"svf": svf})
+    with Image.open(tmp_path / "svf.png") as image:
+        codes = np.asarray(image)
+    assert codes[0, 0] == 0 and codes[-1, -1] == 65535
+    bent = np.zeros((3, 4, 3), np.float32)
+    bent[..., 2] = 1.0
+    io.write_arrays(tmp_path / "bn.png", {"bent_normals": bent})
+    with Image.open(tmp_path / "bn.png") as image:
+        assert (np.asarray(image) == (128, 128, 255)).all()
+    # A range given in meta still wins.
+    io.write_arrays(tmp_path / "half.png", {"svf": svf}, meta=io.write_meta(value_range=(0, 2)))
+    with Image.open(tmp_path / "half.png") as image:
+        assert np.asarray(image)[-1, -1] == 32768
+
+
+@pytest.mark.parametrize("ext", [".tif", ".npy", ".zarr"])
+def test_a_masked_arrays_masked_cells_are_written_as_nodata(tmp_path, ext):
+    # Masked cells of an input are nodata; those of an array written were written as
+    # the values under the mask, as if valid (a water mask over svf, say).
+    if ext == ".zarr":
+        pytest.importorskip("zarr")
+    import hfao
+
+    svf = np.linspace(0.0, 1.0, 20, dtype=np.float32).reshape(4, 5)
+    masked = np.ma.masked_less(svf, 0.5)
+    hfao.save(masked, tmp_path / f"save{ext}", quantity="svf")
+    io.write_array(tmp_path / f"array{ext}", masked, meta=io.write_meta(quantity="svf"))
+    io.write_arrays(tmp_path / f"arrays{ext}", {"svf": masked})
+    for name in ("save", "array", "arrays"):
+        back, _ = io.read_height_field(tmp_path / f"{name}{ext}")
+        np.testing.assert_array_equal(np.isnan(back), masked.mask, err_msg=name)
+        np.testing.assert_array_equal(back[~masked.mask], svf[~masked.mask])
+
+
+def test_write_meta_takes_the_clis_spelling_and_names_an_unknown_quantity(tmp_path):
+    # write_meta(quantity="bent-normals") (the CLI's spelling, which compute and save
+    # take) was no quantity it knew: the normal map was refused as "a PNG holds one
+    # band, this has 4", and a misspelt name as wanting a value range.
+    bent = np.zeros((4, 5, 3), np.float32)
+    bent[..., 2] = 1.0
+    io.write_array(tmp_path / "bn.png", bent, meta=io.write_meta(quantity="bent-normals"))
+    assert io.write_meta(quantity="negative-openness")["value_range"] == (0.0, math.pi)
+    with pytest.raises(ValueError, match="unknown quantity 'skyview'"):
+        io.write_meta(quantity="skyview")
