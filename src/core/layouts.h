@@ -25,23 +25,18 @@ HFAO_HD void wanted_sums(const Outputs& out, bool want[kSumPlanes]) {
     want[kSun] = out.sun_visibility != nullptr;
 }
 
-// Index in the transposed layout of texel t of a rows x cols field.
-HFAO_HD Index transposed_index(Index t, Index rows, Index cols) {
-    return (t % cols) * rows + t / cols;
-}
-
-// Writes texel t's outputs from the sums of both layouts (`transposed[s]` null when
-// no direction used the transposed layout). NaN input texels give NaN everywhere.
-// Fractions are clamped to [0, 1] (rounding in the sums may cross them by an ulp),
-// except with `bent_sums`, where the outputs are one share's sums, added up later
-// (bent normals unnormalised).
+// Fractions are clamped to [0, 1] (rounding in the sums may cross them by an ulp).
 HFAO_HD float unit_fraction(float v) { return v < 0.0f ? 0.0f : (v > 1.0f ? 1.0f : v); }
 
-HFAO_HD void assemble_texel(const float* z, Index t, Index rows, Index cols, double dx, double dy,
-                            const float* const given[kSumPlanes],
+// Writes the outputs of texel (row, col) of a rows x cols field from the sums of both
+// layouts (`transposed[s]` null when no direction used the transposed layout). NaN
+// input texels give NaN everywhere. Fractions are clamped, except with `bent_sums`,
+// where the outputs are one share's sums, added up later (bent normals unnormalised).
+HFAO_HD void assemble_texel(const float* z, Index row, Index col, Index rows, Index cols, double dx,
+                            double dy, const float* const given[kSumPlanes],
                             const float* const transposed[kSumPlanes], const Outputs& out,
                             int n_directions, bool bent_sums = false) {
-    const Index tt = transposed_index(t, rows, cols);
+    const Index t = row * cols + col, tt = col * rows + row;  // its index in each layout
     auto total = [&](int s) { return given[s][t] + (transposed[s] ? transposed[s][tt] : 0.0f); };
     const bool nodata = !(z[t] == z[t]);
     const float nan = NAN;
@@ -52,7 +47,7 @@ HFAO_HD void assemble_texel(const float* z, Index t, Index rows, Index cols, dou
     if (out.sky_view_factor) out.sky_view_factor[t] = fraction(1.0f - total(kSkyView));
     // The normal-weighted sums leave out n_z (accumulate).
     const float up = out.ambient_occlusion || out.bent_normals
-                         ? normal_up(z, rows, cols, dx, dy, t / cols, t % cols)
+                         ? normal_up(z, rows, cols, dx, dy, row, col)
                          : 1.0f;
     if (out.ambient_occlusion) out.ambient_occlusion[t] = fraction(up * total(kOcclusion));
     if (out.openness) out.openness[t] = nodata ? nan : total(kOpenness);

@@ -203,11 +203,20 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
 
         const float* const none[kSumPlanes] = {};
         if (!cancelled) {  // the same for every thread
+            // In tiles: the transposed layout's sums are read down its columns, and a
+            // tile's rows reuse the cache lines its first row brought in.
+            constexpr int64_t kTile = 32;
+            const int64_t tile_cols = (cols + kTile - 1) / kTile;
+            const int64_t tiles = (rows + kTile - 1) / kTile * tile_cols;
 #pragma omp for schedule(static)
-            for (int64_t t = 0; t < plane; ++t)
-                assemble_texel(z, t, rows, cols, field.dx, field.dy, layout[0].sum_ptrs,
-                               any_transposed ? layout[1].sum_ptrs : none, out, n_directions,
-                               options.bent_sums);
+            for (int64_t tile = 0; tile < tiles; ++tile) {
+                const int64_t r0 = tile / tile_cols * kTile, c0 = tile % tile_cols * kTile;
+                for (int64_t r = r0; r < std::min(r0 + kTile, rows); ++r)
+                    for (int64_t c = c0; c < std::min(c0 + kTile, cols); ++c)
+                        assemble_texel(z, r, c, rows, cols, field.dx, field.dy, layout[0].sum_ptrs,
+                                       any_transposed ? layout[1].sum_ptrs : none, out,
+                                       n_directions, options.bent_sums);
+            }
         }
     }
     if (cancelled) throw Cancelled();

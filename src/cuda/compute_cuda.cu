@@ -152,8 +152,8 @@ __global__ void assemble_kernel(const float* __restrict__ z, int64_t rows, int64
                                 int n_directions, bool bent_sums) {
     const int64_t t = static_cast<int64_t>(blockIdx.x) * blockDim.x + threadIdx.x;
     if (t < rows * cols)
-        assemble_texel(z, t, rows, cols, dx, dy, given.p, transposed.p, out, n_directions,
-                       bent_sums);
+        assemble_texel(z, t / cols, t % cols, rows, cols, dx, dy, given.p, transposed.p, out,
+                       n_directions, bent_sums);
 }
 
 // Device memory for the duration of one call.
