@@ -72,21 +72,38 @@ void horizon_reference(const HeightField& field, const double* azimuths, int n_d
                 continue;
             }
             double best = -std::numeric_limits<double>::infinity();
+            // Where the ray leaves the grid (the outer texel centres' lines).
+            double exit = std::numeric_limits<double>::infinity();
+            if (drow != 0.0)
+                exit = std::fmin(exit, (drow > 0 ? rows - 1 - row : row) / std::fabs(drow));
+            if (dcol != 0.0)
+                exit = std::fmin(exit, (dcol > 0 ? cols - 1 - col : col) / std::fabs(dcol));
             // The first sample sits just off the centre: there the slope tends to the
             // surface's own derivative in this direction, often the steepest of all.
-            // The last one sits at the radius itself.
-            for (int64_t i = 0;; ++i) {
+            // The last one sits at the radius itself, or where the ray leaves the grid.
+            double previous = 0.0;
+            for (int64_t i = 0; exit > 0.0; ++i) {
                 double dist = i == 0 ? std::fmin(1e-6 * step, max_distance) : i * step;
                 if (dist > reach) {
                     if ((i - 1) * step >= max_distance - 1e-9 * step * substeps) break;
                     dist = max_distance;  // after the last whole step
                 }
-                if (dist < min_distance - 1e-9 * step * substeps) continue;
+                const bool leaves = dist > exit;
+                if (leaves) {
+                    if (previous >= exit) break;
+                    dist = exit;  // the last point on the grid
+                }
+                previous = dist;
+                if (dist < min_distance - 1e-9 * step * substeps) {
+                    if (leaves) break;
+                    continue;
+                }
                 double v;
                 const double r = row + on_line(drow * dist), c = col + on_line(dcol * dist);
                 if (r < -1e-9 || c < -1e-9 || r > rows - 1 + 1e-9 || c > cols - 1 + 1e-9) break;
                 if (bilinear(field.z, rows, cols, r, c, &v))
                     best = std::fmax(best, (v - z0) / dist);
+                if (leaves) break;
             }
             out[t] = std::atan(best);  // -pi/2 when nothing blocks
         }

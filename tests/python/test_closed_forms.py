@@ -212,3 +212,19 @@ def test_v_valley_crease_horizon_is_the_facing_wall(beta_deg, backend):
     np.testing.assert_allclose(
         got, np.broadcast_to(want[:, None], got.shape), rtol=0, atol=TOL_HORIZON
     )
+
+
+def test_reference_sees_a_wall_at_the_grid_edge_up_to_the_edge():
+    # A wall along the north edge (row 0 at h, the rest 0), seen from two rows south
+    # of it: along the ray the surface rises as h (d cos(phi) / dy - 1) between rows
+    # 1 and 0, so the slope climbs to the grid's edge, where the ray leaves it and the
+    # horizon is atan(h cos(phi) / (2 dy)). The reference marched in quarter steps
+    # and stopped at the last one on the grid: here 0.024 rad short of the edge.
+    h, dy = 10.0, 1.0
+    z = np.zeros((3, 40), np.float32)
+    z[0, :] = h
+    g = hfao.horizon_angles(z, cell_size=(1.0, dy), directions=72, backend="reference")
+    azimuths = 2 * np.pi * np.arange(72) / 72
+    north = np.cos(azimuths) > 0.26  # leaving through row 0, before either side
+    expected = np.arctan(h * np.cos(azimuths[north]) / (2 * dy))
+    np.testing.assert_allclose(g[north, 2, 20], expected, rtol=0, atol=TOL_HORIZON)
