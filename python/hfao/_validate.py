@@ -183,7 +183,8 @@ def outputs(out, names: tuple, shapes: dict, xp) -> dict:
     if not isinstance(out, dict):
         raise TypeError(f"out must be a dict of quantity names to arrays, got {type(out).__name__}")
     checked = {}
-    for name, array in out.items():
+    for key, array in out.items():
+        name = key.replace("-", "_") if isinstance(key, str) else key  # as in quantities
         if name not in names:
             raise ValueError(f"out[{name!r}]: not a quantity of this call ({', '.join(names)})")
         want = shapes[name]

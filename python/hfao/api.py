@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import difflib
 import math
 import os
 import sys
@@ -53,7 +54,9 @@ def _quantity_names(quantities) -> tuple:
             raise TypeError(f"quantities must be names (str), got {q!r}")
         name = str(q).replace("-", "_")
         if name not in QUANTITIES:
-            raise ValueError(f"unknown quantity {q!r}; choose from {', '.join(QUANTITIES)}")
+            close = difflib.get_close_matches(name, QUANTITIES, n=1)
+            hint = f"did you mean {close[0]!r}? " if close else ""
+            raise ValueError(f"unknown quantity {q!r}; {hint}choose from {', '.join(QUANTITIES)}")
         if name not in names:
             names.append(name)
     if not names:
@@ -447,7 +450,8 @@ def ambient_occlusion(z, **kwargs) -> np.ndarray:
 
     ``(1/2pi) sum_phi dphi [(n_h.u)(pi/2 - a - sin(2a)/2) + n_z cos^2 a]`` with
     ``a = max(g, tangent-plane elevation)``, n the normal from central differences.
-    1 on any unobstructed plane, ``cos(beta)`` in a V-valley of side slope beta.
+    1 on any unobstructed plane, ``cos(beta)`` on the floor of a V-valley of side
+    slope beta.
     Keywords as for `compute`.
     """
     return _one("ao", z, kwargs)

@@ -263,7 +263,7 @@ def demo(out_dir: Path, directions: int, backend: str, threads: int | None):
         threads=threads,
     )
     click.echo(
-        f"computed:   svf, ao in one call, {directions} directions, backend {resolved}"
+        f"computed:   svf, ao in one call, {_directions(directions)}, backend {resolved}"
         f"{f', {threads} threads' if threads else ''}: {seconds:.2f} s"
     )
     images = {
@@ -472,6 +472,10 @@ def _finite_or_none(value):
     if isinstance(value, (list, tuple)):
         return [_finite_or_none(v) for v in value]
     return value
+
+
+def _directions(n: int) -> str:
+    return f"{n} direction" + ("" if n == 1 else "s")
 
 
 def _json_text(value) -> str:
@@ -1237,7 +1241,7 @@ def compute(
         }
         click.echo(_json_text(summary))
         return
-    dirs = "" if names == ("shadow",) else f", {directions} directions"
+    dirs = "" if names == ("shadow",) else f", {_directions(directions)}"
     for name, path in outputs.items():
         result = out[name]
         click.echo(
@@ -1402,7 +1406,7 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, va
                    "metres give --z-scale (e.g. 3.2808 over feet)")  # fmt: skip
     click.echo(
         f"memory:    about {memory / 2**20:.0f} MiB for {', '.join(names)} at "
-        f"{directions} directions"
+        f"{_directions(directions)}"
     )
 
 

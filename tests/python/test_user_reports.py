@@ -1859,3 +1859,30 @@ def test_warnings_name_the_callers_line_through_every_entry_point():
         with pytest.warns(RuntimeWarning) as record:
             call()
         assert [w.filename for w in record] == [__file__], [w.filename for w in record]
+
+
+def test_unknown_quantity_suggests_the_nearest_name():
+    with pytest.raises(ValueError, match=r"unknown quantity 'sfv'; did you mean 'svf'\?"):
+        hfao.compute(_field(), ("sfv",), directions=4)
+    with pytest.raises(ValueError, match=r"unknown quantity 'zzz'; choose from") as caught:
+        hfao.compute(_field(), ("zzz",), directions=4)
+    assert "did you mean" not in str(caught.value)
+
+
+def test_out_keys_take_the_quantities_spelling_with_hyphens():
+    # quantities=("negative-openness",) was accepted, but out={"negative-openness": a}
+    # was "not a quantity of this call".
+    z = _field()
+    target = np.empty(z.shape, np.float32)
+    got = hfao.compute(z, ("negative-openness",), directions=4, out={"negative-openness": target})
+    assert got["negative_openness"] is target
+    np.testing.assert_array_equal(
+        target, hfao.compute(z, ("negative_openness",), directions=4)["negative_openness"]
+    )
+
+
+def test_compute_summary_counts_one_direction_in_the_singular(run, tmp_path):
+    np.save(tmp_path / "z.npy", _field())
+    result = run("compute", "z.npy", "-o", "svf.npy", "--directions", "1")
+    assert result.exit_code == 0, result.output
+    assert "1 direction" in result.output and "1 directions" not in result.output
