@@ -5,7 +5,7 @@
 
 #if HFAO_HAVE_AVX512
 #include "lanes_avx512.h"
-#include "lanes_pair.h"
+#include "../core/lanes_pair.h"
 #endif
 
 namespace hfao {
