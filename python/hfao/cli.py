@@ -499,6 +499,10 @@ def _cell_text(geographic, dx, dy, units: str) -> str:
     )
 
 
+#: Labels of _units (and info's) that name no unit: heights are shown bare then.
+_NO_UNIT = ("map units", "map units (no CRS)", "units (no georeference)", "(from --cell-size)")
+
+
 def _units(crs, transform) -> str:
     if transform is None:
         return "units (no georeference)"
@@ -1390,7 +1394,11 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, va
     scaled = meta.get("scale", 1.0) != 1.0 or meta.get("offset", 0.0) != 0.0
     if heights:
         how = f" (stored x {meta['scale']:.10g} + {meta['offset']:.10g})" if scaled else ""
-        click.echo(f"heights:   {heights[0]:.6g} .. {heights[1]:.6g}{how}")
+        # In the vertical CRS's unit where there is one, else taken as the cells'.
+        vertical = None if degrees else _geo.height_unit(crs)
+        unit = vertical[0] if vertical else units
+        unit = "" if unit in _NO_UNIT else f" {unit}"
+        click.echo(f"heights:   {heights[0]:.6g} .. {heights[1]:.6g}{unit}{how}")
     if problem:
         click.echo(f"problem:   {problem}; compute, preview and view refuse it")
     height_units = None if degrees else _geo.height_z_scale(crs, geographic)

@@ -1886,3 +1886,14 @@ def test_compute_summary_counts_one_direction_in_the_singular(run, tmp_path):
     result = run("compute", "z.npy", "-o", "svf.npy", "--directions", "1")
     assert result.exit_code == 0, result.output
     assert "1 direction" in result.output and "1 directions" not in result.output
+
+
+def test_info_gives_the_heights_unit(run, tmp_path):
+    # 'heights: 386.582 .. 402.044' named no unit, though compute takes them in the
+    # cells' (or the vertical CRS's) unit.
+    data = Path(__file__).parent.parent / "data"
+    shown = run("info", data / "minnesota_lidar_26915.tif")
+    assert re.search(r"heights: +[0-9.]+ \.\. [0-9.]+ metre$", shown.output, re.M), shown.output
+    np.save(tmp_path / "z.npy", _field())
+    bare = run("info", "z.npy")  # no georeference: no unit to name
+    assert re.search(r"heights: +[-0-9.e]+ \.\. [-0-9.e]+$", bare.output, re.M), bare.output
