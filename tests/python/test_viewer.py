@@ -190,6 +190,19 @@ def test_stats_report_the_phases(gl):
     assert stats["fps"] == pytest.approx(2 / sum(times["frame"][1:]), rel=1e-12)
 
 
+def test_one_frame_stats_give_that_frames_phase_times(gl):
+    # `hfao view --offscreen --stats` (one frame by default) said draw 4294.97 ms on
+    # Mesa's llvmpipe: the first draw of the mesh's program (its shaders compiled
+    # there) read 2^32 - 1 ns from its timer query. No phase outlasts its frame.
+    viewer = render(waves_field(), frames=1)
+    stats = viewer.stats()
+    viewer.release()
+    ms = stats["ms_median"]
+    assert stats["frames"] == 1
+    for phase in ("heights", "lighting", "upload", "draw"):
+        assert ms[phase] <= ms["frame"], (phase, ms)
+
+
 @pytest.mark.parametrize("mode", MODES)
 def test_every_mode_draws(gl, mode):
     viewer = render(waves_field(48, 64), ViewState(quantity=mode, directions=8, overlay=True))

@@ -198,6 +198,9 @@ class Renderer:
         self.resize(size)
         self.overlay = Overlay(ctx)
         self._clip = np.identity(4)
+        # Once, untimed: the first draw compiles the shaders for good (on Mesa's
+        # llvmpipe the first frame's draw then read 2^32 - 1 ns from its timer query).
+        self.draw(Camera(), ViewState(overlay=False))
 
     def resize(self, size: tuple) -> None:
         """Draw at `size` (width, height) pixels from now on."""
