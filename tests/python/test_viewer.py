@@ -203,6 +203,22 @@ def test_one_frame_stats_give_that_frames_phase_times(gl):
         assert ms[phase] <= ms["frame"], (phase, ms)
 
 
+def test_a_short_runs_screenshot_overlay_tells_the_timings_of_its_frames(gl):
+    # The last frame's overlay (the screenshot's) is written anew to tell the timings,
+    # but after 2 to 4 frames they were all still in flight: "lighting 0.00 ms   draw
+    # 0.00 ms"; after 5, the first frame's draw alone (4294.97 ms on llvmpipe).
+    import re
+
+    for frames in (2, 3, 5):
+        viewer = render(waves_field(48, 64), ViewState(directions=8), frames=frames)
+        text, run_ms = viewer._text, 1e3 * sum(viewer.times["frame"])
+        viewer.release()
+        shown = {k: float(v) for k, v in re.findall(r"(\w+) ([0-9.]+) ms", text)}
+        assert set(shown) == {"frame", "lighting", "draw"}, text
+        assert shown["lighting"] > 0, (frames, text)
+        assert all(v <= run_ms for v in shown.values()), (frames, text, run_ms)
+
+
 @pytest.mark.parametrize("mode", MODES)
 def test_every_mode_draws(gl, mode):
     viewer = render(waves_field(48, 64), ViewState(quantity=mode, directions=8, overlay=True))

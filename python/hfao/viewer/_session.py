@@ -288,7 +288,8 @@ def render_offscreen(z, *, frames: int = 1, **viewer_options) -> Viewer:
     try:
         for i in range(frames):
             if i == frames - 1 and i > 0:  # the overlay of the picture left (a screenshot)
-                viewer._text = None  # tells the timings, whatever OVERLAY_PERIOD says
+                viewer.settle()  # tells the timings of the frames before it (in flight:
+                viewer._text = None  # it said 0.00 ms), whatever OVERLAY_PERIOD says
             viewer.frame(i * FRAME_SECONDS)
         viewer.settle()
     except BaseException:
