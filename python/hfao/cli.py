@@ -83,6 +83,19 @@ def _one_line(message: str) -> str:
     return " ".join(str(message).split())
 
 
+@contextmanager
+def _warnings_as_lines():
+    """Warnings from the library (wrap-shared's differing edges, say) as one line
+    each, as the CLI's own: Python's format added hfao's file and source line."""
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        click.echo(f"hfao: warning: {_one_line(message)}", err=True)
+
+    with warnings.catch_warnings():
+        warnings.showwarning = show
+        yield
+
+
 class _Error(click.ClickException):
     """A one-line error with its exit status."""
 
@@ -107,7 +120,7 @@ class _Group(click.Group):
 
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
         try:
-            with _stop_signals():
+            with _stop_signals(), _warnings_as_lines():
                 rv = super().main(
                     args, prog_name or "hfao", complete_var, standalone_mode=False, **extra
                 )

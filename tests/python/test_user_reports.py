@@ -1886,3 +1886,19 @@ def test_compute_summary_counts_one_direction_in_the_singular(run, tmp_path):
     result = run("compute", "z.npy", "-o", "svf.npy", "--directions", "1")
     assert result.exit_code == 0, result.output
     assert "1 direction" in result.output and "1 directions" not in result.output
+
+
+def test_library_warnings_on_the_command_line_are_one_hfao_line(run, tmp_path):
+    # `hfao compute --boundary wrap-shared` on a tile whose edges differ printed
+    # Python's "/.../site-packages/hfao/cli.py:659: RuntimeWarning: ..." and then the
+    # source line "out = api.compute(", where the CLI's own warnings are one line,
+    # "hfao: warning: ...".
+    np.save(tmp_path / "tile.npy", _field(17, 17))
+    result = run("compute", "tile.npy", "-o", "ao.npy", "--quantity", "ao", "--directions", 4,
+                 "--boundary", "wrap-shared", "-q")  # fmt: skip
+    assert result.exit_code == 0, result.output
+    said = [line for line in result.output.splitlines() if "differ from the first" in line]
+    assert len(said) == 1 and said[0].startswith("hfao: warning: boundary='wrap-shared'"), (
+        result.output
+    )
+    assert "RuntimeWarning" not in result.output and "api.compute(" not in result.output
