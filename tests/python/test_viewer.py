@@ -338,6 +338,56 @@ def test_glfw_key_codes_map_to_bound_keys():
     assert {"left", "q", "]", "escape", "1", "5"} <= names
 
 
+@pytest.mark.parametrize("shift", ["KEY_LEFT_SHIFT", "KEY_RIGHT_SHIFT", None])
+def test_right_drag_with_either_shift_key_lowers_the_terrain(shift):
+    # README: "the right mouse button raises the terrain (shift: lowers it)"; with the
+    # right-hand shift key held it raised it (only the left one was asked).
+    from types import SimpleNamespace
+
+    from hfao.viewer._session import _drive
+
+    class Glfw:  # what _drive asks of glfw, with the right button and `shift` held
+        PRESS, REPEAT = 1, 2
+        MOUSE_BUTTON_LEFT, MOUSE_BUTTON_RIGHT = 0, 1
+
+        def __getattr__(self, name):  # key codes
+            if name.startswith("KEY_"):
+                return name
+            raise AttributeError(name)
+
+        def get_mouse_button(self, _window, button):
+            return self.PRESS if button == self.MOUSE_BUTTON_RIGHT else 0
+
+        def get_key(self, _window, key):
+            return self.PRESS if key == shift else 0
+
+        def window_should_close(self, _window):
+            return False
+
+        def get_cursor_pos(self, _window):
+            return 10.0, 20.0
+
+        def get_window_size(self, _window):
+            return 64, 48
+
+        get_framebuffer_size = get_window_size
+
+        def set_key_callback(self, *_):
+            pass
+
+        set_scroll_callback = poll_events = swap_buffers = set_key_callback
+
+    strokes = []
+    viewer = SimpleNamespace(
+        state=ViewState(), camera=Camera(), frame=lambda _t: None,
+        brush=lambda x, y, lower=False: strokes.append((x, y, lower)),
+        renderer=SimpleNamespace(size=(64, 48), framebuffer=None),
+        ctx=SimpleNamespace(screen=None, copy_framebuffer=lambda *_: None),
+    )  # fmt: skip
+    _drive(Glfw(), window=None, viewer=viewer, frames=1)
+    assert strokes == [(10.0, 20.0, shift is not None)]
+
+
 @pytest.mark.parametrize(
     "kwargs",
     [

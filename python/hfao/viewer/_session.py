@@ -374,7 +374,8 @@ def _drive(glfw, window, viewer: Viewer, frames: int | None) -> None:
         if glfw.get_mouse_button(window, glfw.MOUSE_BUTTON_LEFT) == glfw.PRESS and last["cursor"]:
             viewer.camera.orbit(x - last["cursor"][0], y - last["cursor"][1])
         if glfw.get_mouse_button(window, glfw.MOUSE_BUTTON_RIGHT) == glfw.PRESS:
-            shift = glfw.get_key(window, glfw.KEY_LEFT_SHIFT) == glfw.PRESS
+            shift = any(glfw.get_key(window, key) == glfw.PRESS  # either shift key
+                        for key in (glfw.KEY_LEFT_SHIFT, glfw.KEY_RIGHT_SHIFT))  # fmt: skip
             viewer.brush(x * ratio, y * ratio, lower=shift)
         last["cursor"] = (x, y)
         now = time.perf_counter() - start
