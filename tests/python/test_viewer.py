@@ -190,6 +190,35 @@ def test_stats_report_the_phases(gl):
     assert stats["fps"] == pytest.approx(2 / sum(times["frame"][1:]), rel=1e-12)
 
 
+def test_one_frame_stats_give_that_frames_phase_times(gl):
+    # `hfao view --offscreen --stats` (one frame by default) said draw 4294.97 ms on
+    # Mesa's llvmpipe: the first draw of the mesh's program (its shaders compiled
+    # there) read 2^32 - 1 ns from its timer query. No phase outlasts its frame.
+    viewer = render(waves_field(), frames=1)
+    stats = viewer.stats()
+    viewer.release()
+    ms = stats["ms_median"]
+    assert stats["frames"] == 1
+    for phase in ("heights", "lighting", "upload", "draw"):
+        assert ms[phase] <= ms["frame"], (phase, ms)
+
+
+def test_a_short_runs_screenshot_overlay_tells_the_timings_of_its_frames(gl):
+    # The last frame's overlay (the screenshot's) is written anew to tell the timings,
+    # but after 2 to 4 frames they were all still in flight: "lighting 0.00 ms   draw
+    # 0.00 ms"; after 5, the first frame's draw alone (4294.97 ms on llvmpipe).
+    import re
+
+    for frames in (2, 3, 5):
+        viewer = render(waves_field(48, 64), ViewState(directions=8), frames=frames)
+        text, run_ms = viewer._text, 1e3 * sum(viewer.times["frame"])
+        viewer.release()
+        shown = {k: float(v) for k, v in re.findall(r"(\w+) ([0-9.]+) ms", text)}
+        assert set(shown) == {"frame", "lighting", "draw"}, text
+        assert shown["lighting"] > 0, (frames, text)
+        assert all(v <= run_ms for v in shown.values()), (frames, text, run_ms)
+
+
 @pytest.mark.parametrize("mode", MODES)
 def test_every_mode_draws(gl, mode):
     viewer = render(waves_field(48, 64), ViewState(quantity=mode, directions=8, overlay=True))
@@ -307,6 +336,56 @@ def test_glfw_key_codes_map_to_bound_keys():
     names = set(_key_names(glfw).values())
     assert names - {"r"} <= set(KEYS)
     assert {"left", "q", "]", "escape", "1", "5"} <= names
+
+
+@pytest.mark.parametrize("shift", ["KEY_LEFT_SHIFT", "KEY_RIGHT_SHIFT", None])
+def test_right_drag_with_either_shift_key_lowers_the_terrain(shift):
+    # README: "the right mouse button raises the terrain (shift: lowers it)"; with the
+    # right-hand shift key held it raised it (only the left one was asked).
+    from types import SimpleNamespace
+
+    from hfao.viewer._session import _drive
+
+    class Glfw:  # what _drive asks of glfw, with the right button and `shift` held
+        PRESS, REPEAT = 1, 2
+        MOUSE_BUTTON_LEFT, MOUSE_BUTTON_RIGHT = 0, 1
+
+        def __getattr__(self, name):  # key codes
+            if name.startswith("KEY_"):
+                return name
+            raise AttributeError(name)
+
+        def get_mouse_button(self, _window, button):
+            return self.PRESS if button == self.MOUSE_BUTTON_RIGHT else 0
+
+        def get_key(self, _window, key):
+            return self.PRESS if key == shift else 0
+
+        def window_should_close(self, _window):
+            return False
+
+        def get_cursor_pos(self, _window):
+            return 10.0, 20.0
+
+        def get_window_size(self, _window):
+            return 64, 48
+
+        get_framebuffer_size = get_window_size
+
+        def set_key_callback(self, *_):
+            pass
+
+        set_scroll_callback = poll_events = swap_buffers = set_key_callback
+
+    strokes = []
+    viewer = SimpleNamespace(
+        state=ViewState(), camera=Camera(), frame=lambda _t: None,
+        brush=lambda x, y, lower=False: strokes.append((x, y, lower)),
+        renderer=SimpleNamespace(size=(64, 48), framebuffer=None),
+        ctx=SimpleNamespace(screen=None, copy_framebuffer=lambda *_: None),
+    )  # fmt: skip
+    _drive(Glfw(), window=None, viewer=viewer, frames=1)
+    assert strokes == [(10.0, 20.0, shift is not None)]
 
 
 @pytest.mark.parametrize(

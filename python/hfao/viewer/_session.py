@@ -288,7 +288,8 @@ def render_offscreen(z, *, frames: int = 1, **viewer_options) -> Viewer:
     try:
         for i in range(frames):
             if i == frames - 1 and i > 0:  # the overlay of the picture left (a screenshot)
-                viewer._text = None  # tells the timings, whatever OVERLAY_PERIOD says
+                viewer.settle()  # tells the timings of the frames before it (in flight:
+                viewer._text = None  # it said 0.00 ms), whatever OVERLAY_PERIOD says
             viewer.frame(i * FRAME_SECONDS)
         viewer.settle()
     except BaseException:
@@ -373,7 +374,8 @@ def _drive(glfw, window, viewer: Viewer, frames: int | None) -> None:
         if glfw.get_mouse_button(window, glfw.MOUSE_BUTTON_LEFT) == glfw.PRESS and last["cursor"]:
             viewer.camera.orbit(x - last["cursor"][0], y - last["cursor"][1])
         if glfw.get_mouse_button(window, glfw.MOUSE_BUTTON_RIGHT) == glfw.PRESS:
-            shift = glfw.get_key(window, glfw.KEY_LEFT_SHIFT) == glfw.PRESS
+            shift = any(glfw.get_key(window, key) == glfw.PRESS  # either shift key
+                        for key in (glfw.KEY_LEFT_SHIFT, glfw.KEY_RIGHT_SHIFT))  # fmt: skip
             viewer.brush(x * ratio, y * ratio, lower=shift)
         last["cursor"] = (x, y)
         now = time.perf_counter() - start
