@@ -287,9 +287,12 @@ def render_offscreen(z, *, frames: int = 1, **viewer_options) -> Viewer:
     viewer = Viewer(egl_context(), z, **viewer_options)
     try:
         for i in range(frames):
-            if i == frames - 1 and i > 0:  # the overlay of the picture left (a screenshot)
-                viewer.settle()  # tells the timings of the frames before it (in flight:
-                viewer._text = None  # it said 0.00 ms), whatever OVERLAY_PERIOD says
+            if i == frames - 1 and i > 0 and viewer.state.overlay:
+                # The overlay of the picture left (a screenshot) tells the timings of
+                # the frames before it (in flight, it said 0.00 ms), whatever
+                # OVERLAY_PERIOD says; a benchmark without it keeps them in flight.
+                viewer.settle()
+                viewer._text = None
             viewer.frame(i * FRAME_SECONDS)
         viewer.settle()
     except BaseException:
