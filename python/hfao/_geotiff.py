@@ -198,6 +198,8 @@ def _describe(path: Path, ds) -> dict:
         raise ValueError(f"{path}: the grid is rotated or sheared; warp it north-up first")
     if georeferenced and tr.e > 0:
         raise ValueError(f"{path}: row 0 is south (positive y pixel size); warp it north-up first")
+    if georeferenced and tr.a < 0:
+        raise ValueError(f"{path}: column 0 is east (negative x pixel size); warp it first")
     return {
         "format": "GTiff" if ds.driver in ("GTiff", "COG") else ds.driver,
         "cell_size": (abs(tr.a), abs(tr.e)) if georeferenced else None,

@@ -1,0 +1,45 @@
+"""Hostile and odd input files: each is refused with one clear error naming the problem
+(ValueError from Python, exit status 2 and one line from the CLI), never a traceback,
+a huge allocation or a silent wrong answer."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+rasterio = pytest.importorskip("rasterio")
+
+from hfao import io  # noqa: E402
+
+
+def _field(rows=40, cols=50, seed=5):
+    return (np.random.default_rng(seed).random((rows, cols)) * 10).astype(np.float32)
+
+
+def _geotiff(path, z, transform, crs="EPSG:32633"):
+    with rasterio.open(path, "w", driver="GTiff", width=z.shape[1], height=z.shape[0], count=1,
+                       dtype=z.dtype, crs=crs, transform=transform) as ds:  # fmt: skip
+        ds.write(z[None])
+    return path
+
+
+def _one_line_error(result, *words):
+    assert result.exit_code == 2, result.output
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("hfao: error: "), result.output
+    assert "Traceback" not in result.output
+    for word in words:
+        assert word in lines[0], lines[0]
+
+
+def test_a_geotiff_whose_columns_run_east_to_west_is_refused(run, tmp_path):
+    # A negative x pixel size puts column 0 east: read as it is stored, east and west
+    # swap (mirrored shadows and bent normals), so it is refused as south-up files are.
+    path = _geotiff(tmp_path / "westward.tif", _field(),
+                    rasterio.Affine(-10, 0, 500000, 0, -10, 5000000))  # fmt: skip
+    with pytest.raises(ValueError, match="column 0 is east"):
+        io.read_height_field(path)
+    _one_line_error(run("info", path), "column 0 is east")
+    streamed = run("compute", path, "-o", "o.npy", "--chunks", "256", "-q")
+    _one_line_error(streamed, "column 0 is east")
+    assert not (tmp_path / "o.npy").exists()
