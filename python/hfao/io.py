@@ -47,14 +47,41 @@ VALUE_RANGES = {
 _NPY_MAGIC = b"\x93NUMPY"
 
 
+def _npy_shape(path: Path) -> tuple:
+    """The shape an .npy file's header gives, checked against the bytes that follow it
+    (a header may claim 10^6 x 10^6 cells over a few kB: numpy would allocate them all
+    before finding out); nothing but the header is read."""
+    with open(path, "rb") as file:
+        magic = file.read(len(_NPY_MAGIC))
+        if magic != _NPY_MAGIC:
+            kind = "an .npz archive" if magic.startswith(b"PK") else "not a .npy file"
+            raise ValueError(f"{path}: {kind} (no NumPy .npy header)")
+        file.seek(0)
+        try:
+            version = np.lib.format.read_magic(file)
+            if version not in ((1, 0), (2, 0), (3, 0)):
+                raise ValueError(f"format version {version[0]}.{version[1]} is unknown")
+            read = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                    else np.lib.format.read_array_header_2_0)  # fmt: skip
+            shape, _, dtype = read(file)
+        except ValueError as err:
+            raise ValueError(f"{path}: corrupt .npy file ({err})") from None
+        start = file.tell()
+    if any(n < 0 for n in shape):
+        raise ValueError(f"{path}: corrupt .npy file (negative shape {shape})")
+    if not dtype.hasobject:  # object arrays are pickles: refused by np.load below
+        need = math.prod(shape) * dtype.itemsize
+        have = path.stat().st_size - start
+        if have < need:
+            raise ValueError(f"{path}: truncated .npy file (its header gives shape {shape} "
+                             f"of {dtype}, {need} bytes; the file holds {have})")  # fmt: skip
+    return tuple(shape)
+
+
 def _read_npy(path: Path, mmap_mode: str | None = None) -> tuple[np.ndarray, dict]:
     """The array of an .npy file and its (empty) meta; with `mmap_mode` ("r") a
     memory map, whose cells are read only where they are used."""
-    with open(path, "rb") as file:
-        magic = file.read(len(_NPY_MAGIC))
-    if magic != _NPY_MAGIC:
-        kind = "an .npz archive" if magic.startswith(b"PK") else "not a .npy file"
-        raise ValueError(f"{path}: {kind} (no NumPy .npy header)")
+    _npy_shape(path)
     try:
         # allow_pickle=False: a .npy file must never be able to run code on load.
         arr = np.load(path, mmap_mode=mmap_mode, allow_pickle=False)
@@ -651,8 +678,8 @@ def raster_shape(path, *, variable: str | None = None) -> tuple | None:
         if path.suffix.lower() in _geotiff.GDAL_EXTENSIONS:
             return tuple(_geotiff.describe(path)["shape"])
         if path.suffix.lower() == ".npy":
-            shape = np.load(path, mmap_mode="r", allow_pickle=False).shape
-            return tuple(shape) if len(shape) == 2 else None
+            shape = _npy_shape(path)
+            return shape if len(shape) == 2 else None
     except (OSError, ValueError, EOFError, ImportError):
         return None
     return None

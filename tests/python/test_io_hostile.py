@@ -43,3 +43,35 @@ def test_a_geotiff_whose_columns_run_east_to_west_is_refused(run, tmp_path):
     streamed = run("compute", path, "-o", "o.npy", "--chunks", "256", "-q")
     _one_line_error(streamed, "column 0 is east")
     assert not (tmp_path / "o.npy").exists()
+
+
+def _npy_header(shape, descr="<f4") -> bytes:
+    """A version 1.0 .npy header claiming `shape` of `descr`."""
+    text = str({"descr": descr, "fortran_order": False, "shape": tuple(shape)})
+    text += " " * ((64 - (10 + len(text) + 1) % 64) % 64) + "\n"
+    return b"\x93NUMPY\x01\x00" + len(text).to_bytes(2, "little") + text.encode()
+
+
+@pytest.mark.parametrize("shape", [(10**6, 10**6), (3000, 3000)])
+def test_an_npy_header_claiming_more_than_the_file_holds_is_truncated(run, tmp_path, shape):
+    # 10^6 x 10^6 float32 claimed, 4 kB stored: numpy tried to allocate 3.6 TiB first
+    # (a MemoryError traceback from info and compute).
+    path = tmp_path / "lie.npy"
+    path.write_bytes(_npy_header(shape) + bytes(4096))
+    with pytest.raises(ValueError, match="truncated") as err:
+        io.read_height_field(path)
+    assert str(err.value).startswith(f"{path}: ")
+    _one_line_error(run("info", path), "truncated")
+    _one_line_error(run("compute", path, "-o", "o.npy", "-q"), "truncated")
+    _one_line_error(run("compute", path, "-o", "o.npy", "--chunks", "256", "-q"), "truncated")
+    assert not (tmp_path / "o.npy").exists()
+
+
+def test_an_npz_archive_named_npy_is_refused_in_one_line(run, tmp_path):
+    # The in-memory run asked raster_shape for its size, which took the NpzFile that
+    # np.load gives for it for an array: AttributeError 'NpzFile' has no 'shape'.
+    path = tmp_path / "dem.npy"
+    with open(path, "wb") as file:
+        np.savez(file, z=_field())
+    _one_line_error(run("compute", path, "-o", "o.npy", "-q"), ".npz archive")
+    _one_line_error(run("info", path), ".npz archive")
