@@ -370,8 +370,37 @@ def _read(source: Path, nodata=None, variable=None):
         z, meta = io.read_height_field(source, variable=variable)
     except (OSError, ValueError, ImportError) as err:
         _fail(_os_message(err) if isinstance(err, OSError) else str(err))
+    except MemoryError:
+        shape = io.raster_shape(source, variable=variable)
+        cells = f" ({shape[1]} x {shape[0]} cells)" if shape else ""
+        _fail(f"{source}: too large to read into memory{cells}", _EXIT_FAILURE)
     if nodata is None and meta.get("nodata") is None:
         _warn_undeclared_nodata(source, z)
+    return _with_nodata(z, meta, nodata)
+
+
+#: Bytes a cell takes while a file is read whole and summarised by info (the band and
+#: its mask, float32 heights, the NaN and finite masks, the finite heights).
+_READ_BYTES_PER_CELL = 16
+
+
+def _read_bytes(shape: tuple) -> int:
+    return shape[0] * shape[1] * _READ_BYTES_PER_CELL
+
+
+def _read_for_info(source: Path, nodata=None, variable=None):
+    """`_read`, or, for a file whose cells would take more than `MEMORY_SHARE` of the
+    memory available (and where Dask can open it lazily), its lazy cells: info then
+    shows what the header says and reads no cells."""
+    shape = io.raster_shape(source, variable=variable)
+    if shape is None or _read_bytes(shape) <= MEMORY_SHARE * _stream.available_memory():
+        return _read(source, nodata, variable)
+    try:
+        z, meta = io.open_chunked(source, DEFAULT_CHUNKS, variable=variable)
+    except ImportError:  # no Dask: read it whole, as before
+        return _read(source, nodata, variable)
+    except (OSError, ValueError) as err:
+        _fail(_os_message(err) if isinstance(err, OSError) else str(err))
     return _with_nodata(z, meta, nodata)
 
 
@@ -1332,7 +1361,8 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, va
         return
     source = _input_path(input_path, input_option)
     names = tuple(dict.fromkeys(n for group in quantities for n in group)) or ("svf",)
-    z, meta = _read(source, nodata, variable)
+    z, meta = _read_for_info(source, nodata, variable)
+    lazy = type(z).__module__.split(".")[0] == "dask"  # too large to read: cells unread
     crs, transform = meta.get("crs"), meta.get("transform")
     degrees = cell_size is None and crs is None and _geo.looks_like_degrees(transform, z.shape)
     if degrees:  # compute refuses it; info still shows the file, with the problem
@@ -1340,17 +1370,19 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, va
         geographic, dx, dy = False, _np.full(rows, transform.a), _np.full(rows, -transform.e)
     else:
         crs, transform, geographic, dx, dy = _grid_of(source, z, meta, cell_size)
-    finite = _np.isfinite(z)
-    nan_cells = int(_np.isnan(z).sum()) if z.dtype.kind == "f" else 0
-    try:  # what compute and preview would say of these cells
-        _validate.height_field(z, 1.0, None if degrees else (float(dx.min()), float(dy.min())))
-        problem = None
-    except (ValueError, TypeError) as err:
-        problem = str(err)
+    problem = heights = nan_cells = None
+    if not lazy:
+        finite = _np.isfinite(z)
+        nan_cells = int(_np.isnan(z).sum()) if z.dtype.kind == "f" else 0
+        cells = None if degrees else (float(dx.min()), float(dy.min()))
+        try:  # what compute and preview would say of these cells
+            _validate.height_field(z, 1.0, cells)
+        except (ValueError, TypeError) as err:
+            problem = str(err)
+        heights = [float(z[finite].min()), float(z[finite].max())] if finite.any() else None
     if degrees and problem is None:
         problem = (f"no CRS and its cells ({transform.a:g}) look like degrees, so the cell "
                    "size in metres is unknown (give --cell-size DX[,DY] in metres)")  # fmt: skip
-    heights = [float(z[finite].min()), float(z[finite].max())] if finite.any() else None
     memory = _memory_bytes(z.shape, names, directions)
     units = "metre" if cell_size is None and geographic else _units(crs, transform)
     if cell_size is not None:
@@ -1403,7 +1435,12 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, va
         said += ", alpha band"
     if given is not None:
         said += f", --nodata {given!r}"
-    click.echo(f"nodata:    {said}, {nan_cells} cells{share} become NaN")
+    if lazy:
+        click.echo(f"nodata:    {said} (cells not counted)")
+        click.echo(f"heights:   not read (about {_read_bytes(z.shape) / 2**30:.1f} GiB, more than "
+                   "half the memory available; compute streams it)")  # fmt: skip
+    else:
+        click.echo(f"nodata:    {said}, {nan_cells} cells{share} become NaN")
     scaled = meta.get("scale", 1.0) != 1.0 or meta.get("offset", 0.0) != 0.0
     if heights:
         how = f" (stored x {meta['scale']:.10g} + {meta['offset']:.10g})" if scaled else ""

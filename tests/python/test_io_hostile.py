@@ -75,3 +75,57 @@ def test_an_npz_archive_named_npy_is_refused_in_one_line(run, tmp_path):
         np.savez(file, z=_field())
     _one_line_error(run("compute", path, "-o", "o.npy", "-q"), ".npz archive")
     _one_line_error(run("info", path), ".npz archive")
+
+
+def _sparse_geotiff(path, side):
+    """A side x side float32 GeoTIFF of a few kB: no tile is written (SPARSE_OK)."""
+    with rasterio.open(path, "w", driver="GTiff", width=side, height=side, count=1,
+                       dtype="float32", tiled=True, blockxsize=512, blockysize=512,
+                       SPARSE_OK="TRUE", crs="EPSG:32633",
+                       transform=rasterio.Affine(1, 0, 500000, 0, -1, 5000000)):  # fmt: skip
+        pass
+    return path
+
+
+def test_info_of_a_raster_larger_than_memory_reads_no_cells(run, tmp_path, monkeypatch):
+    # info read every cell into memory for its height range and nodata count: a
+    # 30000^2 file took 8.6 GB and 30 s, a 10^6^2 one ended in a MemoryError traceback.
+    from hfao import _geotiff, _stream
+
+    path = _sparse_geotiff(tmp_path / "big.tif", 2000)
+    monkeypatch.setattr(_stream, "available_memory", lambda: 2**20)  # 1 MiB free
+
+    def no_reading(*args, **kwargs):
+        raise AssertionError("info read the cells")
+
+    monkeypatch.setattr(_geotiff, "read", no_reading)
+    monkeypatch.setitem(io.READERS, ".tif", no_reading)
+    monkeypatch.setattr(_geotiff.WindowReader, "__getitem__", no_reading)
+    result = run("info", path)
+    assert result.exit_code == 0, result.output
+    assert "2000 x 2000 cells" in result.output
+    assert "not read" in result.output
+    result = run("info", path, "--json")
+    assert result.exit_code == 0, result.output
+    import json
+
+    summary = json.loads(result.output)
+    assert summary["rows"] == 2000 and summary["heights"] is None
+    assert summary["nodata_cells"] is None
+
+
+def test_a_file_too_large_to_read_into_memory_is_one_line(run, tmp_path, monkeypatch):
+    # Reading a raster whole (preview, view, compute --in-memory) raised numpy's
+    # MemoryError out of the CLI as a traceback.
+    path = _sparse_geotiff(tmp_path / "big.tif", 600)
+
+    def too_large(path):
+        raise MemoryError("Unable to allocate 3.64 TiB for an array")
+
+    monkeypatch.setitem(io.READERS, ".tif", too_large)
+    for args in (("preview", path, "-o", "p.png"), ("compute", path, "-o", "o.npy", "-q")):
+        result = run(*args)
+        assert result.exit_code == 1, result.output
+        lines = result.output.strip().splitlines()
+        assert len(lines) == 1 and "too large to read into memory" in lines[0], result.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["big.tif"]
