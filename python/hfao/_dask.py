@@ -127,8 +127,10 @@ def _heights(block, z_scale: float, dx: float, dy: float):
             out *= xp.float32(z_scale)
     if bool(xp.isinf(out).any()):
         raise ValueError("height field contains infinite values or overflows float32")
-    if not bool(xp.isnan(out).all()):  # within the block: the slopes it can hold
-        _validate.steepness(float(xp.nanmax(out)) - float(xp.nanmin(out)), dx, dy)
+    if not bool(xp.isnan(out).all()):  # within the block: its heights, the slopes it can hold
+        low, high = float(xp.nanmin(out)), float(xp.nanmax(out))
+        _validate.plausible(low, high, z_scale)
+        _validate.steepness(high - low, dx, dy)
     return out
 
 

@@ -49,15 +49,21 @@ def height_field(z, z_scale: float, cell_size: tuple | None = None):
         raise ValueError("height field values overflow float32 (undeclared nodata value?)")
     if math.isnan(low):
         raise ValueError("height field has no valid cells (all NaN)")
+    plausible(low, high, z_scale)
+    if cell_size is not None:
+        steepness(high - low, *cell_size)
+    return out
+
+
+def plausible(low: float, high: float, z_scale: float = 1.0) -> None:
+    """Raise if the lowest and highest heights (times `z_scale`) reach beyond 1e30: an
+    undeclared nodata fill (-3.4e38), not terrain."""
     if max(-low, high) > 1e30:
         if z_scale != 1.0 and max(-low, high) / z_scale <= 1e30:  # large only once scaled
             raise ValueError(
                 f"height field values times z_scale {z_scale:g} are implausibly large, > 1e30"
             )
         raise ValueError("height field values are implausibly large, > 1e30 (undeclared nodata?)")
-    if cell_size is not None:
-        steepness(high - low, *cell_size)
-    return out
 
 
 #: The steepest slope (rise over run) a field may hold: a float32 horizon resolves

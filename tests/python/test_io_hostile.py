@@ -129,3 +129,14 @@ def test_a_file_too_large_to_read_into_memory_is_one_line(run, tmp_path, monkeyp
         lines = result.output.strip().splitlines()
         assert len(lines) == 1 and "too large to read into memory" in lines[0], result.output
     assert sorted(p.name for p in tmp_path.iterdir()) == ["big.tif"]
+
+
+def test_a_streamed_run_refuses_implausibly_large_heights_as_in_memory(run, tmp_path):
+    # 3e38 everywhere (an undeclared float32 nodata fill): refused in memory, but the
+    # streamed run's blocks checked only infinities and slopes, and wrote a result.
+    path = tmp_path / "fill.npy"
+    np.save(path, np.full((40, 50), 3e38, np.float32))
+    for chunks in ((), ("--chunks", "256")):
+        result = run("compute", path, "-o", "o.npy", "-q", *chunks)
+        _one_line_error(result, "implausibly large")
+    assert not (tmp_path / "o.npy").exists()
