@@ -702,9 +702,7 @@ def open_chunked(path, chunks: int, *, variable: str | None = None):
         reader = _checked_reader(path, variable)
         return _checked(path, *reader(path, variable, chunks))
     if ext in _geotiff.GDAL_EXTENSIONS:
-        _lookup(READERS, path, "read")
-        if not path.exists():
-            raise FileNotFoundError(f"{path}: no such file")
+        _checked_reader(path, variable)
         meta = _geotiff.describe(path)
         reader = _geotiff.WindowReader(path, meta)
         meta.setdefault("path", str(path))

@@ -140,3 +140,12 @@ def test_a_streamed_run_refuses_implausibly_large_heights_as_in_memory(run, tmp_
         result = run("compute", path, "-o", "o.npy", "-q", *chunks)
         _one_line_error(result, "implausibly large")
     assert not (tmp_path / "o.npy").exists()
+
+
+def test_a_directory_named_like_a_geotiff_is_named_so_when_streamed(run, tmp_path):
+    # In memory: "is a directory"; streamed, GDAL's "not recognized as being in a
+    # supported file format" instead.
+    (tmp_path / "dem.tif").mkdir()
+    for chunks in ((), ("--chunks", "256")):
+        _one_line_error(run("compute", tmp_path / "dem.tif", "-o", "o.npy", *chunks),
+                        "is a directory")  # fmt: skip
