@@ -186,8 +186,8 @@ def _describe(path: Path, ds) -> dict:
         )
     if ds.width == 0 or ds.height == 0:
         raise ValueError(f"{path}: the raster is empty ({ds.width} x {ds.height})")
-    if ds.dtypes[0] not in ("uint8", "int8", "uint16", "int16", "uint32", "int32", "float32",
-                            "float64"):  # fmt: skip
+    if ds.dtypes[0] not in ("uint8", "int8", "uint16", "int16", "uint32", "int32", "uint64",
+                            "int64", "float32", "float64"):  # fmt: skip
         raise ValueError(f"{path}: band type {ds.dtypes[0]} is not a real number type")
     scale, offset = float(ds.scales[0]), float(ds.offsets[0])
     if not (math.isfinite(scale) and scale != 0.0 and math.isfinite(offset)):

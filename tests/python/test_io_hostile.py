@@ -149,3 +149,18 @@ def test_a_directory_named_like_a_geotiff_is_named_so_when_streamed(run, tmp_pat
     for chunks in ((), ("--chunks", "256")):
         _one_line_error(run("compute", tmp_path / "dem.tif", "-o", "o.npy", *chunks),
                         "is a directory")  # fmt: skip
+
+
+@pytest.mark.parametrize("dtype", ["int64", "uint64"])
+def test_64_bit_integer_geotiffs_are_read_as_npy_files_are(run, tmp_path, dtype):
+    # "band type int64 is not a real number type", where an int64 .npy is read.
+    z = (_field() * 100).astype(dtype)
+    path = _geotiff(tmp_path / "dem.tif", z, rasterio.Affine(10, 0, 500000, 0, -10, 5000000))
+    heights, meta = io.read_height_field(path)
+    np.testing.assert_array_equal(heights, z.astype(np.float32))
+    assert meta["source_dtype"] == dtype
+    want = run("compute", path, "-o", "a.npy", "-q", "--directions", "8")
+    assert want.exit_code == 0, want.output
+    streamed = run("compute", path, "-o", "b.npy", "-q", "--directions", "8", "--chunks", "256",
+                   "--max-distance", "100")  # fmt: skip
+    assert streamed.exit_code == 0, streamed.output
