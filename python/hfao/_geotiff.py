@@ -186,8 +186,8 @@ def _describe(path: Path, ds) -> dict:
         )
     if ds.width == 0 or ds.height == 0:
         raise ValueError(f"{path}: the raster is empty ({ds.width} x {ds.height})")
-    if ds.dtypes[0] not in ("uint8", "int8", "uint16", "int16", "uint32", "int32", "float32",
-                            "float64"):  # fmt: skip
+    if ds.dtypes[0] not in ("uint8", "int8", "uint16", "int16", "uint32", "int32", "uint64",
+                            "int64", "float32", "float64"):  # fmt: skip
         raise ValueError(f"{path}: band type {ds.dtypes[0]} is not a real number type")
     scale, offset = float(ds.scales[0]), float(ds.offsets[0])
     if not (math.isfinite(scale) and scale != 0.0 and math.isfinite(offset)):
@@ -198,6 +198,8 @@ def _describe(path: Path, ds) -> dict:
         raise ValueError(f"{path}: the grid is rotated or sheared; warp it north-up first")
     if georeferenced and tr.e > 0:
         raise ValueError(f"{path}: row 0 is south (positive y pixel size); warp it north-up first")
+    if georeferenced and tr.a < 0:
+        raise ValueError(f"{path}: column 0 is east (negative x pixel size); warp it first")
     return {
         "format": "GTiff" if ds.driver in ("GTiff", "COG") else ds.driver,
         "cell_size": (abs(tr.a), abs(tr.e)) if georeferenced else None,
