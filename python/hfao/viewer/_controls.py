@@ -87,7 +87,7 @@ KEYS = {
     "[": ("halve the directions", lambda s: _directions(s, 0.5)),
     "w": ("wireframe on/off", lambda s: replace(s, wireframe=not s.wireframe)),
     "a": ("animation on/off", lambda s: replace(s, animate=not s.animate)),
-    "space": ("pause the animation", lambda s: replace(s, paused=not s.paused)),
+    "space": ("pause or resume the animation", lambda s: replace(s, paused=not s.paused)),
     "h": ("overlay on/off", lambda s: replace(s, overlay=not s.overlay)),
     "escape": ("quit", lambda s: replace(s, quit=True)),
 }
