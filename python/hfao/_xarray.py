@@ -359,7 +359,11 @@ def dataarray(z, meta: dict, *, name: str, attrs: dict | None = None):
     crs = meta.get("crs")
     if crs is not None:
         if _rio(da) is not None:
-            da = da.rio.write_crs(crs).rio.write_transform(tr).rio.write_nodata(np.nan)
+            # In place: the DataArray is new, and rioxarray's copies are deep (a full
+            # array each, even of a broadcast placeholder).
+            da.rio.write_crs(crs, inplace=True)
+            da.rio.write_transform(tr, inplace=True)
+            da.rio.write_nodata(np.nan, inplace=True)
         else:
             da.attrs["crs"] = crs.to_wkt()
     return da

@@ -189,3 +189,29 @@ def test_without_zarr_the_cli_says_what_to_install(run, monkeypatch):
     result = run("compute", MINNESOTA, "-o", "out.zarr")
     assert result.exit_code == 2
     assert "Zarr output needs the zarr package: pip install 'hfao[zarr]'" in result.output
+
+
+def test_a_streamed_store_is_not_built_from_whole_field_arrays(tmp_path):
+    # A streamed .zarr output took about six times the raster's size in memory more
+    # than a .npy one (a 4096² svf: 150 MB more): the store's grid was set up on a
+    # broadcast zero field that rioxarray's (deep) copies, one per CRS, transform
+    # and nodata written, turned into full float32 arrays.
+    import tracemalloc
+
+    _, meta = io.read_height_field(SLOVENIA)
+    assert meta["crs"] is not None and meta["transform"] is not None
+    shape = (1024, 1024)
+    values = da.fromfunction(lambda i, j: (i * 3 + j) % 17, shape=shape, chunks=128,
+                             dtype=np.float32)  # fmt: skip
+    meta = io.write_meta(meta)
+    io.write_arrays(tmp_path / "warm.zarr", {"svf": values[:128, :128]}, meta=meta)  # imports
+    tracemalloc.start()
+    try:
+        io.write_arrays(tmp_path / "svf.zarr", {"svf": values}, meta=meta, threads=1)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 4 * shape[0] * shape[1] / 4, peak  # 4 MiB of results: a few blocks
+    got, got_meta = io.read_height_field(tmp_path / "svf.zarr", variable="svf")
+    np.testing.assert_array_equal(got, values.compute())
+    assert got_meta["crs"] == meta["crs"]
