@@ -1206,7 +1206,7 @@ def compute(
         grid,
         names,
         ", ".join(names),
-        quiet,
+        quiet or chunk is not None,  # a lazy result: the tiles' bar, as they are written
         directions=directions,
         z_scale=z_scale,
         backend=backend,

@@ -343,3 +343,21 @@ def test_streamed_runs_refuse_what_they_cannot_do(run):
     assert both.exit_code == 2 and "only without --max-distance" in both.output
     never = run("compute", io_files.MINNESOTA, "-o", "svf.tif", "--in-memory", "--chunks", 128)
     assert never.exit_code == 2 and "--in-memory excludes" in never.output
+
+
+@pytest.mark.parametrize("source", ["SLOVENIA", "SRTM"])
+def test_a_streamed_run_on_a_terminal_shows_its_tiles_without_a_warning(run, monkeypatch,
+                                                                       source):  # fmt: skip
+    # On a terminal every streamed run began with "hfao: warning: progress is not
+    # called for Dask arrays": the CLI handed the per-direction bar of in-memory runs
+    # to hfao.compute of the lazy field too. The tiles have their own bar.
+    import io_files
+
+    from hfao import cli
+
+    monkeypatch.setattr(cli, "_show_progress", lambda quiet: not quiet)
+    result = run("compute", getattr(io_files, source), "-o", "svf.tif", "--directions", 4,
+                 "--max-distance", 400 if source == "SRTM" else 12, "--chunks", 64)  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert "warning" not in result.output, result.output
+    assert "chunks" in result.output  # the tiles' bar
