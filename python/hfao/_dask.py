@@ -119,8 +119,7 @@ def _heights(block, z_scale: float, dx: float, dy: float):
     """A block as float32 in map units (the in-memory path's `_validate.height_field`
     less its whole-field checks: a block may be all nodata)."""
     xp = _backends.array_module(block)
-    if isinstance(block, np.ma.MaskedArray):  # masked cells are nodata, as in memory
-        block = np.ma.masked_array(block, dtype=np.float32).filled(np.nan)
+    block = _validate.nodata_filled(block)  # masked cells are nodata, as in memory
     with np.errstate(over="ignore", invalid="ignore"):
         out = xp.array(block, dtype=xp.float32, order="C", copy=True)
         if z_scale != 1.0:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 import numbers
+import os
+import sys
 import warnings
 
 import numpy as np
@@ -21,8 +23,7 @@ def height_field(z, z_scale: float, cell_size: tuple | None = None):
         xp = np
     arr = xp.asarray(z)
     if isinstance(z, np.ma.MaskedArray) and arr.dtype.kind in "iuf":
-        # Masked cells are nodata (rasterio's read(masked=True) gives such arrays).
-        arr = np.ma.masked_array(z, dtype=np.float32).filled(np.nan)
+        arr = nodata_filled(z)
     if arr.dtype.kind not in "iuf":
         raise TypeError(f"height field must be a real numeric array, got dtype {arr.dtype}")
     if arr.ndim != 2:
@@ -53,6 +54,29 @@ def height_field(z, z_scale: float, cell_size: tuple | None = None):
     if cell_size is not None:
         steepness(high - low, *cell_size)
     return out
+
+
+def nodata_filled(z):
+    """A masked array as float32 with NaN in its masked cells (nodata: rasterio's
+    read(masked=True) gives such arrays); anything else as it is."""
+    if isinstance(z, np.ma.MaskedArray):
+        return np.ma.masked_array(z, dtype=np.float32).filled(np.nan)
+    return z
+
+
+def caller_stacklevel() -> int:
+    """The stacklevel, for a warning issued by the function that calls this, of the
+    first frame outside hfao's library modules: the user's line, however many of
+    hfao's wrappers (the per-quantity functions, DataArrays) lie between. The CLI
+    and the viewer (hfao.viewer) count as callers."""
+    package = os.path.dirname(__file__)
+    frame, level = sys._getframe(1), 1
+    while frame is not None:
+        path = frame.f_code.co_filename
+        if os.path.dirname(path) != package or os.path.basename(path) == "cli.py":
+            break
+        frame, level = frame.f_back, level + 1
+    return level
 
 
 def plausible(low: float, high: float, z_scale: float = 1.0) -> None:

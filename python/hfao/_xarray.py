@@ -11,14 +11,12 @@ from __future__ import annotations
 import functools
 import inspect
 import math
-import os
-import sys
 import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
-from . import _geo
+from . import _geo, _validate
 
 _LAT_NAMES = {"lat", "latitude"}
 _LON_NAMES = {"lon", "long", "longitude"}
@@ -212,16 +210,6 @@ def wrap(value, da, name: str):
     return out
 
 
-def _outside_hfao() -> int:
-    """The stacklevel, for a warning raised by the caller, of its nearest caller
-    outside hfao (the user's line, however many wrappers lie between)."""
-    package = os.path.dirname(os.path.abspath(__file__))
-    frame, level = sys._getframe(1), 1
-    while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(package):
-        frame, level = frame.f_back, level + 1
-    return level
-
-
 def compute_dataarray(compute, da, *args, **kwargs) -> dict:
     """`compute` of a DataArray: a dict of DataArrays named after the quantities."""
     extra = [d for d in da.dims if da.sizes[d] == 1] if da.ndim > 2 else []
@@ -261,7 +249,8 @@ def compute_dataarray(compute, da, *args, **kwargs) -> dict:
         factor, height_unit, cell_unit = units
         warnings.warn(f"the DataArray's vertical CRS gives the heights in {height_unit}, its cells "
                       f"are in {cell_unit}; pass z_scale={factor:.7g} to take the heights in "
-                      f"{cell_unit}", UserWarning, stacklevel=_outside_hfao())  # fmt: skip
+                      f"{cell_unit}", UserWarning,
+                      stacklevel=_validate.caller_stacklevel())  # fmt: skip
     z = heights(da)
     if where.south_up:
         z = z[::-1]  # the same terrain with row 0 north, as the core wants it
@@ -282,7 +271,7 @@ def compute_dataarray(compute, da, *args, **kwargs) -> dict:
 def _given_outputs(compute, da, quantities, out, kwargs) -> dict:
     """The validated ``out=`` arrays of a DataArray's results: numpy, of the shapes of
     the DataArrays returned (in `da`'s dims), checked before anything is computed."""
-    from . import _backends, _validate
+    from . import _backends
     from .api import MAX_DIRECTIONS, _quantity_names
 
     names = _quantity_names(quantities)
@@ -417,7 +406,7 @@ def plain(array, quantity=None, like=None) -> tuple:
     from its grid; a plain array as it is, georeferenced from `like` (a DataArray,
     a path or a reader's meta dict)."""
     from . import io
-    from .api import QUANTITIES
+    from .api import QUANTITIES, quantity_name
 
     georef = {}
     if is_dataarray(array):
@@ -442,9 +431,7 @@ def plain(array, quantity=None, like=None) -> tuple:
     else:
         values = array if hasattr(array, "dask") else io._plain_values(array)
     if quantity is not None:
-        quantity = str(quantity).replace("-", "_")  # as compute takes them
-    if quantity is not None and quantity not in QUANTITIES:
-        raise ValueError(f"unknown quantity {quantity!r}; choose from {', '.join(QUANTITIES)}")
+        quantity = quantity_name(quantity)
     if quantity is None and values.ndim == 3 and values.shape[2] == 3 and values.shape[0] != 3:
         # bent_normals' (rows, cols, 3) read as bands first was 'rows' bands of 3 columns.
         raise ValueError(

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import difflib
 import math
-import os
-import sys
 import warnings
 from collections.abc import Iterable
 from dataclasses import dataclass, replace
@@ -40,6 +38,17 @@ MAX_THREADS = 4096
 MAX_DIRECTIONS = 65536
 
 
+def quantity_name(q) -> str:
+    """The quantity `q` names, hyphens read as underscores (the CLI's spelling); an
+    unknown one is a ValueError suggesting the nearest name."""
+    name = str(q).replace("-", "_")
+    if name not in QUANTITIES:
+        close = difflib.get_close_matches(name, QUANTITIES, n=1)
+        hint = f"did you mean {close[0]!r}? " if close else ""
+        raise ValueError(f"unknown quantity {q!r}; {hint}choose from {', '.join(QUANTITIES)}")
+    return name
+
+
 def _quantity_names(quantities) -> tuple:
     if isinstance(quantities, str):
         quantities = (quantities,)
@@ -52,11 +61,7 @@ def _quantity_names(quantities) -> tuple:
     for q in quantities:
         if isinstance(q, (bytes, bytearray)):
             raise TypeError(f"quantities must be names (str), got {q!r}")
-        name = str(q).replace("-", "_")
-        if name not in QUANTITIES:
-            close = difflib.get_close_matches(name, QUANTITIES, n=1)
-            hint = f"did you mean {close[0]!r}? " if close else ""
-            raise ValueError(f"unknown quantity {q!r}; {hint}choose from {', '.join(QUANTITIES)}")
+        name = quantity_name(q)
         if name not in names:
             names.append(name)
     if not names:
@@ -218,7 +223,8 @@ def compute(
                              "with CuPy chunks (README, 'Large rasters')")  # fmt: skip
         if progress is not None:
             warnings.warn("progress is not called for Dask arrays (use Dask's progress bars or "
-                          "dashboard)", RuntimeWarning, stacklevel=_caller())  # fmt: skip
+                          "dashboard)", RuntimeWarning,
+                          stacklevel=_validate.caller_stacklevel())  # fmt: skip
         return _dask_tiling.compute(z, plan, near_distance=near_distance, coarsening=coarsening)
     if near_distance is not None or coarsening is not None:
         raise ValueError("near_distance and coarsening apply only to Dask arrays")
@@ -264,25 +270,11 @@ def _shared_edges(z, plan: Plan, out, wrapped) -> dict:
         if gap > 0:
             warnings.warn(f"boundary='wrap-shared': the last row and column differ from the first "
                           f"(by up to {gap:.6g}); they get the first's results",
-                          RuntimeWarning, stacklevel=_caller())  # fmt: skip
+                          RuntimeWarning, stacklevel=_validate.caller_stacklevel())  # fmt: skip
     shapes = {q: _backends.output_shape(q, z.shape, plan.directions) for q in plan.names}
     out = _validate.outputs(out, plan.names, shapes, xp)
     result = wrapped(z[:-1, :-1])
     return _into(out, _boundary.append_first_row_and_column(result, xp.pad))
-
-
-def _caller() -> int:
-    """The stacklevel of the first frame outside hfao's library modules, for a warning
-    issued where this is called: the caller's line, through the per-quantity functions
-    and DataArrays. The CLI and the viewer (hfao.viewer) are callers too."""
-    package = os.path.dirname(__file__)
-    frame, level = sys._getframe(1), 1
-    while frame is not None:
-        path = frame.f_code.co_filename
-        if os.path.dirname(path) != package or os.path.basename(path) == "cli.py":
-            break
-        frame, level = frame.f_back, level + 1
-    return level
 
 
 def _into(out: dict, result: dict) -> dict:

@@ -1442,10 +1442,10 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, va
     else:
         click.echo(f"nodata:    {said}, {nan_cells} cells{share} become NaN")
     scaled = meta.get("scale", 1.0) != 1.0 or meta.get("offset", 0.0) != 0.0
+    vertical = None if degrees else _geo.height_unit(crs)  # a compound CRS's heights' unit
     if heights:
         how = f" (stored x {meta['scale']:.10g} + {meta['offset']:.10g})" if scaled else ""
         # In the vertical CRS's unit where there is one, else taken as the cells'.
-        vertical = None if degrees else _geo.height_unit(crs)
         unit = vertical[0] if vertical else units
         unit = "" if unit in _NO_UNIT else f" {unit}"
         click.echo(f"heights:   {heights[0]:.6g} .. {heights[1]:.6g}{unit}{how}")
@@ -1455,10 +1455,10 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, va
     if transform is None:
         click.echo("note:      no georeference: give --cell-size and --z-scale")
     elif cell_size is None and height_units is not None:
-        factor, heights, cells = height_units
-        click.echo(f"note:      the vertical CRS gives the heights in {heights}, the cells are in "
-                   f"{cells}: give --z-scale {factor:.7g}")  # fmt: skip
-    elif (cell_size is None and not geographic and _geo.height_unit(crs) is None
+        factor, height_unit, cell_unit = height_units
+        click.echo(f"note:      the vertical CRS gives the heights in {height_unit}, the cells are "
+                   f"in {cell_unit}: give --z-scale {factor:.7g}")  # fmt: skip
+    elif (cell_size is None and not geographic and vertical is None
           and units not in ("metre", "map units (no CRS)")):  # fmt: skip
         click.echo(f"note:      heights are taken in {units} too, as the cells; for heights in "
                    "metres give --z-scale (e.g. 3.2808 over feet)")  # fmt: skip

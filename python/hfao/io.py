@@ -464,11 +464,9 @@ def write_meta(
         raise TypeError("creation_options must be a dict of option names to values (e.g. "
                         f"{{'COMPRESS': 'DEFLATE'}}), got {creation_options!r}")  # fmt: skip
     if quantity is not None:
-        from .api import QUANTITIES
+        from .api import quantity_name
 
-        quantity = str(quantity).replace("-", "_")  # as compute takes them (the CLI's)
-        if quantity not in QUANTITIES:
-            raise ValueError(f"unknown quantity {quantity!r}; choose from {', '.join(QUANTITIES)}")
+        quantity = quantity_name(quantity)
     if value_range is not None:
         value_range = _validate.value_range(value_range)
     elif quantity is not None:
@@ -499,9 +497,7 @@ def stored_dtype(path, meta: dict | None = None) -> str:
 def _plain_values(array) -> np.ndarray:
     """`array` as a numpy array; a masked array's masked cells become NaN (nodata), as
     they are read."""
-    if isinstance(array, np.ma.MaskedArray):
-        return np.ma.masked_array(array, dtype=np.float32).filled(np.nan)
-    return np.asarray(array)
+    return np.asarray(_validate.nodata_filled(array))
 
 
 def write_array(path, array, overwrite: bool = False, *, meta: dict | None = None) -> None:
@@ -584,8 +580,7 @@ def write_arrays(path, arrays: dict, *, meta: dict | None = None, overwrite: boo
         arrays = {name: values for name, (values, _, _) in plain.items()}
         meta = meta or write_meta(next(iter(plain.values()))[1])
     meta = meta or write_meta()
-    arrays = {name: _plain_values(a) if isinstance(a, np.ma.MaskedArray) else a
-              for name, a in arrays.items()}  # fmt: skip
+    arrays = {name: _validate.nodata_filled(a) for name, a in arrays.items()}
     if not is_store(path):
         if len(arrays) != 1:
             raise ValueError(f"{path}: holds one array; {len(arrays)} given (use a .zarr store)")
