@@ -289,36 +289,41 @@ HFAO_HD typename L::F near_field_slope(const float* z, const SweepFrame& f, Inde
         }
         best = L::select(L::mask_and(ok, L::is_valid(derivative)), derivative, best);
     }
-    // Samples come in order of distance, so last_major never decreases: those that
-    // stay on the grid are a prefix, counted once a column (one test in the
-    // interior). Minor offsets are >= 0 (0 <= s <= 1) and texel lanes lie on the
-    // grid, so only the top needs a test, and only where some lane's highest sample
-    // could leave it.
+    // Samples come in order of distance, and neither last_major nor top_minor ever
+    // decreases along them (0 <= s <= 1): those that stay on the grid are a prefix,
+    // counted once a column (one test each in the interior). Minor offsets are >= 0
+    // and texel lanes lie on the grid, so only the top needs a test: samples before
+    // `whole` stay below it in every lane, those after it lane by lane.
     const Index columns_left = f.n_major - a;
     const Index room = f.n_minor - 1 - b0;  // minor texels above lane 0's texel
-    const bool clear = room - near.top_minor >= L::kWidth - 1;
-    // The rise to sample r, and the lanes where it counts.
-    auto rise_to = [&](const NearSample& r, M* counts) {
-        const M ok = clear ? texels : L::mask_and(texels, L::lane_range(0, room - r.top_minor));
-        const NearRead d = r.read;
-        const float* p = centre + d.first;
-        const F v0 = L::load(p, f.stride_minor, ok, 0.0f);
-        const F v1 = L::load(p + d.second, f.stride_minor, ok, 0.0f);
+    const Index at = f.offset(a, b0);       // the centre (Index arithmetic: 32-bit on a GPU)
+    // The rise to the sample read at d in the lanes `ok`, and the lanes where it counts.
+    auto rise_to = [&](const NearRead& d, M ok, M* counts) {
+        const Index first = at + d.first;
+        const F v0 = L::load(z + first, f.stride_minor, ok, 0.0f);
+        const F v1 = L::load(z + (first + d.second), f.stride_minor, ok, 0.0f);
         const F rise = (v0 + L::splat(d.weight) * (v1 - v0) - zt) * L::splat(d.inv_distance);
         *counts = L::mask_and(ok, L::is_valid(rise));
         return rise;
     };
+    auto below_top = [&](const NearSample& r) {
+        return L::mask_and(texels, L::lane_range(0, room - r.top_minor));
+    };
     int usable = near.count;
     while (usable > 0 && near.samples[usable - 1].last_major >= columns_left) --usable;
-    for (int i = 0; i < usable; ++i) {
+    int whole = usable;
+    while (whole > 0 && near.samples[whole - 1].top_minor > room - (L::kWidth - 1)) --whole;
+    auto count = [&](const NearRead& d, M ok) {
         M counts;
-        const F rise = rise_to(near.samples[i], &counts);
+        const F rise = rise_to(d, ok, &counts);
         best = L::select(counts, L::max(best, rise), best);
-    }
+    };
+    for (int i = 0; i < whole; ++i) count(near.samples[i].read, texels);
+    for (int i = whole; i < usable; ++i) count(near.samples[i].read, below_top(near.samples[i]));
     const RadiusEnd& e = near.end;
     if (e.present && e.last_major < columns_left && e.after.last_major < columns_left) {
         M counts;
-        const F after = rise_to(e.after, &counts);
+        const F after = rise_to(e.after.read, below_top(e.after), &counts);
         const M ok = L::mask_and(counts, L::lane_range(0, room - e.top_minor));
         const float* p = centre + e.first;
         // Heights relative to the texel's: no cancellation at short radii.
