@@ -4,8 +4,8 @@
 #include "sweep_cpu.h"
 
 #if HFAO_HAVE_AVX512
-#include "../core/lanes_pair.h"
 #include "lanes_avx512.h"
+#include "lanes_pair.h"
 #endif
 
 namespace hfao {

@@ -1,7 +1,7 @@
-// CUDA backend: the same sweep, one or two lines per thread. A warp sweeps 32 or 64
-// adjacent lines in lockstep, column by column (a lane takes its neighbour's
-// tangent with a shuffle), and finishes the texels of the gaps between them; warps
-// overlap by one line. All directions of a batch run in one launch.
+// CUDA backend: the same sweep, one line per thread. A warp sweeps 32 adjacent
+// lines in lockstep, column by column (a lane takes its neighbour's tangent with
+// a shuffle), and finishes the texels of the 31 gaps between them; warps overlap by
+// one line. All directions of a batch run in one launch.
 #include <cuda_runtime.h>
 
 #include <algorithm>
@@ -9,11 +9,9 @@
 #include <mutex>
 #include <stdexcept>
 #include <string>
-#include <type_traits>
 #include <vector>
 
 #include "../core/hull_window.h"
-#include "../core/lanes_pair.h"
 #include "../core/layouts.h"
 #include "../core/sweep_column.h"
 #include "../core/sweep_frame.h"
@@ -24,23 +22,10 @@
 namespace hfao {
 namespace {
 
-// Lines a thread sweeps: two (PairLanes, lines 2l and 2l+1 of the warp) give each
-// thread two independent chains; one gives the SM twice the warps. The sweep waits
-// on latency, not on issue, so either fills the SM.
-#ifndef HFAO_CUDA_LINES_PER_THREAD
-#define HFAO_CUDA_LINES_PER_THREAD 1
-#endif
-constexpr int kLinesPerThread = HFAO_CUDA_LINES_PER_THREAD;
-static_assert(kLinesPerThread == 1 || kLinesPerThread == 2, "one or two lines a thread");
+using L = CudaLanes;
 constexpr int kWarp = CudaLanes::kWarp;
-constexpr int kGapsPerWarp = kWarp * kLinesPerThread - 1;
+constexpr int kGapsPerWarp = kWarp - 1;
 constexpr int kWarpsPerBlock = 4;
-// Resident blocks an SM the registers are budgeted for: at 8, 64 registers a thread
-// (one line a thread: 1.2-1.3x faster than 4, for latency hiding).
-#ifndef HFAO_CUDA_BLOCKS_PER_SM
-#define HFAO_CUDA_BLOCKS_PER_SM (8 / HFAO_CUDA_LINES_PER_THREAD)
-#endif
-constexpr int kBlocksPerSm = HFAO_CUDA_BLOCKS_PER_SM;
 
 // The planes of one storage layout, on the device.
 struct DeviceLayout {
@@ -62,60 +47,25 @@ struct DirectionLaunch {
     float* horizon = nullptr;  // its horizon plane (in its layout), or null
 };
 
-// How a thread's lines sit in its warp: one line a thread, or two (lines 2l, 2l+1).
-template <int kLines>
-struct ThreadLines {
-    using Lanes = std::conditional_t<kLines == 2, PairLanes<CudaLanes>, CudaLanes>;
-    using F = typename Lanes::F;
-    using M = typename Lanes::M;
-    // A hull store at `at`, the thread's first slot (slot j at at + j * kWarp); a
-    // pair's second line `half` vertices on.
-    static __device__ void place(typename Lanes::HullStore* s, float2* at, int64_t half) {
-        if constexpr (kLines == 2) {
-            s->lo.global = at;
-            s->hi.global = at + half;
-        } else {
-            s->global = at;
-        }
-    }
-    // In each lane, the value of the line below: the lane below's (a pair's upper
-    // line: the thread's own lower line's).
-    static __device__ __forceinline__ F from_line_below(F v) {
-        if constexpr (kLines == 2)
-            return {__shfl_up_sync(0xffffffffu, v.hi, 1), v.lo};
-        else
-            return __shfl_up_sync(0xffffffffu, v, 1);
-    }
-    // The lanes whose gap (below their line) the warp finishes: all but its first
-    // line, whose gap belongs to the warp below.
-    static __device__ __forceinline__ M owner(int lane) {
-        if constexpr (kLines == 2)
-            return {lane > 0, true};
-        else
-            return lane > 0;
-    }
-};
-using Lines = ThreadLines<kLinesPerThread>;
-using L = Lines::Lanes;
-
 // A line's hull: its warp's slab of the pool (one float2 a vertex).
-__device__ void place_hull(HullStack<L>* h, float2* slab, Index /*window*/, int64_t half) {
-    Lines::place(&h->store, slab, half);
+__device__ void place_hull(HullStack<L>* h, float2* slab, Index /*window*/) {
+    h->store.global = slab;
     h->clear();
 }
 // A windowed hull: its near part as above, the others in the next three quarters of
 // the slab (capacity >= 4 windows).
-__device__ void place_hull(WindowedHull<L>* h, float2* slab, Index window, int64_t half) {
-    place_hull(&h->near, slab, window, half);
-    L::PoolStore* parts[3] = {&h->far.store, &h->samples, &h->popped};
+__device__ void place_hull(WindowedHull<L>* h, float2* slab, Index window) {
+    place_hull(&h->near, slab, window);
+    CudaLanes::PoolStore* parts[3] = {&h->far.store, &h->samples, &h->popped};
     for (int i = 0; i < 3; ++i)
-        Lines::place(parts[i], slab + static_cast<int64_t>(i + 1) * window * kWarp, half);
+        parts[i]->global = slab + static_cast<int64_t>(i + 1) * window * kWarp;
     h->length = window;
     h->clear();
 }
 
+// Eight blocks an SM: at most 64 registers, for latency hiding (measured 1.2-1.3x).
 template <class Hull>
-__global__ void __launch_bounds__(kWarp* kWarpsPerBlock, kBlocksPerSm)
+__global__ void __launch_bounds__(kWarp* kWarpsPerBlock, 8)
     sweep_kernel(const DirectionLaunch* __restrict__ launches, float* __restrict__ hull_pool,
                  int64_t capacity, int64_t warp_begin, int64_t warps_per_launch) {
     const DirectionLaunch& dl = launches[blockIdx.y];
@@ -134,22 +84,15 @@ __global__ void __launch_bounds__(kWarp* kWarpsPerBlock, kBlocksPerSm)
     const int64_t line_warp = warp / dl.segments;
     const int segment = static_cast<int>(warp % dl.segments);
     const Index k0 = static_cast<Index>(dl.first_gap + line_warp * kGapsPerWarp);  // lane 0's line
-    const Index k = k0 + lane * kLinesPerThread;  // this thread's (first) line
+    const Index k = k0 + lane;
     Hull hull;
-    const int64_t half = capacity * kWarp;  // a line's part of the slab
     const int64_t slab =
-        (static_cast<int64_t>(blockIdx.y) * warps_per_launch + local) * half * kLinesPerThread;
-    place_hull(&hull, reinterpret_cast<float2*>(hull_pool) + slab + lane, dl.window, half);
+        (static_cast<int64_t>(blockIdx.y) * warps_per_launch + local) * capacity * kWarp;
+    place_hull(&hull, reinterpret_cast<float2*>(hull_pool) + slab + lane, dl.window);
 
     // The columns any line of the warp visits.
     Index first, last;
     line_columns(f, k, &first, &last);
-    if (kLinesPerThread == 2) {
-        Index first2, last2;
-        line_columns(f, k + 1, &first2, &last2);
-        first = min(first, first2);
-        last = max(last, last2);
-    }
     for (int o = kWarp / 2; o > 0; o /= 2) {
         first = min(first, static_cast<Index>(__shfl_xor_sync(0xffffffffu, first, o)));
         last = max(last, static_cast<Index>(__shfl_xor_sync(0xffffffffu, last, o)));
@@ -164,8 +107,8 @@ __global__ void __launch_bounds__(kWarp* kWarpsPerBlock, kBlocksPerSm)
     const Index seg_first = max(first, seg_last - per_segment + 1);
     if (seg_last < first) return;
     const float per_step_to_slope = static_cast<float>(1.0 / f.step_length);
-    const auto owner = Lines::owner(lane);
-    auto from_lane_below = [](typename L::F v) { return Lines::from_line_below(v); };
+    const bool owner = lane > 0;  // lane 0's gap belongs to the warp below
+    auto from_lane_below = [](float v) { return __shfl_up_sync(0xffffffffu, v, 1); };
     // A line has samples only in columns where it also has gap texels (<= last), so
     // the sweep starts where the last visited column's far field begins.
     for (Index a = last + start; a >= seg_first + start; --a) {
@@ -277,7 +220,7 @@ int auto_line_segments(int64_t line_warps) {
     int device = 0, sms = 0;
     check(cudaGetDevice(&device), "cudaGetDevice");
     check(cudaDeviceGetAttribute(&sms, cudaDevAttrMultiProcessorCount, device), "SM count");
-    const int64_t resident = static_cast<int64_t>(sms) * kWarpsPerBlock * kBlocksPerSm;
+    const int64_t resident = static_cast<int64_t>(sms) * kWarpsPerBlock * 8;  // 8 blocks an SM
     int segments = 1;
     while (segments < 8 && line_warps * segments <= resident) segments *= 2;
     return segments;
@@ -369,7 +312,7 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
 
     // Directions run in batches whose hulls fit the memory left; where not even one
     // direction's do, its lines run in bands of warps, one after the other.
-    const size_t hull_floats_per_warp = static_cast<size_t>(capacity) * kWarp * 2 * kLinesPerThread;
+    const size_t hull_floats_per_warp = static_cast<size_t>(capacity) * kWarp * 2;
     int n_sums = 0;
     for (bool w : want) n_sums += w;
     const size_t plane_floats = static_cast<size_t>(plane);
