@@ -234,8 +234,10 @@ def test_wrap_shared_on_the_command_line_streamed_or_not(run, tmp_path):
         6,
     )
     whole = run("compute", "tile.npy", "-o", "whole.npy", *common)
-    tiled = run("compute", "tile.npy", "-o", "tiled.npy", "--chunks", 64, *common)
-    assert whole.exit_code == 0 and tiled.exit_code == 0, whole.output + tiled.output
+    assert whole.exit_code == 0, whole.output
     want = hfao.ambient_occlusion(tile, directions=8, boundary="wrap-shared", max_distance=6.0)
     np.testing.assert_array_equal(np.load(tmp_path / "whole.npy"), want)
+    pytest.importorskip("dask")  # streamed in tiles
+    tiled = run("compute", "tile.npy", "-o", "tiled.npy", "--chunks", 64, *common)
+    assert tiled.exit_code == 0, tiled.output
     np.testing.assert_array_equal(np.load(tmp_path / "tiled.npy"), want)

@@ -357,6 +357,8 @@ def test_a_run_with_several_outputs_writes_all_of_them_or_none(run, tmp_path, mo
 
 
 def test_written_together_renames_all_or_nothing(tmp_path):
+    for extra in ("zarr", "xarray", "rioxarray"):  # the .zarr writer's
+        pytest.importorskip(extra)
     a, b = tmp_path / "a.npy", tmp_path / "b.zarr"
     with pytest.raises(RuntimeError), io.written_together():
         io.write_array(a, np.zeros((4, 4)))
@@ -625,6 +627,7 @@ def test_horizon_maps_of_many_bands_write_small_tiles(tmp_path):
 
 
 def test_a_streamed_run_whose_tiles_cannot_fit_is_refused_up_front(run, tmp_path, monkeypatch):
+    pytest.importorskip("dask")  # the streamed path
     np.save(tmp_path / "z.npy", _field(64, 64))
     monkeypatch.setattr(hfao._stream, "available_memory", lambda: 64 * 2**20)
     result = run("compute", "z.npy", "-o", "h.npy", "--quantity", "horizon", "--directions",
@@ -1139,7 +1142,7 @@ def test_a_deep_narrow_pit_bends_its_normals_up(backend):
     z[12:14, 12:14] = -1000.0
     kwargs = {"directions": 16}
     if backend == "dask":
-        import dask.array as da
+        da = pytest.importorskip("dask.array")
 
         # Without a radius the tiles sum the horizons in numpy (_horizon_sums).
         bent = hfao.bent_normals(da.from_array(z, chunks=12), **kwargs).compute()
@@ -1551,7 +1554,8 @@ def test_info_without_a_file_says_what_hfao_computes_on(run, monkeypatch):
     text = run("info")
     assert text.exit_code == 0, text.output
     assert "3 threads" in text.output and f"backend={found['auto']!r}" in text.output
-    assert "not zarr (pip install 'hfao[NAME]')" in text.output
+    missing = re.search(r"not ([a-z, ]+) \(pip install 'hfao\[NAME\]'\)", text.output)
+    assert missing and "zarr" in missing.group(1).split(", "), text.output
 
 
 def test_a_streamed_npy_output_is_not_copied_whole_into_memory(tmp_path):
