@@ -332,6 +332,7 @@ def test_a_masked_arrays_masked_cells_are_written_as_nodata(tmp_path, ext):
     # the values under the mask, as if valid (a water mask over svf, say).
     if ext == ".zarr":
         pytest.importorskip("zarr")
+        pytest.importorskip("xarray")
     import hfao
 
     svf = np.linspace(0.0, 1.0, 20, dtype=np.float32).reshape(4, 5)

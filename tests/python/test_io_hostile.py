@@ -40,6 +40,7 @@ def test_a_geotiff_whose_columns_run_east_to_west_is_refused(run, tmp_path):
     with pytest.raises(ValueError, match="column 0 is east"):
         io.read_height_field(path)
     _one_line_error(run("info", path), "column 0 is east")
+    pytest.importorskip("dask")  # streamed
     streamed = run("compute", path, "-o", "o.npy", "--chunks", "256", "-q")
     _one_line_error(streamed, "column 0 is east")
     assert not (tmp_path / "o.npy").exists()
@@ -63,6 +64,7 @@ def test_an_npy_header_claiming_more_than_the_file_holds_is_truncated(run, tmp_p
     assert str(err.value).startswith(f"{path}: ")
     _one_line_error(run("info", path), "truncated")
     _one_line_error(run("compute", path, "-o", "o.npy", "-q"), "truncated")
+    pytest.importorskip("dask")  # streamed
     _one_line_error(run("compute", path, "-o", "o.npy", "--chunks", "256", "-q"), "truncated")
     assert not (tmp_path / "o.npy").exists()
 
@@ -101,6 +103,7 @@ def test_info_of_a_raster_larger_than_memory_reads_no_cells(run, tmp_path, monke
     monkeypatch.setattr(_geotiff, "read", no_reading)
     monkeypatch.setitem(io.READERS, ".tif", no_reading)
     monkeypatch.setattr(_geotiff.WindowReader, "__getitem__", no_reading)
+    pytest.importorskip("dask")  # too large for memory: opened in chunks
     result = run("info", path)
     assert result.exit_code == 0, result.output
     assert "2000 x 2000 cells" in result.output
@@ -137,6 +140,8 @@ def test_a_streamed_run_refuses_implausibly_large_heights_as_in_memory(run, tmp_
     path = tmp_path / "fill.npy"
     np.save(path, np.full((40, 50), 3e38, np.float32))
     for chunks in ((), ("--chunks", "256")):
+        if chunks:
+            pytest.importorskip("dask")  # streamed
         result = run("compute", path, "-o", "o.npy", "-q", *chunks)
         _one_line_error(result, "implausibly large")
     assert not (tmp_path / "o.npy").exists()
@@ -147,6 +152,8 @@ def test_a_directory_named_like_a_geotiff_is_named_so_when_streamed(run, tmp_pat
     # supported file format" instead.
     (tmp_path / "dem.tif").mkdir()
     for chunks in ((), ("--chunks", "256")):
+        if chunks:
+            pytest.importorskip("dask")  # streamed
         _one_line_error(run("compute", tmp_path / "dem.tif", "-o", "o.npy", *chunks),
                         "is a directory")  # fmt: skip
 
@@ -161,6 +168,7 @@ def test_64_bit_integer_geotiffs_are_read_as_npy_files_are(run, tmp_path, dtype)
     assert meta["source_dtype"] == dtype
     want = run("compute", path, "-o", "a.npy", "-q", "--directions", "8")
     assert want.exit_code == 0, want.output
+    pytest.importorskip("dask")  # streamed
     streamed = run("compute", path, "-o", "b.npy", "-q", "--directions", "8", "--chunks", "256",
                    "--max-distance", "100")  # fmt: skip
     assert streamed.exit_code == 0, streamed.output

@@ -317,6 +317,10 @@ def test_ctrl_c_on_a_streamed_run_stops_it_quietly_and_leaves_nothing(tmp_path, 
     # the GeoTIFF was closed under the tiles still being computed, which then wrote
     # into it (a segfault about one run in two, its temporary files left).
     pytest.importorskip("distributed" if "--workers" in options else "rasterio")
+    pytest.importorskip("dask")  # streamed
+    if output.endswith(".zarr"):
+        pytest.importorskip("zarr")
+        pytest.importorskip("xarray")
     side = 1024 if "--workers" in options else 2048
     z = (np.random.default_rng(5).random((side, side)) * 50).astype(np.float32)
     np.save(tmp_path / "z.npy", z)
@@ -399,16 +403,6 @@ def test_a_full_disk_is_a_one_line_error_and_leaves_nothing(run, tmp_path, monke
     rasterio = pytest.importorskip("rasterio")
     np.save(tmp_path / "z.npy", _field(130, 140))
 
-    # Streamed .npy: a sparse memory map once died of SIGBUS at the first write.
-    def no_space(fd, offset, length):
-        raise OSError(errno.ENOSPC, "No space left on device")
-
-    monkeypatch.setattr(os, "posix_fallocate", no_space, raising=False)
-    result = run("compute", "z.npy", "-o", "s.npy", "--chunks", 64, "--directions", 4,
-                 "--max-distance", 5, "-q")  # fmt: skip
-    assert result.exit_code == 1 and "No space left on device" in result.output, result.output
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["z.npy"]
-
     # In-memory GeoTIFF: GDAL's error came out as a Python traceback.
     def seek_error(*args, **kwargs):
         raise rasterio.errors.RasterioError("TIFFAppendToStrip:Seek error at scanline 0")
@@ -423,6 +417,18 @@ def test_a_full_disk_is_a_one_line_error_and_leaves_nothing(run, tmp_path, monke
     with pytest.raises(OSError, match=r"a2\.tif: TIFFAppendToStrip") as err:
         hfao.save(_field(), tmp_path / "a2.tif")  # the file asked for, not a temporary
     assert ".tmp" not in str(err.value)
+
+    # Streamed .npy: a sparse memory map once died of SIGBUS at the first write.
+    pytest.importorskip("dask")  # streamed
+
+    def no_space(fd, offset, length):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(os, "posix_fallocate", no_space, raising=False)
+    result = run("compute", "z.npy", "-o", "s.npy", "--chunks", 64, "--directions", 4,
+                 "--max-distance", 5, "-q")  # fmt: skip
+    assert result.exit_code == 1 and "No space left on device" in result.output, result.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["z.npy"]
 
 
 def test_a_closed_geotiff_refuses_late_tiles(tmp_path):
@@ -579,6 +585,7 @@ def test_geotiff_scale_and_offset_are_applied(run, tmp_path):
     assert result.exit_code == 0, result.output
     expected = hfao.sky_view_factor(np.where(np.isnan(read), np.nan, heights), directions=8)
     np.testing.assert_allclose(np.load(tmp_path / "svf.npy"), expected, atol=1e-5)
+    pytest.importorskip("dask")  # streamed
     result = run("compute", "s.tif", "-o", "svf2.npy", "--directions", 8, "-q", "--chunks", 64,
                  "--max-distance", 20)  # fmt: skip
     assert result.exit_code == 0, result.output
@@ -1015,6 +1022,7 @@ def test_a_stop_signal_cleans_up_as_ctrl_c_does(run, tmp_path, signame):
     np.save(tmp_path / "z.npy", _field(16, 16))
     assert run("compute", "z.npy", "-o", "s.npy", "--directions", 4).exit_code == 0
     assert signal.getsignal(signum) is before  # the CLI, called in-process, puts it back
+    pytest.importorskip("dask")  # streamed
     z = (np.random.default_rng(5).random((1024, 1024)) * 50).astype(np.float32)
     np.save(tmp_path / "z.npy", z)
     (tmp_path / "s.npy").unlink()
@@ -1797,6 +1805,8 @@ def test_a_height_band_with_an_alpha_band_is_read_with_its_mask(run, tmp_path, s
         ds.colorinterp = (ColorInterp.gray, ColorInterp.alpha)
     holes = np.where(outside, np.nan, z).astype(np.float32)
     np.save(tmp_path / "want.npy", holes)
+    if streamed:
+        pytest.importorskip("dask")
     chunks = ("--chunks", 64) if streamed else ()
     result = run("compute", "warped.tif", "-o", "svf.npy", "--directions", 8, "--max-distance", 20,
                  "-q", *chunks)  # fmt: skip
