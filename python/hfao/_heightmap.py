@@ -143,6 +143,15 @@ def _check_value_range(path: Path, meta: dict) -> None:
             raise ValueError(f"{path}: {err}") from None
 
 
+def _normal_map_hint(shape: tuple, meta: dict) -> str:
+    """For a (rows, cols, 3) array written without quantity="bent_normals": it was read
+    band-first, and the error said "this has 256 bands" of a 256 x 256 normal map."""
+    if len(shape) == 3 and shape[2] == 3 and meta.get("quantity") != "bent_normals":
+        return (" (bent normals, (rows, cols, 3), go into an RGB normal map with "
+                "meta=io.write_meta(quantity='bent_normals'))")  # fmt: skip
+    return ""
+
+
 def check_png(path: Path, shape: tuple, meta: dict) -> None:
     _check_value_range(path, meta)
     bits = _png_bits(path, meta)
@@ -151,11 +160,12 @@ def check_png(path: Path, shape: tuple, meta: dict) -> None:
         if bits != 8:
             raise ValueError(
                 f"{path}: bent normals go into an 8-bit RGB PNG (drop the creation option "
-                f"NBITS={bits}, or write .tif, .npy or .zarr for full precision)"
+                f"NBITS={bits}, or write .exr, .tif, .npy or .zarr for full precision)"
             )
     elif count != 1:
         raise ValueError(
             f"{path}: a PNG holds one band, this has {count}; write .tif, .npy or .zarr"
+            + _normal_map_hint(shape, meta)
         )
     if 0 in shape:
         raise ValueError(f"{path}: cannot write an empty image of shape {shape}")
@@ -233,7 +243,7 @@ def check_exr(path: Path, shape: tuple, meta: dict) -> None:
     if 0 in shape or not (len(shape) == 2 or _exr_normal_map(shape, meta)):
         raise ValueError(
             f"{path}: an EXR output holds one 2-D band (or bent normals as RGB), "
-            f"not shape {shape}; write .tif, .npy or .zarr"
+            f"not shape {shape}; write .tif, .npy or .zarr" + _normal_map_hint(shape, meta)
         )
 
 

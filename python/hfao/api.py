@@ -43,8 +43,13 @@ def quantity_name(q) -> str:
     unknown one is a ValueError suggesting the nearest name."""
     name = str(q).replace("-", "_")
     if name not in QUANTITIES:
-        close = difflib.get_close_matches(name, QUANTITIES, n=1)
-        hint = f"did you mean {close[0]!r}? " if close else ""
+        parts = [part.strip().replace("-", "_") for part in name.split(",")]
+        if len(parts) > 1 and all(part in QUANTITIES for part in parts):
+            # "ao,svf" (the CLI's spelling) got "did you mean 'svf'?".
+            hint = f"pass them as a sequence, {tuple(parts)!r}, not one string; "
+        else:
+            close = difflib.get_close_matches(name, QUANTITIES, n=1)
+            hint = f"did you mean {close[0]!r}? " if close else ""
         raise ValueError(f"unknown quantity {q!r}; {hint}choose from {', '.join(QUANTITIES)}")
     return name
 
@@ -268,8 +273,10 @@ def _shared_edges(z, plan: Plan, out, wrapped) -> dict:
         xp = _backends.array_module(z)
         gap = _boundary.shared_edges_differ(z, xp)
         if gap > 0:
+            # A height facing nodata is an infinite gap: "by up to inf" said nothing.
+            how = "nodata facing heights" if math.isinf(gap) else f"by up to {gap:.6g}"
             warnings.warn(f"boundary='wrap-shared': the last row and column differ from the first "
-                          f"(by up to {gap:.6g}); they get the first's results",
+                          f"({how}); they get the first's results",
                           RuntimeWarning, stacklevel=_validate.caller_stacklevel())  # fmt: skip
     shapes = {q: _backends.output_shape(q, z.shape, plan.directions) for q in plan.names}
     out = _validate.outputs(out, plan.names, shapes, xp)

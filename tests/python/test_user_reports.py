@@ -1927,3 +1927,42 @@ def test_library_warnings_on_the_command_line_are_one_hfao_line(run, tmp_path):
         result.output
     )
     assert "RuntimeWarning" not in result.output and "api.compute(" not in result.output
+
+
+def test_a_comma_separated_quantity_string_is_told_to_be_a_sequence():
+    # hfao.compute(z, "ao,svf") (the CLI's spelling) said "did you mean 'svf'?", which
+    # would drop ao.
+    with pytest.raises(ValueError, match=r"pass them as a sequence, \('ao', 'svf'\)") as caught:
+        hfao.compute(_field(), "ao,svf", directions=4)
+    assert "did you mean" not in str(caught.value)
+
+
+def test_wrap_shared_warning_names_nodata_on_one_edge_only():
+    # A NaN in the first row facing a height in the last warned "differ from the first
+    # (by up to inf)".
+    z = np.zeros((17, 17), np.float32)
+    z[0, 5] = np.nan
+    with pytest.warns(RuntimeWarning, match=r"differ from the first \(nodata facing heights\)"):
+        hfao.sky_view_factor(z, directions=4, boundary="wrap-shared")
+
+
+@pytest.mark.parametrize("suffix", [".png", ".exr"])
+def test_bent_normals_written_without_their_quantity_get_a_hint(tmp_path, suffix):
+    # io.write_array("bn.png", out["bent_normals"]) said "a PNG holds one band, this has
+    # 32": the (rows, cols, 3) array was read band-first, and nothing said why.
+    if suffix == ".exr":
+        pytest.importorskip("OpenEXR")
+    normals = hfao.bent_normals(_field(32, 24), directions=4)
+    with pytest.raises(ValueError, match=r"write_meta\(quantity='bent_normals'\)"):
+        io.write_array(tmp_path / f"bn{suffix}", normals)
+    io.write_array(tmp_path / f"bn{suffix}", normals, meta=io.write_meta(quantity="bent_normals"))
+
+
+def test_16_bit_bent_normals_png_points_to_exr_too(run, tmp_path):
+    # The refusal listed .tif, .npy and .zarr for full precision, not .exr, the
+    # float normal map a texture baker would want.
+    np.save(tmp_path / "z.npy", _field(16, 16))
+    result = run("compute", "z.npy", "-o", "bn.png", "--quantity", "bent-normals",
+                 "--directions", 4, "--co", "NBITS=16", "-q")  # fmt: skip
+    assert result.exit_code == 2, result.output
+    assert "write .exr, .tif, .npy or .zarr for full precision" in result.output, result.output
