@@ -211,7 +211,9 @@ def test_a_streamed_store_is_not_built_from_whole_field_arrays(tmp_path):
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
-    assert peak < 4 * shape[0] * shape[1] / 4, peak  # 4 MiB of results: a few blocks
+    # Under half of one whole-field float32 array (4 MiB; the bug made six): a few
+    # 64 KiB blocks and the libraries' bookkeeping (0.9-1.1 MiB, by the install).
+    assert peak < 4 * shape[0] * shape[1] / 2, peak
     got, got_meta = io.read_height_field(tmp_path / "svf.zarr", variable="svf")
     np.testing.assert_array_equal(got, values.compute())
     assert got_meta["crs"] == meta["crs"]
