@@ -21,7 +21,7 @@ from pathlib import Path
 import click
 import numpy as _np
 
-from . import __version__, _backends, _boundary, _geo, _stream, _validate, api, io, preview
+from . import __version__, _backends, _boundary, _dask, _geo, _stream, _validate, api, io, preview
 
 #: CLI spellings of `hfao.QUANTITIES`, with hyphens as options usually have.
 CLI_QUANTITIES = {name.replace("_", "-"): name for name in api.QUANTITIES}
@@ -420,7 +420,7 @@ def _warn_undeclared_nodata(source, z) -> None:
     candidates = [z.dtype.type(v) for v in COMMON_NODATA if _holds(z.dtype, v)]
     if not candidates:
         return
-    lazy = type(z).__module__.split(".")[0] == "dask"
+    lazy = _dask.is_dask_array(z)
     with _np.errstate(invalid="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # an all-NaN field's minimum
         if lazy:
@@ -459,7 +459,7 @@ def _with_nodata(z, meta: dict, nodata):
     if z.dtype.kind == "f" and _holds(z.dtype, nodata):  # an odd value may be stored rounded
         hit = hit | (z == z.dtype.type(nodata))
     heights = z.astype(_np.float64 if z.dtype == _np.float64 else _np.float32)
-    lazy = type(z).__module__.split(".")[0] == "dask"
+    lazy = _dask.is_dask_array(z)
     if lazy:
         import dask.array as da
 
@@ -1362,7 +1362,7 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, va
     source = _input_path(input_path, input_option)
     names = tuple(dict.fromkeys(n for group in quantities for n in group)) or ("svf",)
     z, meta = _read_for_info(source, nodata, variable)
-    lazy = type(z).__module__.split(".")[0] == "dask"  # too large to read: cells unread
+    lazy = _dask.is_dask_array(z)  # too large to read: cells unread
     crs, transform = meta.get("crs"), meta.get("transform")
     degrees = cell_size is None and crs is None and _geo.looks_like_degrees(transform, z.shape)
     if degrees:  # compute refuses it; info still shows the file, with the problem

@@ -146,7 +146,6 @@ struct NearField {
     int far_start = 1;      // major steps ahead where the far field begins
     bool at_centre = true;  // the limit just off the centre counts (no minimum distance)
     int count = 0;
-    int32_t top_minor = 0;  // the highest top_minor of the samples (end.after's too)
     NearSample samples[2 * kMaxNearField];
     RadiusEnd end;
 };
@@ -221,7 +220,6 @@ HFAO_HD NearField make_near_field(const SweepFrame& f, int steps, double max_dis
                 RadiusEnd& e = nf.end;
                 e.present = true;
                 e.after = c;
-                if (c.top_minor > nf.top_minor) nf.top_minor = c.top_minor;
                 e.last_major = static_cast<int32_t>(major) + 1;
                 e.top_minor = static_cast<int32_t>(minor) + (s > 0.0 ? 1 : 0);
                 e.from = static_cast<float>(t_before);
@@ -240,7 +238,6 @@ HFAO_HD NearField make_near_field(const SweepFrame& f, int steps, double max_dis
         t_before = t;
         if (!before_planned) continue;
         nf.samples[nf.count++] = c;
-        if (c.top_minor > nf.top_minor) nf.top_minor = c.top_minor;
     }
 }
 
