@@ -44,6 +44,13 @@ struct QuantityBuffers {
     float* sun = nullptr;
 
     HFAO_HD bool needs_normal() const { return occlusion != nullptr || bent_east != nullptr; }
+    // The planes a direction with no share of the sky (a sun strip) adds to.
+    HFAO_HD QuantityBuffers without_sky() const {
+        QuantityBuffers q;
+        q.horizon = horizon;
+        q.sun = sun;
+        return q;
+    }
     HFAO_HD bool needs_angle() const {
         return horizon != nullptr || openness != nullptr || sun != nullptr;
     }
@@ -98,6 +105,25 @@ HFAO_HD float normal_up(const float* z, Index rows, Index cols, double dx, doubl
     return 1.0f / sqrtf(1.0f + gx * gx + gy * gy);
 }
 
+// Visible fraction of direction d's sun-disk chord above the horizon of slope m
+// (g = atan m, read only for a point sun).
+template <class L>
+HFAO_HD typename L::F sun_visible(const DirectionTerms& d, typename L::F m, typename L::F g) {
+    using F = typename L::F;
+    const F zero = L::splat(0.0f), one = L::splat(1.0f);
+    if (!(d.sun_high > d.sun_low)) return L::select(L::splat(d.sun_low) > g, one, zero);
+    // Of the chord's solid angle (cos e de), the part above the horizon, in
+    // 1 - sin e (which falls as e rises).
+    const F lo = L::splat(d.sun_drop_low), hi = L::splat(d.sun_drop_high);
+    const F root = L::sqrt(one + L::min(m * m, L::splat(1e30f)));
+    // 1 - sin g: for m > 0 as 1 / (root (root + m)), without cancellation.
+    F drop = L::select(m > zero, one / (root * (root + m)), one - m / root);
+    drop =
+        L::select(m > L::splat(1e15f), zero, L::select(m < L::splat(-1e15f), L::splat(2.0f), drop));
+    const F visible = (L::min(drop, lo) - hi) / (lo - hi);
+    return L::min(L::max(visible, zero), one);
+}
+
 // Adds one direction's contribution at the texels texel + l * step (lanes `valid`),
 // m = tan(g) the horizon slope (kNoHorizon: nothing blocks). `tangent` is the slope
 // of the tangent plane along u (height units per map unit), read only where
@@ -142,24 +168,7 @@ HFAO_HD void accumulate(const QuantityBuffers& q, const DirectionTerms& d, Index
             add(q.bent_up, w * up);
         }
     }
-    if (q.sun) {
-        F visible;
-        if (d.sun_high > d.sun_low) {
-            // Of the chord's solid angle (cos e de), the part above the horizon, in
-            // 1 - sin e (which falls as e rises).
-            const F lo = L::splat(d.sun_drop_low), hi = L::splat(d.sun_drop_high);
-            const F root = L::sqrt(one + L::min(m * m, L::splat(1e30f)));
-            // 1 - sin g: for m > 0 as 1 / (root (root + m)), without cancellation.
-            F drop = L::select(m > zero, one / (root * (root + m)), one - m / root);
-            drop = L::select(m > L::splat(1e15f), zero,
-                             L::select(m < L::splat(-1e15f), L::splat(2.0f), drop));
-            visible = (L::min(drop, lo) - hi) / (lo - hi);
-            visible = L::min(L::max(visible, zero), one);
-        } else {
-            visible = L::select(L::splat(d.sun_low) > g, one, zero);
-        }
-        add(q.sun, L::splat(d.sun_weight) * visible);
-    }
+    if (q.sun) add(q.sun, L::splat(d.sun_weight) * sun_visible<L>(d, m, g));
 }
 
 HFAO_CORE_END

@@ -13,13 +13,24 @@
 
 HFAO_CORE_BEGIN
 
+// Which lines' tangents a texel's far field takes: the nearer line's, from its
+// query height (query_height), or both lines' blended by the texel's offset. A
+// shadow's edge is a step in the horizon across the lines, and the nearer line
+// alone flips whole texels along it: directions that carry the sun take both.
+enum class FarField { kNearerLine, kBothLines };
+
+HFAO_HD FarField far_field_for(const DirectionTerms& terms) {
+    return terms.sun_weight > 0.0f ? FarField::kBothLines : FarField::kNearerLine;
+}
+
 // Lanes l of the group sweep lines k0 + l, whose hulls now hold every sample beyond
 // the near field of column `ap`. Lane l finishes the texel of gap k0+l-1 (between
 // its line and the one below) where `owner` holds: its horizon slope from the
-// nearer of the two lines, the exact near field, and the accumulated quantities.
+// nearer of the two lines or both (kFar), the exact near field, and the
+// accumulated quantities.
 // `from_lane_below(v)` returns, in lane l, lane l-1's value of v (every lane must
 // call it: on a GPU it is a warp shuffle).
-template <class L, class Hull, class FromLaneBelow>
+template <class L, FarField kFar, class Hull, class FromLaneBelow>
 HFAO_HD void finish_column(const float* z, const SweepFrame& f, const DirectionTerms& terms,
                            const QuantityBuffers& q, const NearField& near, Index ap,
                            const ColumnStep& ct, Index k0, typename L::M owner, const Hull& hull,
@@ -33,24 +44,43 @@ HFAO_HD void finish_column(const float* z, const SweepFrame& f, const DirectionT
     M texels = L::mask_and(owner, minor_range<L>(b, f.out_b_lo, f.out_b_hi));
     const F zt = L::load(z + f.offset(ap, b), f.stride_minor, texels, 0.0f);
     texels = L::mask_and(texels, L::is_valid(zt));
-    // In this column every texel lies `above` texels above its lower line: all take
-    // the lower line's tangent, or all the upper line's.
-    F far;
-    if (ct.above < 0.5f) {
-        // Line k0+l's tangent serves the texel of gap k0+l, one lane up.
+    // In this column every texel lies `above` texels above its lower line. Line k0+l
+    // is the upper line of lane l's texel and the lower line of the texel above it,
+    // whose tangent moves up a lane.
+    auto lower_far = [&]() {
         M next = minor_range<L>(b + 1, f.out_b_lo, f.out_b_hi);
         const F zn = L::load(z + f.offset(ap, b + 1), f.stride_minor, next, 0.0f);
         next = L::mask_and(next, L::is_valid(zn));
         const F zq = query_height<L>(z, f, ap, b + 1, zn, next, -ct.above);
-        far = from_lane_below(hull.horizon_slope(pa, zq, next));
-    } else {
+        return from_lane_below(hull.horizon_slope(pa, zq, next));
+    };
+    auto upper_far = [&]() {
         const F zq = query_height<L>(z, f, ap, b, zt, texels, 1.0f - ct.above);
-        far = hull.horizon_slope(pa, zq, texels);
+        return hull.horizon_slope(pa, zq, texels);
+    };
+    F far;
+    if constexpr (kFar == FarField::kBothLines) {
+        // The ray runs between the two lines; where the terrain between them is
+        // planar across, its heights ahead are theirs blended by its offset, and the
+        // blend of their horizons bounds that blend's from above. Where a line sees
+        // nothing ahead (off the grid), the nearer one alone.
+        const F lo = lower_far(), hi = upper_far();
+        const F none = L::splat(kNoHorizon);
+        const F blend = L::splat(1.0f - ct.above) * lo + L::splat(ct.above) * hi;
+        far = L::select(L::mask_and(lo > none, hi > none), blend, ct.above < 0.5f ? lo : hi);
+    } else if (ct.above < 0.5f) {
+        far = lower_far();
+    } else {
+        far = upper_far();
     }
     if (!L::any(texels)) return;
     const F m = texel_slope<L>(z, f, near, ap, b, zt, texels, far);
-    const F tangent = q.needs_normal() ? tangent_slope<L>(z, f, ap, b, zt, texels) : L::splat(0.0f);
-    accumulate<L>(q, terms, f.offset(ap, b), f.stride_minor, texels,
+    // A sun strip adds nothing to the sky's sums (its weight there is 0): skip them.
+    const QuantityBuffers sums =
+        kFar == FarField::kNearerLine || terms.weight != 0.0f ? q : q.without_sky();
+    const F tangent =
+        sums.needs_normal() ? tangent_slope<L>(z, f, ap, b, zt, texels) : L::splat(0.0f);
+    accumulate<L>(sums, terms, f.offset(ap, b), f.stride_minor, texels,
                   m * L::splat(per_step_to_slope), tangent);
 }
 

@@ -85,8 +85,9 @@ void place_hull(WindowedHull<L>* h, const BandStorage& s, int64_t g, Index windo
 // Sweeps lines line_begin .. line_begin + lines_per_band - 1 of frame `f` and
 // finishes the texels of the gaps between them. Line k is the lower line of gap k
 // and the upper line of gap k-1; lane l of group g is line line_begin + g*W + l.
-// Hull is HullStack<L> (every sample ahead) or WindowedHull<L> (`window` columns).
-template <class L, class Hull>
+// Hull is HullStack<L> (every sample ahead) or WindowedHull<L> (`window` columns);
+// kFar says which lines' tangents the texels take (sweep_column.h).
+template <class L, class Hull, FarField kFar>
 void sweep_band(const float* z, const SweepFrame& f, const DirectionTerms& terms,
                 const QuantityBuffers& q, const NearField& near_field, Index window,
                 int64_t line_begin, const BandStorage& storage) {
@@ -135,8 +136,8 @@ void sweep_band(const float* z, const SweepFrame& f, const DirectionTerms& terms
         for (int64_t g = 0; g < kGroups; ++g) {
             // The band's first line has no gap of its own below it.
             const M owner = g == 0 ? L::lane_range(1, W - 1) : L::lane_range(0, W - 1);
-            finish_column<L>(z, f, terms, q, near_field, ap, ct, line_begin + g * W, owner,
-                             hulls[g], per_step_to_slope, from_lane_below);
+            finish_column<L, kFar>(z, f, terms, q, near_field, ap, ct, line_begin + g * W, owner,
+                                   hulls[g], per_step_to_slope, from_lane_below);
         }
     }
 }
@@ -150,15 +151,25 @@ int64_t band_count(int64_t n_gaps) {
 
 // Band `band` of one direction, whose gaps start at first_gap. compute_cpu.cpp
 // shares the bands of a wave of directions out over the threads.
+template <class L, FarField kFar>
+void sweep_band_with(const float* z, const SweepFrame& f, const DirectionTerms& terms,
+                     const QuantityBuffers& q, const NearField& near, Index window,
+                     int64_t line_begin, const BandStorage& storage) {
+    if (window == kUnlimited)
+        sweep_band<L, HullStack<L>, kFar>(z, f, terms, q, near, window, line_begin, storage);
+    else
+        sweep_band<L, WindowedHull<L>, kFar>(z, f, terms, q, near, window, line_begin, storage);
+}
+
 template <class L>
 void sweep_direction_band(const float* z, const SweepFrame& f, const DirectionTerms& terms,
                           const QuantityBuffers& q, const NearField& near, Index window,
                           int64_t first_gap, int64_t band, const BandStorage& storage) {
     const int64_t begin = first_gap + band * (lines_per_band<L>() - 1);
-    if (window == kUnlimited)
-        sweep_band<L, HullStack<L>>(z, f, terms, q, near, window, begin, storage);
+    if (far_field_for(terms) == FarField::kBothLines)
+        sweep_band_with<L, FarField::kBothLines>(z, f, terms, q, near, window, begin, storage);
     else
-        sweep_band<L, WindowedHull<L>>(z, f, terms, q, near, window, begin, storage);
+        sweep_band_with<L, FarField::kNearerLine>(z, f, terms, q, near, window, begin, storage);
 }
 
 }  // namespace hfao

@@ -64,7 +64,9 @@ __device__ void place_hull(WindowedHull<L>* h, float2* slab, Index window) {
 }
 
 // Eight blocks an SM: at most 64 registers, for latency hiding (measured 1.2-1.3x).
-template <class Hull>
+// A kernel of its own for each kind of far field, launched on the directions of
+// its kind: the sun's, from both lines, needs registers the sky's must not spill for.
+template <class Hull, FarField kFar>
 __global__ void __launch_bounds__(kWarp* kWarpsPerBlock, 8)
     sweep_kernel(const DirectionLaunch* __restrict__ launches, float* __restrict__ hull_pool,
                  int64_t capacity, int64_t warp_begin, int64_t warps_per_launch) {
@@ -115,8 +117,8 @@ __global__ void __launch_bounds__(kWarp* kWarpsPerBlock, 8)
         if (a <= f.n_major - 1) push_samples<L>(z, f, k, a, column_step(f, a), hull);
         const Index ap = a - start;
         if (ap > seg_last) continue;
-        finish_column<L>(z, f, dl.terms, q, dl.near, ap, column_step(f, ap), k, owner, hull,
-                         per_step_to_slope, from_lane_below);
+        finish_column<L, kFar>(z, f, dl.terms, q, dl.near, ap, column_step(f, ap), k, owner, hull,
+                               per_step_to_slope, from_lane_below);
     }
 }
 
@@ -272,7 +274,8 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
 
     std::vector<DirectionLaunch> launches(n_directions);
     bool any_transposed = false;
-    int64_t max_warps = 1, line_warps = 0;
+    int64_t max_warps = 1;
+    int64_t line_warps[2] = {0, 0};  // by FarField: each kind is a kernel of its own
     for (int d = 0; d < n_directions; ++d) {
         SweepFrame f = make_sweep_frame(directions[d].azimuth, rows, cols, field.dx, field.dy);
         place(&f, options, rows, cols);
@@ -288,13 +291,15 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
         dl.window = far_window(f, dl.near, options.max_distance);
         dl.first_gap = first_gap(f);
         dl.n_warps = (f.n_minor - dl.first_gap + kGapsPerWarp - 1) / kGapsPerWarp;
-        line_warps += dl.n_warps;
+        line_warps[static_cast<int>(far_field_for(dl.terms))] += dl.n_warps;
     }
-    const int segments =
-        options.line_segments > 0 ? options.line_segments : auto_line_segments(line_warps);
+    int segments[2];
+    for (int kind = 0; kind < 2; ++kind)
+        segments[kind] = options.line_segments > 0 ? options.line_segments
+                                                   : auto_line_segments(line_warps[kind]);
     for (DirectionLaunch& dl : launches) {
-        dl.segments = segments;
-        dl.n_warps *= segments;
+        dl.segments = segments[static_cast<int>(far_field_for(dl.terms))];
+        dl.n_warps *= dl.segments;
         max_warps = std::max(max_warps, dl.n_warps);
     }
     const int n_layouts = any_transposed ? 2 : 1;
@@ -368,18 +373,33 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
                 chunk[i].horizon =
                     chunk[i].layout == 1 ? horizon_t + i * plane : out.horizon + (d0 + i) * plane;
         }
-        check(cudaMemcpyAsync(launches_dev, chunk.data(), sizeof(DirectionLaunch) * n,
+        // The sky's directions first, then the sun's: each kernel takes a run of its own.
+        std::vector<DirectionLaunch> by_kind;
+        for (FarField kind : {FarField::kNearerLine, FarField::kBothLines})
+            for (int i = 0; i < n; ++i)
+                if (far_field_for(chunk[i].terms) == kind) by_kind.push_back(chunk[i]);
+        int n_sky = 0;
+        while (n_sky < n && far_field_for(by_kind[n_sky].terms) == FarField::kNearerLine) ++n_sky;
+        check(cudaMemcpyAsync(launches_dev, by_kind.data(), sizeof(DirectionLaunch) * n,
                               cudaMemcpyHostToDevice, stream),
               "copy directions");
-        const dim3 grid(blocks_for(warps_per_launch, kWarpsPerBlock), static_cast<unsigned>(n));
-        for (int64_t w0 = 0; w0 < max_warps; w0 += warps_per_launch) {
-            if (windowed)
-                sweep_kernel<WindowedHull<L>><<<grid, kWarp * kWarpsPerBlock, 0, stream>>>(
-                    launches_dev, hull_pool, capacity, w0, warps_per_launch);
-            else
-                sweep_kernel<HullStack<L>><<<grid, kWarp * kWarpsPerBlock, 0, stream>>>(
-                    launches_dev, hull_pool, capacity, w0, warps_per_launch);
-            check(cudaGetLastError(), "sweep_kernel launch");
+        // Kernels on one stream run in turn, so the sun's may reuse the sky's hull slabs.
+        auto sweep = [&](auto kernel, int first, int count) {
+            if (count == 0) return;
+            const dim3 grid(blocks_for(warps_per_launch, kWarpsPerBlock), count);
+            for (int64_t w0 = 0; w0 < max_warps; w0 += warps_per_launch) {
+                kernel<<<grid, kWarp * kWarpsPerBlock, 0, stream>>>(launches_dev + first, hull_pool,
+                                                                    capacity, w0, warps_per_launch);
+                check(cudaGetLastError(), "sweep_kernel launch");
+            }
+        };
+        constexpr FarField kSky = FarField::kNearerLine, kSun = FarField::kBothLines;
+        if (windowed) {
+            sweep(sweep_kernel<WindowedHull<L>, kSky>, 0, n_sky);
+            sweep(sweep_kernel<WindowedHull<L>, kSun>, n_sky, n - n_sky);
+        } else {
+            sweep(sweep_kernel<HullStack<L>, kSky>, 0, n_sky);
+            sweep(sweep_kernel<HullStack<L>, kSun>, n_sky, n - n_sky);
         }
         if (out.horizon)
             for (int i = 0; i < n; ++i)
@@ -405,7 +425,7 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
     if (stats) {
         stats->direction_batch = batch;
         stats->line_bands = static_cast<int>((max_warps + warps_per_launch - 1) / warps_per_launch);
-        stats->line_segments = segments;
+        stats->line_segments = segments[line_warps[0] > 0 ? 0 : 1];  // the sky's, if any
         stats->scratch_bytes = (fixed_floats + batch * per_direction_floats) * sizeof(float);
     }
 }

@@ -11,7 +11,7 @@ namespace hfao {
 struct CudaStats {
     int direction_batch = 0;   // directions per launch
     int line_bands = 0;        // launches per direction batch (1 unless memory is short)
-    int line_segments = 0;     // pieces each line was cut into
+    int line_segments = 0;     // pieces each line was cut into (the sky directions')
     size_t scratch_bytes = 0;  // device memory the call allocated besides its inputs/outputs
 };
 

@@ -92,26 +92,26 @@ SUN = dict(sun_azimuth=0.8, sun_elevation=0.15)
 #: (sun radius 0.02 rad; its error sits in the penumbra, 3 to 25 % of the cells).
 SWEPT_LIMITS = {
     ("slovenia_lidar", "negative_openness"): (5e-4, 3e-3),  # 2.3e-4, 1.5e-3
-    ("slovenia_lidar", "shadow"): (6e-3, 0.1),  # 2.5e-3, 0.047
+    ("slovenia_lidar", "shadow"): (5e-3, 0.09),  # 2.2e-3, 0.043
     ("slovenia_lidar_nanholes", "negative_openness"): (5e-4, 4e-3),  # 2.4e-4, 1.5e-3
-    ("slovenia_lidar_nanholes", "shadow"): (1e-3, 0.015),  # 4.9e-4, 6.4e-3
+    ("slovenia_lidar_nanholes", "shadow"): (8e-4, 6e-3),  # 3.8e-4, 2.5e-3
     ("minnesota_lidar", "negative_openness"): (5e-4, 3e-3),  # 2.4e-4, 1.1e-3
-    ("minnesota_lidar", "shadow"): (1.5e-3, 0.02),  # 5.3e-4, 9.9e-3
+    ("minnesota_lidar", "shadow"): (1e-3, 6e-3),  # 4.5e-4, 2.9e-3
     ("swisstopo_heightmap", "negative_openness"): (3e-3, 0.015),  # 1.1e-3, 6.6e-3
-    ("swisstopo_heightmap", "shadow"): (7e-3, 0.3),  # 3.3e-3, 0.12
+    ("swisstopo_heightmap", "shadow"): (5e-3, 0.13),  # 2.2e-3, 0.065
     ("srtm_rainier_voids", "negative_openness"): (2e-3, 0.015),  # 9.3e-4, 5.3e-3
-    ("srtm_rainier_voids", "shadow"): (6e-3, 0.2),  # 2.5e-3, 0.077
+    ("srtm_rainier_voids", "shadow"): (4e-3, 0.08),  # 1.6e-3, 0.040
 }
 
 #: Point sun: the largest share of valid cells lit on one side and shadowed on the
-#: other (cells whose horizon is within rounding of the sun's elevation), measured
-#: 0.07 to 0.54 %.
+#: other (along shadow edges), measured 0.04 to 0.30 % with both lines' horizons
+#: blended; the nearer line alone (0.06 to 0.48 %) fails each.
 POINT_SUN_MISMATCH = {
-    "slovenia_lidar": 9e-3,  # 4.4e-3 (40 % of the cells in shadow)
-    "slovenia_lidar_nanholes": 1.5e-3,  # 7.0e-4 (8 %)
-    "minnesota_lidar": 3e-3,  # 1.1e-3 (33 %)
-    "swisstopo_heightmap": 0.015,  # 5.4e-3 (49 %)
-    "srtm_rainier_voids": 9e-3,  # 4.2e-3 (65 %)
+    "slovenia_lidar": 3.5e-3,  # 2.5e-3 (40 % of the cells in shadow); the nearer line: 4.3e-3
+    "slovenia_lidar_nanholes": 6e-4,  # 4.3e-4 (8 %); 6.3e-4
+    "minnesota_lidar": 8e-4,  # 5.1e-4 (33 %); 1.1e-3
+    "swisstopo_heightmap": 4e-3,  # 3.0e-3 (49 %); 4.8e-3
+    "srtm_rainier_voids": 3e-3,  # 1.9e-3 (65 %); 3.9e-3
 }
 
 

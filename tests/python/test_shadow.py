@@ -257,3 +257,36 @@ def test_a_soft_sun_over_open_ground_lights_it_fully_exactly(radius):
         for backend in ("cpu", "reference"):
             s = hfao.sun_shadow(z, azimuth, elevation, radius, boundary="wrap", backend=backend)
             np.testing.assert_array_equal(s, 1.0, err_msg=(backend, azimuth, elevation))
+
+
+def steep_fbm(n: int = 96, relief: float = 40.0, seed: int = 7) -> np.ndarray:
+    """Rough terrain (spectral fBm) whose shadow edges run every way across the lines."""
+    rng = np.random.default_rng(seed)
+    k = np.fft.fftfreq(n)[:, None] ** 2 + np.fft.fftfreq(n)[None, :] ** 2
+    k[0, 0] = 1.0
+    z = np.real(np.fft.ifft2(np.fft.fft2(rng.standard_normal((n, n))) * k**-1.2))
+    return ((z - z.min()) / np.ptp(z) * relief).astype(np.float32)
+
+
+@pytest.mark.parametrize(
+    "azimuth, radius, mean_limit, flipped_limit",
+    [
+        # The nearer line alone (before blending both): 2.6e-3 and 8.0e-3 soft,
+        # 3.5e-3 flipped for the point sun. Blended: 1.05e-3, 2.7e-3 and 3.3e-4.
+        (110.0, 0.005, 1.6e-3, 4e-3),
+        (160.0, 0.0, 1e-3, 1e-3),
+    ],
+)
+def test_shadow_edges_across_the_lines_follow_the_texels_own_rays(
+    azimuth, radius, mean_limit, flipped_limit
+):
+    # A texel's ray runs between two sweep lines; a shadow's edge between them used to
+    # take the nearer line's side whole (texels off by ~1 in dotted rows along edges).
+    z = steep_fbm()
+    kw = dict(sun_azimuth=np.radians(azimuth), sun_elevation=0.25, sun_radius=radius)
+    got = hfao.compute(z, ("shadow",), backend="cpu", **kw)["shadow"]
+    want = hfao.compute(z, ("shadow",), backend="reference", **kw)["shadow"]
+    assert 0.2 < (want < 0.5).mean() < 0.8  # edges to get right, not all lit or dark
+    diff = np.abs(got.astype(np.float64) - want)
+    assert diff.mean() <= mean_limit, f"mean |diff| {diff.mean():.2e}"
+    assert (diff > 0.1).mean() <= flipped_limit, f"{(diff > 0.1).mean():.2e} flipped"
