@@ -238,6 +238,16 @@ def _has_cog_driver() -> bool:
         return "COG" in env.drivers()
 
 
+def hfao_tags(meta: dict) -> dict:
+    """The dataset tags of an output: its quantity and the run's parameters
+    (`io.write_meta`), each as HFAO_<NAME>."""
+    parameters = meta.get("parameters", {})
+    tags = {f"HFAO_{name.upper()}": str(value) for name, value in parameters.items()}
+    if meta.get("quantity"):
+        tags["HFAO_QUANTITY"] = meta["quantity"]
+    return tags
+
+
 def _creation_options(user: dict, block: int = _BLOCK) -> tuple[str, dict]:
     compress = _default_compression()
     if _has_cog_driver():
@@ -253,7 +263,9 @@ def _creation_options(user: dict, block: int = _BLOCK) -> tuple[str, dict]:
             "PREDICTOR": 3,
             "COPY_SRC_OVERVIEWS": "YES",
         }
-    options.update(BIGTIFF="IF_SAFER", **user)
+    options["BIGTIFF"] = "IF_SAFER"
+    # GDAL's option names are case-blind; one spelling each, the caller's value last.
+    options.update({key.upper(): value for key, value in user.items()})
     return driver, options
 
 
@@ -411,8 +423,7 @@ def write(path: Path, array: np.ndarray, meta: dict) -> None:
                 src.set_band_description(k, name)
                 if quantity in _UNITS:
                     src.set_band_unit(k, _UNITS[quantity])
-            if quantity:
-                src.update_tags(HFAO_QUANTITY=quantity)
+            src.update_tags(**hfao_tags(meta))
             factors = _overview_factors(width, height, block)
             if factors:
                 src.build_overviews(factors, Resampling.average)
@@ -449,7 +460,7 @@ def _gtiff_options(user: dict, compress: str) -> dict:
             method = str(user.get("COMPRESS", user.get("compress", compress))).upper()
             out[_LEVEL_KEYS.get(method, "ZLEVEL")] = value
         else:
-            out[key] = value
+            out[name] = value
     return out
 
 
@@ -505,8 +516,7 @@ class ChunkWriter:
             self.ds.set_band_description(k, name)
             if self.quantity in _UNITS:
                 self.ds.set_band_unit(k, _UNITS[self.quantity])
-        if self.quantity:
-            self.ds.update_tags(HFAO_QUANTITY=self.quantity)
+        self.ds.update_tags(**hfao_tags(meta))
 
     def __setitem__(self, key, block) -> None:
         from rasterio.windows import Window

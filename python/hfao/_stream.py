@@ -61,7 +61,7 @@ def blocks(array):
 
 
 class _Counted:
-    """A store target that reports each block written."""
+    """A store target that hands each block written to `report`."""
 
     def __init__(self, target, report):
         self.target, self.report = target, report
@@ -74,17 +74,28 @@ class _Counted:
 
     def __setitem__(self, key, block):
         self.target[key] = block
-        self.report()
+        self.report(block)
 
 
 def write_blocks(arrays: dict, targets: dict, *, client=None, threads=None, progress=None):
     """Compute each of `arrays` (name -> dask array) into ``targets[name]`` block by
     block. `progress()` is called once per block written (on the threaded
     scheduler from worker threads). `client`: a distributed Client, else the
-    threaded scheduler with `threads` threads."""
+    threaded scheduler with `threads` threads. Returns whether any value written
+    was a number (not NaN): the outputs are NaN exactly at nodata, so an all-nodata
+    input writes none."""
     import dask.array as da
 
-    report = progress or (lambda: None)
+    numbers = []  # appended to once, by the first block that holds a number
+
+    def check(block):
+        if not numbers and not bool(np.isnan(block).all()):
+            numbers.append(True)
+
+    def report():
+        if progress is not None:
+            progress()
+
     names = list(arrays)
     if client is None:
         from concurrent.futures import ThreadPoolExecutor
@@ -99,7 +110,7 @@ def write_blocks(arrays: dict, targets: dict, *, client=None, threads=None, prog
         try:
             da.store(
                 [arrays[n] for n in names],
-                [_Counted(targets[n], report) for n in names],
+                [_Counted(targets[n], lambda block: (check(block), report())) for n in names],
                 lock=False,
                 scheduler="threads",
                 pool=pool,
@@ -109,7 +120,7 @@ def write_blocks(arrays: dict, targets: dict, *, client=None, threads=None, prog
             # already running go on and would write into targets being closed: let
             # them end first, and drop those queued.
             pool.shutdown(wait=True, cancel_futures=True)
-        return
+        return bool(numbers)
     from distributed import as_completed
 
     where, pieces = [], []
@@ -127,6 +138,9 @@ def write_blocks(arrays: dict, targets: dict, *, client=None, threads=None, prog
     # last block computed and held in memory, never delivered.
     for future in as_completed(futures):
         name, key = where[position[future.key]]
-        targets[name][key] = future.result()
+        block = future.result()
+        targets[name][key] = block
+        check(block)
         future.release()
         report()
+    return bool(numbers)

@@ -191,6 +191,7 @@ def dataset(arrays: dict, meta: dict):
         ds = ds.rio.write_transform(meta["transform"])  # GDAL's GeoTransform, exactly
     for n in arrays:
         ds[n].attrs.pop("_FillValue", None)  # NaN comes with the encoding
+        ds[n].attrs.update({f"hfao_{k}": v for k, v in meta.get("parameters", {}).items()})
         if "spatial_ref" in ds.coords:  # read back as a coordinate by plain xarray too
             ds[n].encoding["coordinates"] = "spatial_ref"
     return ds

@@ -485,6 +485,17 @@ def _grid_of(source, z, meta, cell_size):
     file, refusing to take degrees for metres."""
     crs, transform = meta.get("crs"), meta.get("transform")
     if cell_size is not None:
+        if (
+            transform is not None
+            and _geo.is_geographic(crs)
+            and _looks_like_degrees(cell_size, transform)
+        ):
+            _fail(
+                f"--cell-size {cell_size[0]:g},{cell_size[1]:g} looks like degrees, and is taken"
+                f" in metres: {source} is in degrees ({abs(transform.a):g} x"
+                f" {abs(transform.e):g}); leave --cell-size out to take each row's size in"
+                " metres from its CRS"
+            )
         rows = z.shape[0]
         return crs, transform, False, _np.full(rows, cell_size[0]), _np.full(rows, cell_size[1])
     if transform is None:
@@ -502,6 +513,13 @@ def _grid_of(source, z, meta, cell_size):
     except ValueError as err:
         _fail(f"{source}: {err}")
     return crs, transform, geographic, dx, dy
+
+
+def _looks_like_degrees(cell_size, transform) -> bool:
+    """A cell size typed in a geographic grid's own units (degrees), not metres: the
+    grid's pixel size (within 1 %), or under a centimetre."""
+    own = (abs(transform.a), abs(transform.e))
+    return any(c < 0.01 or (o > 0 and abs(c - o) <= 0.01 * o) for c, o in zip(cell_size, own))
 
 
 def _finite_or_none(value):
@@ -916,9 +934,12 @@ def _write_streamed(source, out, outputs, write_metas, overwrite, quiet, threads
                 else:
                     writer = io.chunk_writer(path, out[group[0]].shape, meta, overwrite=overwrite)
                     targets[group[0]] = files.enter_context(writer)
-            _stream.write_blocks({n: out[n] for n in outputs}, targets, client=client,
-                                 threads=threads, progress=written)  # fmt: skip
+            arrays = {n: out[n] for n in outputs}
+            numbers = _stream.write_blocks(arrays, targets, client=client, threads=threads,
+                                           progress=written)  # fmt: skip
             ctrl_c.check()  # before the outputs are renamed into place
+            if not numbers:  # as in memory (hfao._validate), and before the rename
+                raise ValueError("height field has no valid cells (all NaN)")
         peaks = {"client": _stream.peak_rss_bytes()}
         if client is not None:
             peaks["workers"] = sorted(client.run(_stream.peak_rss_bytes).values())
@@ -1142,6 +1163,8 @@ def compute(
         )
     outputs = _output_paths(output, names)
     for path in _by_path(outputs):
+        if os.path.exists(path) and os.path.samefile(path, source):
+            _fail(f"{path}: is the input; write the output elsewhere")
         if path.exists() and not overwrite:
             _fail(f"{path}: already exists (use --overwrite to replace it)")
         if path.is_dir() and not io.is_store(path):
@@ -1155,6 +1178,14 @@ def compute(
         raise click.UsageError("--near-distance and --coarsening apply only without --max-distance")
     if in_memory and (chunks or workers or scheduler):
         raise click.UsageError("--in-memory excludes --chunks, --workers and --scheduler")
+    if in_memory:  # the kernel's OOM killer would end it without a word
+        shape = io.raster_shape(source, variable=variable)
+        needed = 0 if shape is None else _memory_bytes(shape, names, directions)
+        available = _stream.available_memory()
+        if needed > available:
+            _fail(f"{source}: needs about {needed / 2**30:.1f} GiB in memory, "
+                  f"{available / 2**30:.1f} GiB available: leave out --in-memory to stream it "
+                  "tile by tile", _EXIT_FAILURE)  # fmt: skip
     chunk = None if in_memory else _stream_chunks(source, variable, names, directions, chunks,
                                                    workers, scheduler)  # fmt: skip
     if chunk is None and (near_distance is not None or coarsening is not None):
@@ -1175,11 +1206,34 @@ def compute(
         _warn_if_codes(source, meta, cell_size, z_scale)
     grid = _grid_of(source, z, meta, cell_size)
     _warn_if_height_units(source, grid, cell_size, z_scale)
+    smallest_cell = float(min(grid[3].min(), grid[4].min()))
+    if max_distance is not None and max_distance < smallest_cell and not quiet:
+        click.echo(
+            f"hfao: warning: --max-distance {max_distance:g} is under one cell"
+            f" ({smallest_cell:g}{' m' if grid[2] else ''}): the horizons see only the slope"
+            " just off each cell's centre (the radius is in map units, metres for"
+            " geographic inputs)",
+            err=True,
+        )
     like = {"crs": meta.get("crs"), "transform": meta.get("transform")}
     write_metas = {}
+    # How the values were computed, in the outputs' tags (RVT keeps a process log).
+    parameters = {
+        "directions": directions,
+        "max_distance": max_distance,
+        "boundary": boundary,
+        "z_scale": z_scale,
+        "near_field": near_field,
+        "cell_size": None if cell_size is None else ",".join(f"{c:g}" for c in cell_size),
+        "input": Path(source).name,
+    }
+    if "shadow" in names:
+        parameters.update(sun_azimuth_deg=sun_azimuth_deg % 360.0,
+                          sun_elevation_deg=sun_elevation_deg,
+                          sun_radius_deg=sun_radius_deg or 0.0)  # fmt: skip
     for name, path in outputs.items():
         write_metas[name] = io.write_meta(
-            like, quantity=name, creation_options=dict(creation_options)
+            like, quantity=name, creation_options=dict(creation_options), parameters=parameters
         )
         try:
             io.check_output(

@@ -455,10 +455,13 @@ def write_meta(
     quantity: str | None = None,
     creation_options: dict | None = None,
     value_range: tuple | None = None,
+    parameters: Mapping | None = None,
 ) -> dict:
     """The meta a writer takes: the georeference of `like` (a reader's meta) plus
     what to write. `value_range` (low, high), finite with low < high, overrides
-    `VALUE_RANGES` for 8/16-bit formats."""
+    `VALUE_RANGES` for 8/16-bit formats. `parameters` (name -> a number, string or
+    None for "not set") records how the values were computed, beside hfao's version:
+    GeoTIFF tags ``HFAO_<NAME>``, Zarr attributes ``hfao_<name>``."""
     like = like or {}
     if creation_options is not None and not isinstance(creation_options, Mapping):
         raise TypeError("creation_options must be a dict of option names to values (e.g. "
@@ -478,7 +481,25 @@ def write_meta(
         "creation_options": {str(k).upper(): str(v) for k, v in (creation_options or {}).items()},
         "value_range": value_range,
         "directions": like.get("directions"),
+        "parameters": _parameters(parameters or {}),
     }
+
+
+def _parameters(given: Mapping) -> dict:
+    """`given` as the writers record it: names as words, values numbers or strings
+    (non-finite numbers as their names), unset ones (None) left out."""
+    from . import __version__
+
+    out = {"version": __version__}
+    for name, value in given.items():
+        if value is None:
+            continue
+        if not isinstance(value, (bool, int, float, str, np.integer, np.floating)):
+            raise TypeError(f"parameter {name!r} must be a number or a string, got {value!r}")
+        if isinstance(value, (float, np.floating)) and not np.isfinite(value):
+            value = str(float(value))
+        out[str(name)] = value.item() if isinstance(value, np.generic) else value
+    return out
 
 
 def check_output(path, shape: tuple, meta: dict | None = None) -> None:

@@ -110,3 +110,22 @@ def test_full_srtm_tile_matches_utm():
     (abs_geo, bias_geo), (_, bias_square) = _utm_agreement(path, 60.0, directions=16)
     # Measured (60 m UTM, 16 directions): 0.0071, bias -0.0027; square cells +0.021.
     assert abs_geo < 0.015 and abs(bias_geo) < 0.004 and abs(bias_square) > 0.01
+
+
+@pytest.mark.parametrize("cell", ["0.000833333", "0.0008333,0.0008333", "0.005"])
+def test_a_cell_size_in_degrees_for_a_geographic_dem_is_refused(run, cell):
+    # gdalinfo's pixel size is in degrees; --cell-size is in metres (mean SVF 0.18).
+    result = run("compute", SRTM, "-o", "svf.npy", "--cell-size", cell)
+    assert result.exit_code == 2, result.output
+    assert "looks like degrees" in result.output and "leave --cell-size out" in result.output
+
+
+def test_a_cell_size_in_metres_for_a_geographic_dem_is_taken(run):
+    result = run("compute", SRTM, "-o", "svf.npy", "--cell-size", "30", "--directions", 4, "-q")
+    assert result.exit_code == 0, result.output
+
+
+def test_a_radius_under_one_cell_is_warned_about(run):
+    result = run("compute", SRTM, "-o", "svf.npy", "--max-distance", "0.01", "--directions", 4)
+    assert result.exit_code == 0, result.output
+    assert "--max-distance 0.01 is under one cell" in result.output

@@ -1425,7 +1425,8 @@ def test_streaming_without_dask_is_a_one_line_error(run, tmp_path, monkeypatch):
     assert result.exit_code == 2, result.output
     assert result.output.startswith("hfao: error: ") and result.output.count("\n") == 1
     assert "pip install 'hfao[dask]'" in result.output
-    monkeypatch.setattr(_stream, "available_memory", lambda: 1000)  # the field is "too big"
+    # The field (82 KB for SVF) is "too big" (over half of it), yet fits whole.
+    monkeypatch.setattr(_stream, "available_memory", lambda: 100_000)
     result = run("compute", "z.npy", "-o", "b.npy", "-q")
     assert result.exit_code == 2, result.output
     assert "pip install 'hfao[dask]'" in result.output and "--in-memory" in result.output
@@ -1966,3 +1967,92 @@ def test_16_bit_bent_normals_png_points_to_exr_too(run, tmp_path):
                  "--directions", 4, "--co", "NBITS=16", "-q")  # fmt: skip
     assert result.exit_code == 2, result.output
     assert "write .exr, .tif, .npy or .zarr for full precision" in result.output, result.output
+
+
+@pytest.mark.parametrize("option", ["BIGTIFF=YES", "bigtiff=yes"])
+@pytest.mark.parametrize("streamed", [False, True])
+def test_a_bigtiff_asked_for_is_written_as_one(run, tmp_path, option, streamed):
+    # The default BIGTIFF=IF_SAFER and the caller's own BIGTIFF once collided in a
+    # TypeError; big LiDAR outputs ask for it as a matter of course.
+    pytest.importorskip("rasterio")
+    if streamed:
+        pytest.importorskip("dask")
+    np.save(tmp_path / "z.npy", _field(300, 300))
+    chunks = ("--chunks", 128) if streamed else ()
+    result = run("compute", "z.npy", "-o", "a.tif", "--cell-size", 1, "--directions", 8,
+                 "--co", option, *chunks, "-q")  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "a.tif").read_bytes()[:4] in (b"II+\x00", b"MM\x00+")  # BigTIFF
+
+
+@pytest.mark.parametrize("output", ["z.npy", "./z.npy", "link.npy"])
+def test_an_output_that_is_the_input_is_refused_even_with_overwrite(run, tmp_path, output):
+    # `-o dem.tif --overwrite` on the DEM itself replaced it with its SVF.
+    z = _field()
+    np.save(tmp_path / "z.npy", z)
+    (tmp_path / "link.npy").symlink_to(tmp_path / "z.npy")
+    result = run("compute", "z.npy", "-o", output, "--overwrite", "--cell-size", 1)
+    assert result.exit_code == 2, result.output
+    assert "is the input" in result.output
+    np.testing.assert_array_equal(np.load(tmp_path / "z.npy"), z)
+
+
+@pytest.mark.parametrize("chunks", [None, 64])
+def test_an_all_nodata_input_is_refused_in_memory_and_streamed_alike(run, tmp_path, chunks):
+    # Streamed, it wrote an all-NaN file and exited 0 (a wrong --nodata, typically).
+    if chunks:
+        pytest.importorskip("dask")
+    np.save(tmp_path / "z.npy", np.full((150, 140), np.nan, np.float32))
+    streamed = ("--chunks", chunks) if chunks else ()
+    result = run("compute", "z.npy", "-o", "a.npy", "--cell-size", 1, *streamed, "-q")
+    assert result.exit_code == 2, result.output
+    assert "no valid cells" in result.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["z.npy"]  # nothing written
+
+
+def test_in_memory_beyond_the_memory_available_is_refused_before_reading(
+    run, tmp_path, monkeypatch
+):
+    # A 60000² raster with --in-memory was killed by the kernel, silently (exit 137).
+    from hfao import _stream
+
+    monkeypatch.setattr(_stream, "available_memory", lambda: 100_000)
+    np.save(tmp_path / "z.npy", _field(100, 100))  # 0.2 MB for SVF
+    result = run("compute", "z.npy", "-o", "a.npy", "--cell-size", 1, "--in-memory")
+    assert result.exit_code == 1, result.output
+    assert "in memory" in result.output and "leave out --in-memory" in result.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["z.npy"]
+
+
+@pytest.mark.parametrize("chunks", [None, 64])
+def test_outputs_record_how_they_were_computed(run, tmp_path, chunks):
+    # Two SVF files of different radii could not be told apart; reports cite these.
+    rasterio = pytest.importorskip("rasterio")
+    if chunks:
+        pytest.importorskip("dask")
+    np.save(tmp_path / "z.npy", _field(150, 140))
+    streamed = ("--chunks", chunks) if chunks else ()
+    result = run("compute", "z.npy", "-o", "a.tif", "--cell-size", "1,2", "--directions", 8,
+                 "--max-distance", 30, "--quantity", "shadow", "--sun-azimuth-deg", 400,
+                 "--sun-elevation-deg", 20, *streamed, "-q")  # fmt: skip
+    assert result.exit_code == 0, result.output
+    with rasterio.open(tmp_path / "a.tif") as ds:
+        tags = ds.tags()
+    assert tags["HFAO_QUANTITY"] == "shadow" and tags["HFAO_VERSION"] == hfao.__version__
+    assert tags["HFAO_DIRECTIONS"] == "8" and float(tags["HFAO_MAX_DISTANCE"]) == 30
+    assert tags["HFAO_CELL_SIZE"] == "1,2" and tags["HFAO_BOUNDARY"] == "open"
+    assert float(tags["HFAO_SUN_AZIMUTH_DEG"]) == 40 and tags["HFAO_INPUT"] == "z.npy"
+
+
+def test_a_zarr_output_records_them_as_attributes(run, tmp_path):
+    pytest.importorskip("zarr")
+    xr = pytest.importorskip("xarray")
+    np.save(tmp_path / "z.npy", _field())
+    result = run("compute", "z.npy", "-o", "out.zarr", "--quantity", "svf,ao", "--directions", 8,
+                 "-q")  # fmt: skip
+    assert result.exit_code == 0, result.output
+    ds = xr.open_zarr(tmp_path / "out.zarr")
+    for name in ("svf", "ao"):
+        assert ds[name].attrs["hfao_directions"] == 8
+        assert ds[name].attrs["hfao_version"] == hfao.__version__
+        assert "hfao_max_distance" not in ds[name].attrs  # unlimited: not set
