@@ -111,6 +111,8 @@ def _row_axis(name: str) -> int:
 def compute_in_strips(compute, z, quantities, dx, dy, *, progress=None, **kwargs) -> dict:
     """`compute` with per-row cell sizes (dx, dy): one call per strip, each keeping
     its own rows. `progress(done, total)` counts the directions of all strips."""
+    from . import api as _api
+
     plan = strips(dx)
     result, pieces = {}, {}
     for k, (start, stop) in enumerate(plan):
@@ -121,6 +123,21 @@ def compute_in_strips(compute, z, quantities, dx, dy, *, progress=None, **kwargs
         report = None
         if progress is not None:
             report = lambda d, t, k=k: progress(k * t + d, len(plan) * t)  # noqa: E731
+        # Under a radius only the rows it reaches from the strip's are swept.
+        within = None
+        if compute is _api.compute:
+            within = _api.rows_within_reach(z, quantities, start, stop, cell_size=cell,
+                                            progress=report, **kwargs)  # fmt: skip
+        if within is not None:
+            for name, value in within.items():
+                if name not in result:
+                    shape = list(value.shape)
+                    shape[_row_axis(name)] = z.shape[0]
+                    result[name] = np.empty(shape, value.dtype)
+                rows = [slice(None)] * value.ndim
+                rows[_row_axis(name)] = slice(start, stop)
+                result[name][tuple(rows)] = value
+            continue
         out = compute(z, quantities, cell_size=cell, progress=report, **kwargs)
         for name, value in out.items():
             if hasattr(value, "dask"):  # lazy: the strips' rows, joined at the end

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import difflib
+import inspect
 import math
 import warnings
 from collections.abc import Iterable
@@ -413,6 +414,39 @@ def run_sweeps(field, plan: Plan, *, placement: tuple, min_distance: float = 0.0
         done += len(sweep.azimuths)
         result.update({names[core]: value for core, value in out.items()})
     return {q: result[q] for q in plan.names}
+
+
+def rows_within_reach(z, quantities, start: int, stop: int, **kwargs) -> dict | None:
+    """`compute(z, quantities, **kwargs)` for rows start .. stop-1 alone, sweeping only
+    the rows a finite `max_distance` reaches from them (plus the few each texel's
+    samples and slopes read); None where that does not apply (no radius, a
+    boundary other than open, a Dask or CuPy field, `out=`, several GPUs). The
+    window keeps the whole field's sweep lines (SweepOptions::placement), so the
+    values are those of the whole field's rows, bit for bit. Geographic strips
+    (`_geo.compute_in_strips`) each need a few rows of a tall field."""
+    args = inspect.signature(compute).bind(z, quantities, **kwargs)
+    args.apply_defaults()
+    a = args.arguments
+    if a["max_distance"] is None or not isinstance(z, np.ndarray) or a["out"] is not None:
+        return None
+    if a["near_distance"] is not None or a["coarsening"] is not None:
+        return None
+    plan = _plan(a["quantities"], a["cell_size"], a["directions"], a["z_scale"], a["backend"],
+                 a["threads"], a["near_field"], a["max_distance"], a["boundary"],
+                 a["sun_azimuth"], a["sun_elevation"], a["sun_radius"], a["devices"])  # fmt: skip
+    if plan.boundary != "open" or not math.isfinite(plan.max_distance) or plan.devices:
+        return None
+    field = _validate.height_field(z, plan.z_scale, (plan.dx, plan.dy))
+    rows, cols = field.shape
+    # A ray within the radius moves at most R / dy rows; its lines lie within a row
+    # of it, their samples between two rows, and the slopes read one row further.
+    reach = int(math.ceil(plan.max_distance / plan.dy)) + 3
+    lo, hi = max(0, start - reach), min(rows, stop + reach)
+    result = run_sweeps(np.ascontiguousarray(field[lo:hi]), plan, placement=(lo, 0, rows, cols),
+                        outputs_within=(start - lo, 0, stop - start, cols),
+                        progress=a["progress"])  # fmt: skip
+    own = slice(start - lo, stop - lo)
+    return {q: v[:, own] if q == "horizon" else v[own] for q, v in result.items()}
 
 
 def _one(quantity: str, z, kwargs: dict) -> np.ndarray:

@@ -54,6 +54,35 @@ def test_each_strip_is_its_own_whole_field_computation():
         np.testing.assert_array_equal(out["horizon"][:, a:b], whole["horizon"][:, a:b])
 
 
+@pytest.mark.parametrize("radius", [150.0, 1000.0])
+def test_strips_under_a_radius_sweep_only_the_rows_it_reaches_with_the_same_values(radius):
+    # Each strip swept the whole field: a tall geographic grid (hundreds of strips)
+    # took 100-250x one sweep even with a small radius.
+    z = np.random.default_rng(5).normal(size=(90, 50)).cumsum(0).astype(np.float32) * 20
+    dx = np.linspace(50.0, 51.5, 90)
+    dy = np.full(90, 40.0)
+    names = ("svf", "horizon", "bent_normals", "shadow")
+    kw = dict(directions=8, max_distance=radius, sun_azimuth=2.5, sun_elevation=0.2,
+              sun_radius=0.01)  # fmt: skip
+    out = _geo.compute_in_strips(hfao.compute, z, names, dx, dy, **kw)
+    plan = _geo.strips(dx)
+    assert len(plan) >= 6
+    for a, b in plan:
+        cell = (0.5 * (dx[a:b].min() + dx[a:b].max()), 40.0)
+        whole = hfao.compute(z, names, cell_size=cell, **kw)
+        within = hfao.api.rows_within_reach(z, names, a, b, cell_size=cell, **kw)
+        for name in names:
+            rows = (slice(None), slice(a, b)) if name == "horizon" else (slice(a, b),)
+            np.testing.assert_array_equal(out[name][rows], whole[name][rows], err_msg=name)
+            np.testing.assert_array_equal(within[name], whole[name][rows], err_msg=name)
+
+
+def test_rows_within_reach_declines_what_it_cannot_crop():
+    z = np.zeros((20, 20), np.float32)
+    for kw in (dict(), dict(max_distance=5.0, boundary="wrap"), dict(max_distance=np.inf)):
+        assert hfao.api.rows_within_reach(z, ("svf",), 2, 5, **kw) is None, kw
+
+
 def _utm_agreement(path, resolution, directions=32):
     """Mean |svf(geographic) - svf(UTM, warped back)| over the central half, its mean
     bias, and the same for the wrong answer that takes dy for dx (square cells)."""
