@@ -75,13 +75,16 @@ HFAO_HD void finish_column(const float* z, const SweepFrame& f, const DirectionT
     }
     if (!L::any(texels)) return;
     const F m = texel_slope<L>(z, f, near, ap, b, zt, texels, far);
-    // A sun strip adds nothing to the sky's sums (its weight there is 0): skip them.
-    const QuantityBuffers sums =
-        kFar == FarField::kNearerLine || terms.weight != 0.0f ? q : q.without_sky();
-    const F tangent =
-        sums.needs_normal() ? tangent_slope<L>(z, f, ap, b, zt, texels) : L::splat(0.0f);
-    accumulate<L>(sums, terms, f.offset(ap, b), f.stride_minor, texels,
-                  m * L::splat(per_step_to_slope), tangent);
+    const F slope = m * L::splat(per_step_to_slope);
+    if constexpr (kFar == FarField::kBothLines) {
+        if (terms.weight == 0.0f) {  // a sun strip adds nothing to the sky's sums
+            accumulate<L>(q.without_sky(), terms, f.offset(ap, b), f.stride_minor, texels, slope,
+                          L::splat(0.0f));
+            return;
+        }
+    }
+    const F tangent = q.needs_normal() ? tangent_slope<L>(z, f, ap, b, zt, texels) : L::splat(0.0f);
+    accumulate<L>(q, terms, f.offset(ap, b), f.stride_minor, texels, slope, tangent);
 }
 
 HFAO_CORE_END
