@@ -149,8 +149,6 @@ int64_t band_count(int64_t n_gaps) {
     return (n_gaps + step - 1) / step;
 }
 
-// Band `band` of one direction, whose gaps start at first_gap. compute_cpu.cpp
-// shares the bands of a wave of directions out over the threads.
 template <class L, FarField kFar>
 void sweep_band_with(const float* z, const SweepFrame& f, const DirectionTerms& terms,
                      const QuantityBuffers& q, const NearField& near, Index window,
@@ -161,6 +159,8 @@ void sweep_band_with(const float* z, const SweepFrame& f, const DirectionTerms& 
         sweep_band<L, WindowedHull<L>, kFar>(z, f, terms, q, near, window, line_begin, storage);
 }
 
+// Band `band` of one direction, whose gaps start at first_gap. compute_cpu.cpp
+// shares the bands of a wave of directions out over the threads.
 template <class L>
 void sweep_direction_band(const float* z, const SweepFrame& f, const DirectionTerms& terms,
                           const QuantityBuffers& q, const NearField& near, Index window,
