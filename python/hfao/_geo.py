@@ -110,9 +110,25 @@ def _row_axis(name: str) -> int:
 
 def compute_in_strips(compute, z, quantities, dx, dy, *, progress=None, **kwargs) -> dict:
     """`compute` with per-row cell sizes (dx, dy): one call per strip, each keeping
-    its own rows. `progress(done, total)` counts the directions of all strips."""
+    its own rows. `progress(done, total)` counts the directions of all strips.
+    Under a radius (open boundary) a strip sweeps only the rows it reaches
+    (`api.sweep_rows`: the same values); a Dask field then reads each strip's
+    window of rows whole, where that window fits in an eighth of the memory."""
+    from . import _stream, _validate
     from . import api as _api
 
+    lazy = hasattr(z, "dask")
+    by_rows = (compute is _api.compute and (lazy or isinstance(z, np.ndarray))
+               and _api.radius_plan(quantities, **kwargs) is not None)  # fmt: skip
+    if by_rows and lazy:
+        finest = _api.radius_plan(quantities, cell_size=(float(dx.min()), float(dy.min())),
+                                  **kwargs)  # fmt: skip
+        widest = max(np.subtract(*_api.rows_reached(finest, a, b, z.shape[0])[::-1])
+                     for a, b in strips(dx))  # fmt: skip
+        by_rows = widest * z.shape[1] * 4 * 8 <= _stream.available_memory()
+    if by_rows and not lazy:  # the whole field's checks, once
+        z_scale = kwargs.get("z_scale", 1.0)
+        _validate.height_field(z, z_scale, (float(dx.min()), float(dy.min())))
     plan = strips(dx)
     result, pieces = {}, {}
     for k, (start, stop) in enumerate(plan):
@@ -123,13 +139,15 @@ def compute_in_strips(compute, z, quantities, dx, dy, *, progress=None, **kwargs
         report = None
         if progress is not None:
             report = lambda d, t, k=k: progress(k * t + d, len(plan) * t)  # noqa: E731
-        # Under a radius only the rows it reaches from the strip's are swept.
-        within = None
-        if compute is _api.compute:
-            within = _api.rows_within_reach(z, quantities, start, stop, cell_size=cell,
-                                            progress=report, **kwargs)  # fmt: skip
-        if within is not None:
-            for name, value in within.items():
+        if by_rows:
+            rows_plan = _api.radius_plan(quantities, cell_size=cell, **kwargs)
+            lo, hi = _api.rows_reached(rows_plan, start, stop, z.shape[0])
+            if lazy:
+                for name, value in _delayed_rows(z, rows_plan, lo, hi, start, stop).items():
+                    pieces.setdefault(name, []).append(value)
+                continue
+            out = _api.sweep_rows(z[lo:hi], rows_plan, lo, z.shape, start, stop, report)
+            for name, value in out.items():
                 if name not in result:
                     shape = list(value.shape)
                     shape[_row_axis(name)] = z.shape[0]
@@ -152,12 +170,30 @@ def compute_in_strips(compute, z, quantities, dx, dy, *, progress=None, **kwargs
     if pieces:
         import dask.array as da
 
-        # Back on the input's row chunks (the strips cut them): Zarr wants them uniform.
+        # Back on the input's chunks (the strips cut them): Zarr wants them uniform.
         return {
-            name: da.concatenate(p, axis=_row_axis(name)).rechunk({_row_axis(name): z.chunks[0]})
+            name: da.concatenate(p, axis=_row_axis(name)).rechunk(
+                {_row_axis(name): z.chunks[0], _row_axis(name) + 1: z.chunks[1]}
+            )
             for name, p in pieces.items()
         }
     return result
+
+
+def _delayed_rows(z, plan, lo: int, hi: int, start: int, stop: int) -> dict:
+    """Lazy `api.sweep_rows` of a Dask field's rows lo .. hi-1, one block per quantity."""
+    import dask
+    import dask.array as da
+
+    from . import api as _api
+
+    swept = dask.delayed(_api.sweep_rows, nout=None)(z[lo:hi], plan, lo, z.shape, start, stop)
+    rows, cols = stop - start, z.shape[1]
+    shapes = {"horizon": (plan.directions, rows, cols), "bent_normals": (rows, cols, 3)}
+    return {
+        name: da.from_delayed(swept[name], shape=shapes.get(name, (rows, cols)), dtype=np.float32)
+        for name in plan.names
+    }
 
 
 def looks_like_degrees(transform, shape) -> bool:

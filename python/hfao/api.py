@@ -416,18 +416,15 @@ def run_sweeps(field, plan: Plan, *, placement: tuple, min_distance: float = 0.0
     return {q: result[q] for q in plan.names}
 
 
-def rows_within_reach(z, quantities, start: int, stop: int, **kwargs) -> dict | None:
-    """`compute(z, quantities, **kwargs)` for rows start .. stop-1 alone, sweeping only
-    the rows a finite `max_distance` reaches from them (plus the few each texel's
-    samples and slopes read); None where that does not apply (no radius, a
-    boundary other than open, a Dask or CuPy field, `out=`, several GPUs). The
-    window keeps the whole field's sweep lines (SweepOptions::placement), so the
-    values are those of the whole field's rows, bit for bit. Geographic strips
-    (`_geo.compute_in_strips`) each need a few rows of a tall field."""
-    args = inspect.signature(compute).bind(z, quantities, **kwargs)
+def radius_plan(quantities, **kwargs) -> Plan | None:
+    """The plan of ``compute(z, quantities, **kwargs)`` where a finite `max_distance`
+    on an open boundary lets rows be swept apart (`rows_within_reach`), else None
+    (no radius, another boundary, `out=`, several GPUs, the Dask tiling's own
+    options)."""
+    args = inspect.signature(compute).bind(None, quantities, **kwargs)
     args.apply_defaults()
     a = args.arguments
-    if a["max_distance"] is None or not isinstance(z, np.ndarray) or a["out"] is not None:
+    if a["max_distance"] is None or a["out"] is not None:
         return None
     if a["near_distance"] is not None or a["coarsening"] is not None:
         return None
@@ -436,17 +433,45 @@ def rows_within_reach(z, quantities, start: int, stop: int, **kwargs) -> dict | 
                  a["sun_azimuth"], a["sun_elevation"], a["sun_radius"], a["devices"])  # fmt: skip
     if plan.boundary != "open" or not math.isfinite(plan.max_distance) or plan.devices:
         return None
-    field = _validate.height_field(z, plan.z_scale, (plan.dx, plan.dy))
-    rows, cols = field.shape
-    # A ray within the radius moves at most R / dy rows; its lines lie within a row
-    # of it, their samples between two rows, and the slopes read one row further.
+    return plan
+
+
+def rows_reached(plan: Plan, start: int, stop: int, rows: int) -> tuple:
+    """(lo, hi): the rows the radius reaches from rows start .. stop-1. A ray within
+    it moves at most R / dy rows; its lines lie within a row of it, their samples
+    between two rows, and the slopes read one row further."""
     reach = int(math.ceil(plan.max_distance / plan.dy)) + 3
-    lo, hi = max(0, start - reach), min(rows, stop + reach)
-    result = run_sweeps(np.ascontiguousarray(field[lo:hi]), plan, placement=(lo, 0, rows, cols),
-                        outputs_within=(start - lo, 0, stop - start, cols),
-                        progress=a["progress"])  # fmt: skip
+    return max(0, start - reach), min(rows, stop + reach)
+
+
+def sweep_rows(window, plan: Plan, lo: int, shape: tuple, start: int, stop: int,
+               progress=None) -> dict:  # fmt: skip
+    """The plan's quantities for rows start .. stop-1 of a field of `shape`, from its
+    rows lo .. lo + len(window) - 1 (`rows_reached`). The window keeps the whole
+    field's sweep lines (SweepOptions::placement): the whole field's values, bit
+    for bit."""
+    # The window's own checks (it may be all nodata); the caller checks the field's.
+    field = _dask_tiling._heights(np.asarray(window), plan.z_scale, plan.dx, plan.dy)
+    result = run_sweeps(field, plan, placement=(lo, 0, *shape),
+                        outputs_within=(start - lo, 0, stop - start, shape[1]),
+                        progress=progress)  # fmt: skip
     own = slice(start - lo, stop - lo)
     return {q: v[:, own] if q == "horizon" else v[own] for q, v in result.items()}
+
+
+def rows_within_reach(z, quantities, start: int, stop: int, **kwargs) -> dict | None:
+    """`compute(z, quantities, **kwargs)` for rows start .. stop-1 of an in-memory z
+    alone, sweeping only the rows a finite `max_distance` reaches from them; None
+    where `radius_plan` says it does not apply, or z is not a numpy array. The
+    values are those of the whole field's rows, bit for bit. Geographic strips
+    (`_geo.compute_in_strips`) each need a few rows of a tall field."""
+    progress = kwargs.pop("progress", None)
+    plan = radius_plan(quantities, **kwargs)
+    if plan is None or not isinstance(z, np.ndarray):
+        return None
+    _validate.height_field(z, plan.z_scale, (plan.dx, plan.dy))  # the whole field's checks
+    lo, hi = rows_reached(plan, start, stop, z.shape[0])
+    return sweep_rows(z[lo:hi], plan, lo, z.shape, start, stop, progress)
 
 
 def _one(quantity: str, z, kwargs: dict) -> np.ndarray:

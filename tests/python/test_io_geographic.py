@@ -77,6 +77,25 @@ def test_strips_under_a_radius_sweep_only_the_rows_it_reaches_with_the_same_valu
             np.testing.assert_array_equal(within[name], whole[name][rows], err_msg=name)
 
 
+def test_strips_of_a_dask_field_under_a_radius_equal_the_in_memory_ones():
+    # Streamed, each strip computed its tiles whole (5.4 s against 0.85 s in memory
+    # for 216 strips); now each reads its window of rows, the same values.
+    da = pytest.importorskip("dask.array")
+    z = np.random.default_rng(6).normal(size=(90, 50)).cumsum(0).astype(np.float32) * 20
+    z[10:14, 5:40] = np.nan  # a strip's window may be nodata in part
+    dx, dy = np.linspace(50.0, 51.5, 90), np.full(90, 40.0)
+    names = ("svf", "horizon", "bent_normals")
+    kw = dict(directions=8, max_distance=300.0)
+    want = _geo.compute_in_strips(hfao.compute, z, names, dx, dy, **kw)
+    lazy = da.from_array(z, chunks=(32, 25))
+    got = _geo.compute_in_strips(hfao.compute, lazy, names, dx, dy, **kw)
+    for name in names:
+        assert hasattr(got[name], "dask"), name
+        rows = 1 if name == "horizon" else 0
+        assert got[name].chunks[rows : rows + 2] == lazy.chunks, name
+        np.testing.assert_array_equal(got[name].compute(), want[name], err_msg=name)
+
+
 def test_rows_within_reach_declines_what_it_cannot_crop():
     z = np.zeros((20, 20), np.float32)
     for kw in (dict(), dict(max_distance=5.0, boundary="wrap"), dict(max_distance=np.inf)):
