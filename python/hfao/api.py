@@ -418,7 +418,7 @@ def run_sweeps(field, plan: Plan, *, placement: tuple, min_distance: float = 0.0
 
 def radius_plan(quantities, **kwargs) -> Plan | None:
     """The plan of ``compute(z, quantities, **kwargs)`` where a finite `max_distance`
-    on an open boundary lets rows be swept apart (`rows_within_reach`), else None
+    on an open boundary lets rows be swept apart (`sweep_rows`), else None
     (no radius, another boundary, `out=`, several GPUs, the Dask tiling's own
     options)."""
     args = inspect.signature(compute).bind(None, quantities, **kwargs)
@@ -457,21 +457,6 @@ def sweep_rows(window, plan: Plan, lo: int, shape: tuple, start: int, stop: int,
                         progress=progress)  # fmt: skip
     own = slice(start - lo, stop - lo)
     return {q: v[:, own] if q == "horizon" else v[own] for q, v in result.items()}
-
-
-def rows_within_reach(z, quantities, start: int, stop: int, **kwargs) -> dict | None:
-    """`compute(z, quantities, **kwargs)` for rows start .. stop-1 of an in-memory z
-    alone, sweeping only the rows a finite `max_distance` reaches from them; None
-    where `radius_plan` says it does not apply, or z is not a numpy array. The
-    values are those of the whole field's rows, bit for bit. Geographic strips
-    (`_geo.compute_in_strips`) each need a few rows of a tall field."""
-    progress = kwargs.pop("progress", None)
-    plan = radius_plan(quantities, **kwargs)
-    if plan is None or not isinstance(z, np.ndarray):
-        return None
-    _validate.height_field(z, plan.z_scale, (plan.dx, plan.dy))  # the whole field's checks
-    lo, hi = rows_reached(plan, start, stop, z.shape[0])
-    return sweep_rows(z[lo:hi], plan, lo, z.shape, start, stop, progress)
 
 
 def _one(quantity: str, z, kwargs: dict) -> np.ndarray:

@@ -70,7 +70,9 @@ def test_strips_under_a_radius_sweep_only_the_rows_it_reaches_with_the_same_valu
     for a, b in plan:
         cell = (0.5 * (dx[a:b].min() + dx[a:b].max()), 40.0)
         whole = hfao.compute(z, names, cell_size=cell, **kw)
-        within = hfao.api.rows_within_reach(z, names, a, b, cell_size=cell, **kw)
+        plan = hfao.api.radius_plan(names, cell_size=cell, **kw)
+        lo, hi = hfao.api.rows_reached(plan, a, b, len(z))
+        within = hfao.api.sweep_rows(z[lo:hi], plan, lo, z.shape, a, b)
         for name in names:
             rows = (slice(None), slice(a, b)) if name == "horizon" else (slice(a, b),)
             np.testing.assert_array_equal(out[name][rows], whole[name][rows], err_msg=name)
@@ -96,10 +98,10 @@ def test_strips_of_a_dask_field_under_a_radius_equal_the_in_memory_ones():
         np.testing.assert_array_equal(got[name].compute(), want[name], err_msg=name)
 
 
-def test_rows_within_reach_declines_what_it_cannot_crop():
-    z = np.zeros((20, 20), np.float32)
+def test_rows_are_swept_apart_only_under_a_radius_on_an_open_boundary():
     for kw in (dict(), dict(max_distance=5.0, boundary="wrap"), dict(max_distance=np.inf)):
-        assert hfao.api.rows_within_reach(z, ("svf",), 2, 5, **kw) is None, kw
+        assert hfao.api.radius_plan(("svf",), **kw) is None, kw
+    assert hfao.api.radius_plan(("svf",), max_distance=5.0) is not None
 
 
 def _utm_agreement(path, resolution, directions=32):
