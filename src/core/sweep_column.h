@@ -16,11 +16,13 @@ HFAO_CORE_BEGIN
 // Which lines' tangents a texel's far field takes: the nearer line's, from its
 // query height (query_height), or both lines' blended by the texel's offset. A
 // shadow's edge is a step in the horizon across the lines, and the nearer line
-// alone flips whole texels along it: directions that carry the sun take both.
+// alone flips whole texels along it: the sun's strips take both. A strip adds to
+// the sun's sum alone (its share of the sky is 0), so that path has no sky sums.
 enum class FarField { kNearerLine, kBothLines };
 
 HFAO_HD FarField far_field_for(const DirectionTerms& terms) {
-    return terms.sun_weight > 0.0f ? FarField::kBothLines : FarField::kNearerLine;
+    const bool sun_strip = terms.sun_weight > 0.0f && terms.weight == 0.0f;
+    return sun_strip ? FarField::kBothLines : FarField::kNearerLine;
 }
 
 // Lanes l of the group sweep lines k0 + l, whose hulls now hold every sample beyond
@@ -76,15 +78,14 @@ HFAO_HD void finish_column(const float* z, const SweepFrame& f, const DirectionT
     if (!L::any(texels)) return;
     const F m = texel_slope<L>(z, f, near, ap, b, zt, texels, far);
     const F slope = m * L::splat(per_step_to_slope);
-    if constexpr (kFar == FarField::kBothLines) {
-        if (terms.weight == 0.0f) {  // a sun strip adds nothing to the sky's sums
-            accumulate<L>(q.without_sky(), terms, f.offset(ap, b), f.stride_minor, texels, slope,
-                          L::splat(0.0f));
-            return;
-        }
+    if constexpr (kFar == FarField::kBothLines) {  // a sun strip: no sky sums, no normal
+        accumulate<L>(q.without_sky(), terms, f.offset(ap, b), f.stride_minor, texels, slope,
+                      L::splat(0.0f));
+    } else {
+        const F tangent =
+            q.needs_normal() ? tangent_slope<L>(z, f, ap, b, zt, texels) : L::splat(0.0f);
+        accumulate<L>(q, terms, f.offset(ap, b), f.stride_minor, texels, slope, tangent);
     }
-    const F tangent = q.needs_normal() ? tangent_slope<L>(z, f, ap, b, zt, texels) : L::splat(0.0f);
-    accumulate<L>(q, terms, f.offset(ap, b), f.stride_minor, texels, slope, tangent);
 }
 
 HFAO_CORE_END
