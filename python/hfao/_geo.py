@@ -148,25 +148,15 @@ def compute_in_strips(compute, z, quantities, dx, dy, *, progress=None, **kwargs
                 continue
             out = _api.sweep_rows(z[lo:hi], rows_plan, lo, z.shape, start, stop, report)
             for name, value in out.items():
-                if name not in result:
-                    shape = list(value.shape)
-                    shape[_row_axis(name)] = z.shape[0]
-                    result[name] = np.empty(shape, value.dtype)
-                rows = [slice(None)] * value.ndim
-                rows[_row_axis(name)] = slice(start, stop)
-                result[name][tuple(rows)] = value
+                _keep_rows(result, name, value, start, stop, z.shape[0])
             continue
         out = compute(z, quantities, cell_size=cell, progress=report, **kwargs)
         for name, value in out.items():
+            rows = (slice(None),) * _row_axis(name) + (slice(start, stop),)
             if hasattr(value, "dask"):  # lazy: the strips' rows, joined at the end
-                rows = (slice(None),) * _row_axis(name) + (slice(start, stop),)
                 pieces.setdefault(name, []).append(value[rows])
-                continue
-            if name not in result:
-                result[name] = np.empty_like(value)
-            rows = [slice(None)] * value.ndim
-            rows[_row_axis(name)] = slice(start, stop)
-            result[name][tuple(rows)] = value[tuple(rows)]
+            else:
+                _keep_rows(result, name, value[rows], start, stop, z.shape[0])
     if pieces:
         import dask.array as da
 
@@ -178,6 +168,17 @@ def compute_in_strips(compute, z, quantities, dx, dy, *, progress=None, **kwargs
             for name, p in pieces.items()
         }
     return result
+
+
+def _keep_rows(result: dict, name: str, value, start: int, stop: int, rows: int) -> None:
+    """Put a strip's rows start .. stop-1 of quantity `name` into the whole-field
+    result (allocated by the first strip)."""
+    axis = _row_axis(name)
+    if name not in result:
+        shape = list(value.shape)
+        shape[axis] = rows
+        result[name] = np.empty(shape, value.dtype)
+    result[name][(slice(None),) * axis + (slice(start, stop),)] = value
 
 
 def _delayed_rows(z, plan, lo: int, hi: int, start: int, stop: int) -> dict:

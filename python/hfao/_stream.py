@@ -92,7 +92,8 @@ def write_blocks(arrays: dict, targets: dict, *, client=None, threads=None, prog
         if not numbers and not bool(np.isnan(block).all()):
             numbers.append(True)
 
-    def report():
+    def report(block):
+        check(block)
         if progress is not None:
             progress()
 
@@ -110,7 +111,7 @@ def write_blocks(arrays: dict, targets: dict, *, client=None, threads=None, prog
         try:
             da.store(
                 [arrays[n] for n in names],
-                [_Counted(targets[n], lambda block: (check(block), report())) for n in names],
+                [_Counted(targets[n], report) for n in names],
                 lock=False,
                 scheduler="threads",
                 pool=pool,
@@ -140,7 +141,6 @@ def write_blocks(arrays: dict, targets: dict, *, client=None, threads=None, prog
         name, key = where[position[future.key]]
         block = future.result()
         targets[name][key] = block
-        check(block)
         future.release()
-        report()
+        report(block)
     return bool(numbers)

@@ -1206,11 +1206,12 @@ def compute(
         _warn_if_codes(source, meta, cell_size, z_scale)
     grid = _grid_of(source, z, meta, cell_size)
     _warn_if_height_units(source, grid, cell_size, z_scale)
-    smallest_cell = float(min(grid[3].min(), grid[4].min()))
+    _, _, geographic, dx, dy = grid
+    smallest_cell = float(min(dx.min(), dy.min()))
     if max_distance is not None and max_distance < smallest_cell and not quiet:
         click.echo(
             f"hfao: warning: --max-distance {max_distance:g} is under one cell"
-            f" ({smallest_cell:g}{' m' if grid[2] else ''}): the horizons see only the slope"
+            f" ({smallest_cell:g}{' m' if geographic else ''}): the horizons see only the slope"
             " just off each cell's centre (the radius is in map units, metres for"
             " geographic inputs)",
             err=True,

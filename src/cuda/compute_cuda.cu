@@ -374,12 +374,13 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
                     chunk[i].layout == 1 ? horizon_t + i * plane : out.horizon + (d0 + i) * plane;
         }
         // The sky's directions first, then the sun's: each kernel takes a run of its own.
-        std::vector<DirectionLaunch> by_kind;
-        for (FarField kind : {FarField::kNearerLine, FarField::kBothLines})
-            for (int i = 0; i < n; ++i)
-                if (far_field_for(chunk[i].terms) == kind) by_kind.push_back(chunk[i]);
-        int n_sky = 0;
-        while (n_sky < n && far_field_for(by_kind[n_sky].terms) == FarField::kNearerLine) ++n_sky;
+        std::vector<DirectionLaunch> by_kind(chunk.begin(), chunk.begin() + n);
+        const int n_sky = static_cast<int>(
+            std::stable_partition(by_kind.begin(), by_kind.end(),
+                                  [](const DirectionLaunch& d) {
+                                      return far_field_for(d.terms) == FarField::kNearerLine;
+                                  }) -
+            by_kind.begin());
         check(cudaMemcpyAsync(launches_dev, by_kind.data(), sizeof(DirectionLaunch) * n,
                               cudaMemcpyHostToDevice, stream),
               "copy directions");
