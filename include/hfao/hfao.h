@@ -55,6 +55,10 @@ struct SweepOptions {
     // Terrain nearer than this (map units, >= 0) is ignored: the far part of an
     // annulus, for combining a coarse far field with an exact near one.
     double min_distance = 0.0;
+    // Radius of the sphere the field lies on (map units, > 0), for the Earth's
+    // curvature: terrain d away along a ray lies d^2 / (2 R) lower (an effective
+    // radius R / (1 - k) takes refraction k in); infinity = a flat field.
+    double earth_radius = __builtin_inf();
     // Device memory the CUDA backend may use for scratch, bytes; 0: half the free
     // memory. Less runs fewer directions at a time, then bands of lines.
     size_t device_memory = 0;
@@ -96,9 +100,9 @@ void compute_cpu(const HeightField& field, const Direction* directions, int n_di
 // and keeps the steepest rise. Writes n_directions planes of g (rad) in float64.
 // Cost O(rows * cols * n_directions * length * substeps): small fields only.
 // Samples beyond `max_distance` and nearer than `min_distance` (map units) along
-// the ray are ignored.
+// the ray are ignored; a sample d away lies d^2 / (2 earth_radius) lower.
 void horizon_reference(const HeightField& field, const double* azimuths, int n_directions,
                        int substeps, int threads, double max_distance, double min_distance,
-                       double* horizon);
+                       double earth_radius, double* horizon);
 
 }  // namespace hfao

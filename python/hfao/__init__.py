@@ -10,6 +10,7 @@ from ._xarray import open_dataarray as open  # noqa: F401  (hfao.open; not in __
 from ._xarray import save
 from .api import (
     DEFAULT_NEAR_FIELD,
+    EARTH_RADIUS,
     QUANTITIES,
     ambient_occlusion,
     bent_normals,
@@ -37,6 +38,7 @@ def __getattr__(name: str):
 
 __all__ = [
     "DEFAULT_NEAR_FIELD",
+    "EARTH_RADIUS",
     "QUANTITIES",
     "ambient_occlusion",
     "bent_normals",

@@ -137,7 +137,8 @@ def _sweep(kernel, z, dx, dy, sweep: Sweep, outputs: set, xp=np, *, out=None, **
 
 def cpu(z, dx, dy, sweep: Sweep, outputs: set, **options) -> dict:
     """The OpenMP sweep. `options` are _core.sweep_cpu's keywords: threads,
-    near_field, max_distance, min_distance, placement, outputs_within, progress."""
+    near_field, max_distance, min_distance, earth_radius, placement, outputs_within,
+    progress."""
     return _sweep(_core.sweep_cpu, z, dx, dy, sweep, outputs, **options)
 
 
@@ -154,6 +155,7 @@ def reference(
     placement: tuple = (0, 0, 0, 0),
     outputs_within: tuple = (0, 0, 0, 0),
     min_distance: float = 0.0,
+    earth_radius: float = np.inf,
     progress=None,
     substeps: int = 4,
     out=None,
@@ -166,7 +168,15 @@ def reference(
     g = np.empty((count, *z.shape))
     for d in range(count):
         g[d] = _core.horizon_reference(
-            z, dx, dy, sweep.azimuths[d : d + 1], substeps, threads, max_distance, min_distance
+            z,
+            dx,
+            dy,
+            sweep.azimuths[d : d + 1],
+            substeps,
+            threads,
+            max_distance,
+            min_distance,
+            earth_radius,
         )[0]
         if progress is not None:
             progress(d + 1, count)

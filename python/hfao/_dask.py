@@ -360,6 +360,7 @@ def _far_horizons(coarse, *, plan, far: FarField):
             near_field=plan.near_field,
             max_distance=math.inf,
             min_distance=far.min_distance,
+            earth_radius=plan.earth_radius,
             placement=(0, 0, 0, 0),
             devices=plan.devices,
         )
@@ -398,7 +399,8 @@ def _near_far_tile(window, far_block, block_index, *, plan, layout: Layout,
             near = _backends.run(
                 plan.backend, heights, plan.dx, plan.dy, part, {"horizon"}, threads=threads,
                 near_field=plan.near_field, max_distance=far.near_distance,
-                placement=layout.placement(i, j), outputs_within=layout.own(i, j),
+                earth_radius=plan.earth_radius, placement=layout.placement(i, j),
+                outputs_within=layout.own(i, j),
                 devices=plan.devices,
             )["horizon"][:, rows, cols]  # fmt: skip
             for k in range(near.shape[0]):

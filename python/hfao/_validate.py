@@ -109,15 +109,18 @@ def steepness(relief: float, dx: float, dy: float) -> None:
         )
 
 
-def positive_number(value, name: str, unlimited: bool = False) -> float:
-    """A positive finite float; with `unlimited`, inf too (said so in the message)."""
+def positive_number(
+    value, name: str, unlimited: bool = False, inf_means: str = "no limit"
+) -> float:
+    """A positive finite float; with `unlimited`, inf too (meaning `inf_means`, as
+    the message says)."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name} must be a number, got {value!r}")
     value = float(value)
     if unlimited and value == np.inf:
         return value
     if not np.isfinite(value) or value <= 0:
-        what = "positive (inf or None: no limit)" if unlimited else "positive and finite"
+        what = f"positive (inf or None: {inf_means})" if unlimited else "positive and finite"
         raise ValueError(f"{name} must be {what}, got {value!r}")
     return value
 

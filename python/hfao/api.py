@@ -27,6 +27,8 @@ QUANTITIES = {
     "shadow": "visible fraction of the sun disk (0..1); 0/1 for a point sun",
 }
 
+#: The Earth's mean radius in metres (IUGG), for ``earth_radius``.
+EARTH_RADIUS = 6371008.8
 #: Texels marched exactly from each texel centre before the hulls take over.
 DEFAULT_NEAR_FIELD = 4
 #: The most the core plans (src/core/sweep_line.h, kMaxNearField).
@@ -91,6 +93,7 @@ def compute(
     near_field: int = DEFAULT_NEAR_FIELD,
     max_distance: float | None = None,
     boundary: str = "open",
+    earth_radius: float | None = None,
     progress=None,
     near_distance: float | None = None,
     coarsening: int | None = None,
@@ -148,6 +151,13 @@ def compute(
         edge vertices, period 2^n) pass ``"wrap-shared"``: swept as wrap without
         them, they then take the first row's and column's results (a warning
         says so where they differ).
+    earth_radius : float, optional
+        The Earth's curvature: the radius (map units) of the sphere the field lies
+        on, so that terrain d away along a ray lies d**2 / (2 * earth_radius) below
+        the texel's tangent plane (as GRASS r.horizon's and horayzon's horizons).
+        It matters where horizons reach far: a mountain 100 km off drops ~785 m.
+        ``hfao.EARTH_RADIUS`` is the mean radius in metres; for refraction pass an
+        effective radius, e.g. ``EARTH_RADIUS / (1 - 0.13)``. None: a flat field.
     progress : callable(done, total), optional
         Called as directions finish (summed over this call's sweeps; one or two at
         a time on the CPU, a batch at a time on a GPU) on the calling thread. An
@@ -204,6 +214,7 @@ def compute(
         sun_elevation,
         sun_radius,
         devices,
+        earth_radius,
     )
     if progress is not None and not callable(progress):
         raise TypeError(f"progress must be callable(done, total), got {progress!r}")
@@ -216,7 +227,8 @@ def compute(
                                z_scale=z_scale, backend=backend, threads=threads,
                                sun_azimuth=sun_azimuth, sun_elevation=sun_elevation,
                                sun_radius=sun_radius, near_field=near_field,
-                               max_distance=max_distance, boundary="wrap", progress=progress,
+                               max_distance=max_distance, boundary="wrap",
+                               earth_radius=earth_radius, progress=progress,
                                near_distance=near_distance, coarsening=coarsening,
                                devices=devices)  # fmt: skip
 
@@ -312,6 +324,7 @@ class Plan:
     boundary: str
     sun: tuple | None  # (azimuth, elevation, radius) in radians, for shadow
     devices: tuple | None = None  # GPUs to share the directions over (_multi_gpu)
+    earth_radius: float = math.inf  # map units; math.inf: a flat field
 
     def sweeps(self) -> list:
         """(sign of the heights, Sweep, outputs, {output: the quantity it is}) each."""
@@ -337,7 +350,7 @@ class Plan:
 
 def _plan(quantities, cell_size, directions, z_scale, backend, threads, near_field,
           max_distance, boundary, sun_azimuth, sun_elevation, sun_radius,
-          devices=None) -> Plan:  # fmt: skip
+          devices=None, earth_radius=None) -> Plan:  # fmt: skip
     names = _quantity_names(quantities)
     dx, dy = _validate.cell_size(cell_size)
     if devices is not None and backend not in ("auto", "cuda"):
@@ -373,6 +386,13 @@ def _plan(quantities, cell_size, directions, z_scale, backend, threads, near_fie
         boundary=_boundary.name(boundary),
         sun=sun,
         devices=None if devices is None else _multi_gpu.device_list(devices),
+        earth_radius=(
+            math.inf
+            if earth_radius is None
+            else _validate.positive_number(
+                earth_radius, "earth_radius", unlimited=True, inf_means="a flat field"
+            )
+        ),
     )
 
 
@@ -405,6 +425,7 @@ def run_sweeps(field, plan: Plan, *, placement: tuple, min_distance: float = 0.0
             near_field=plan.near_field,
             max_distance=plan.max_distance if max_distance is None else max_distance,
             min_distance=min_distance,
+            earth_radius=plan.earth_radius,
             placement=placement,
             outputs_within=outputs_within,
             progress=report,
@@ -430,7 +451,8 @@ def radius_plan(quantities, **kwargs) -> Plan | None:
         return None
     plan = _plan(a["quantities"], a["cell_size"], a["directions"], a["z_scale"], a["backend"],
                  a["threads"], a["near_field"], a["max_distance"], a["boundary"],
-                 a["sun_azimuth"], a["sun_elevation"], a["sun_radius"], a["devices"])  # fmt: skip
+                 a["sun_azimuth"], a["sun_elevation"], a["sun_radius"], a["devices"],
+                 a["earth_radius"])  # fmt: skip
     if plan.boundary != "open" or not math.isfinite(plan.max_distance) or plan.devices:
         return None
     return plan

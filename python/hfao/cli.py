@@ -691,6 +691,51 @@ _max_distance_option = click.option(
     "the time grows little with it; wrap and reflect pad the field by it on every side, "
     "so their time and memory grow with its square.",
 )
+
+
+class _EarthRadius(click.ParamType):
+    """A sphere's radius in map units, or ``earth`` (resolved per grid: _earth_radius)."""
+
+    name = "R|earth"
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, float) or value == "earth":
+            return value
+        try:
+            radius = float(value)
+        except ValueError:
+            self.fail(f"{value!r} is neither a radius nor 'earth'", param, ctx)
+        if not (math.isfinite(radius) and radius > 0):
+            self.fail(f"{value!r} is not a positive radius", param, ctx)
+        return radius
+
+
+_earth_radius_option = click.option(
+    "--earth-radius",
+    type=_EarthRadius(),
+    default=None,
+    help="The Earth's curvature: terrain d away lies d²/2R lower, as in GRASS r.horizon. "
+    "'earth' is the mean radius, 6371008.8 m (in the CRS's linear unit for projected "
+    "inputs, metres for geographic ones or without a CRS); or a radius R in map units, "
+    "e.g. an effective one for refraction (GDAL viewshed's 0.85714: 7432868 m) "
+    "[default: a flat field]. It matters where horizons reach far: 785 m at 100 km.",
+)
+
+
+def _earth_radius(value, grid):
+    """--earth-radius in the grid's map units (metres for geographic grids)."""
+    if value != "earth":
+        return value
+    crs, _, geographic, _, _ = grid
+    if crs is None or geographic:
+        return api.EARTH_RADIUS
+    try:
+        _, metres_per_unit = crs.linear_units_factor
+    except (AttributeError, ValueError):  # no linear unit: take metres
+        return api.EARTH_RADIUS
+    return api.EARTH_RADIUS / metres_per_unit
+
+
 _boundary_option = click.option(
     "--boundary",
     type=click.Choice(tuple(_boundary.BOUNDARIES)),
@@ -1039,6 +1084,7 @@ def _write_streamed(source, out, outputs, write_metas, overwrite, quiet, threads
 )
 @_max_distance_option
 @_boundary_option
+@_earth_radius_option
 @click.option(
     "--chunks",
     type=click.IntRange(min=64),
@@ -1105,6 +1151,7 @@ def compute(
     creation_options,
     max_distance,
     boundary,
+    earth_radius,
     chunks,
     in_memory,
     workers,
@@ -1216,6 +1263,7 @@ def compute(
             " geographic inputs)",
             err=True,
         )
+    earth_radius = _earth_radius(earth_radius, grid)
     like = {"crs": meta.get("crs"), "transform": meta.get("transform")}
     write_metas = {}
     # How the values were computed, in the outputs' tags (RVT keeps a process log).
@@ -1223,6 +1271,7 @@ def compute(
         "directions": directions,
         "max_distance": max_distance,
         "boundary": boundary,
+        "earth_radius": earth_radius,
         "z_scale": z_scale,
         "near_field": near_field,
         "cell_size": None if cell_size is None else ",".join(f"{c:g}" for c in cell_size),
@@ -1269,6 +1318,7 @@ def compute(
         near_field=near_field,
         max_distance=max_distance,
         boundary=boundary,
+        earth_radius=earth_radius,
         **sun,
         **tiling,
     )
@@ -1319,6 +1369,7 @@ def compute(
             "directions": directions,
             "max_distance": max_distance,
             "boundary": boundary,
+            "earth_radius": earth_radius,
             "quantities": list(names),
             "outputs": [
                 {
@@ -1563,6 +1614,7 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, va
 @_threads_option
 @_max_distance_option
 @_boundary_option
+@_earth_radius_option
 @_nodata_option
 @_variable_option
 @_overwrite_option
@@ -1582,6 +1634,7 @@ def preview_command(
     threads,
     max_distance,
     boundary,
+    earth_radius,
     nodata,
     variable,
     overwrite,
@@ -1621,7 +1674,7 @@ def preview_command(
         out, _ = _compute_on_file(
             source, z, grid, names, "preview", quiet, directions=directions, z_scale=z_scale,
             backend=backend, threads=threads, max_distance=max_distance, boundary=boundary,
-            **sun,
+            earth_radius=_earth_radius(earth_radius, grid), **sun,
         )  # fmt: skip
     middle = z.shape[0] // 2
     units = ""  # a bare number where the map units are unknown

@@ -110,6 +110,11 @@ double checked_radius(double max_distance) {
     return max_distance;
 }
 
+double checked_earth_radius(double earth_radius) {
+    if (!(earth_radius > 0)) throw nb::value_error("earth_radius must be > 0 (inf: a flat field)");
+    return earth_radius;
+}
+
 double checked_min_distance(double min_distance) {
     if (!(min_distance >= 0) || std::isinf(min_distance))
         throw nb::value_error("min_distance must be finite and >= 0");
@@ -153,8 +158,8 @@ void sweep_cpu(const Field& z, double dx, double dy, const F64& azimuths, const 
                std::optional<Plane> ambient_occlusion, std::optional<Plane> openness,
                std::optional<Plane> bent_normals, std::optional<Plane> sun_visibility,
                int near_field, int threads, int simd, double max_distance, double min_distance,
-               const Placement& placement, const Placement& outputs_within, bool bent_sums,
-               nb::object progress) {
+               double earth_radius, const Placement& placement, const Placement& outputs_within,
+               bool bent_sums, nb::object progress) {
     const hfao::HeightField field = make_field(z, dx, dy);
     const std::vector<hfao::Direction> dirs =
         make_directions(azimuths, weights, sun_low, sun_high, sun_weight);
@@ -168,6 +173,7 @@ void sweep_cpu(const Field& z, double dx, double dy, const F64& azimuths, const 
     options.simd = simd;
     options.max_distance = checked_radius(max_distance);
     options.min_distance = checked_min_distance(min_distance);
+    options.earth_radius = checked_earth_radius(earth_radius);
     options.placement = make_placement(placement);
     options.outputs_within = make_window(outputs_within, field);
     options.bent_sums = bent_sums;
@@ -186,9 +192,9 @@ nb::dict sweep_cuda(const AnyField& z, double dx, double dy, const F64& azimuths
                     std::optional<AnyPlane> ambient_occlusion, std::optional<AnyPlane> openness,
                     std::optional<AnyPlane> bent_normals, std::optional<AnyPlane> sun_visibility,
                     int near_field, uintptr_t stream, double max_distance, double min_distance,
-                    const Placement& placement, const Placement& outputs_within,
-                    size_t device_memory, bool bent_sums, int device, nb::object progress,
-                    int line_segments) {
+                    double earth_radius, const Placement& placement,
+                    const Placement& outputs_within, size_t device_memory, bool bent_sums,
+                    int device, nb::object progress, int line_segments) {
     const hfao::HeightField field = make_field(z, dx, dy);
     const bool on_device = z.device_type() == nb::device::cuda::value;
     const std::vector<hfao::Direction> dirs =
@@ -200,6 +206,7 @@ nb::dict sweep_cuda(const AnyField& z, double dx, double dy, const F64& azimuths
     options.near_field = near_field;
     options.max_distance = checked_radius(max_distance);
     options.min_distance = checked_min_distance(min_distance);
+    options.earth_radius = checked_earth_radius(earth_radius);
     options.placement = make_placement(placement);
     options.outputs_within = make_window(outputs_within, field);
     options.device_memory = device_memory;
@@ -229,11 +236,13 @@ nb::dict sweep_cuda(const AnyField& z, double dx, double dy, const F64& azimuths
 
 nb::ndarray<nb::numpy, double> horizon_reference(const Field& z, double dx, double dy,
                                                  const F64& azimuths, int substeps, int threads,
-                                                 double max_distance, double min_distance) {
+                                                 double max_distance, double min_distance,
+                                                 double earth_radius) {
     const hfao::HeightField field = make_field(z, dx, dy);
     if (substeps < 1) throw nb::value_error("substeps must be >= 1");
     const double radius = checked_radius(max_distance);
     const double from = checked_min_distance(min_distance);
+    const double sphere = checked_earth_radius(earth_radius);
     const size_t n = azimuths.shape(0);
     const size_t count = n * static_cast<size_t>(field.rows * field.cols);
     double* buffer = new double[count];
@@ -241,7 +250,7 @@ nb::ndarray<nb::numpy, double> horizon_reference(const Field& z, double dx, doub
     {
         nb::gil_scoped_release release;
         hfao::horizon_reference(field, azimuths.data(), static_cast<int>(n), substeps, threads,
-                                radius, from, buffer);
+                                radius, from, sphere, buffer);
     }
     return nb::ndarray<nb::numpy, double>(
         buffer, {n, static_cast<size_t>(field.rows), static_cast<size_t>(field.cols)}, owner);
@@ -298,19 +307,21 @@ NB_MODULE(_core, m) {
           "sun_high"_a, "sun_weight"_a, "horizon"_a.none(), "sky_view_factor"_a.none(),
           "ambient_occlusion"_a.none(), "openness"_a.none(), "bent_normals"_a.none(),
           "sun_visibility"_a.none(), "near_field"_a, "threads"_a, "simd"_a = 2,
-          "max_distance"_a = INFINITY, "min_distance"_a = 0.0,
+          "max_distance"_a = INFINITY, "min_distance"_a = 0.0, "earth_radius"_a = INFINITY,
           "placement"_a = Placement{0, 0, 0, 0}, "outputs_within"_a = Placement{0, 0, 0, 0},
           "bent_sums"_a = false, "progress"_a = nb::none());
     m.def("horizon_reference", &horizon_reference, "z"_a, "dx"_a, "dy"_a, "azimuths"_a,
-          "substeps"_a, "threads"_a, "max_distance"_a = INFINITY, "min_distance"_a = 0.0);
+          "substeps"_a, "threads"_a, "max_distance"_a = INFINITY, "min_distance"_a = 0.0,
+          "earth_radius"_a = INFINITY);
     m.def("hull_horizons", &hull_horizons, "profile"_a, "query"_a, "skip"_a, "window"_a = 0);
     m.def("sweep_cuda", &sweep_cuda, "z"_a, "dx"_a, "dy"_a, "azimuths"_a, "weights"_a, "sun_low"_a,
           "sun_high"_a, "sun_weight"_a, "horizon"_a.none(), "sky_view_factor"_a.none(),
           "ambient_occlusion"_a.none(), "openness"_a.none(), "bent_normals"_a.none(),
           "sun_visibility"_a.none(), "near_field"_a, "stream"_a = 0, "max_distance"_a = INFINITY,
-          "min_distance"_a = 0.0, "placement"_a = Placement{0, 0, 0, 0},
-          "outputs_within"_a = Placement{0, 0, 0, 0}, "device_memory"_a = 0, "bent_sums"_a = false,
-          "device"_a = -1, "progress"_a = nb::none(), "line_segments"_a = 0);
+          "min_distance"_a = 0.0, "earth_radius"_a = INFINITY,
+          "placement"_a = Placement{0, 0, 0, 0}, "outputs_within"_a = Placement{0, 0, 0, 0},
+          "device_memory"_a = 0, "bent_sums"_a = false, "device"_a = -1, "progress"_a = nb::none(),
+          "line_segments"_a = 0);
     // CUDA–OpenGL interop for the viewer; handles and pointers as integers.
     m.def(
         "gl_register_buffer",

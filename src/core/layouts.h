@@ -95,13 +95,15 @@ HFAO_HD DirectionTerms direction_terms(const SweepFrame& f, const Direction& dir
     return t;
 }
 
-// Frame f of a field placed as the options say (SweepOptions::placement), its
-// outputs restricted to their window (SweepOptions::outputs_within).
+// Frame f of a field placed as the options say (SweepOptions::placement) on the
+// sphere they give (SweepOptions::earth_radius), its outputs restricted to their
+// window (SweepOptions::outputs_within).
 inline void place(SweepFrame* f, const SweepOptions& options, int64_t rows, int64_t cols) {
     const SweepOptions::Placement& p = options.placement;
     place_frame(f, static_cast<Index>(p.row), static_cast<Index>(p.col),
                 static_cast<Index>(p.rows > 0 ? p.rows : rows),
                 static_cast<Index>(p.cols > 0 ? p.cols : cols));
+    bend_frame(f, options.earth_radius);
     const SweepOptions::Window& w = options.outputs_within;
     if (w.rows > 0 && w.cols > 0)
         restrict_outputs(f, static_cast<Index>(w.row), static_cast<Index>(w.col),

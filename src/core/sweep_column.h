@@ -29,10 +29,10 @@ HFAO_HD FarField far_field_for(const DirectionTerms& terms) {
 // the near field of column `ap`. Lane l finishes the texel of gap k0+l-1 (between
 // its line and the one below) where `owner` holds: its horizon slope from the
 // nearer of the two lines or both (kFar), the exact near field, and the
-// accumulated quantities.
+// accumulated quantities; on a flat field or a sphere's (kSurface).
 // `from_lane_below(v)` returns, in lane l, lane l-1's value of v (every lane must
 // call it: on a GPU it is a warp shuffle).
-template <class L, FarField kFar, class Hull, class FromLaneBelow>
+template <class L, FarField kFar, Surface kSurface, class Hull, class FromLaneBelow>
 HFAO_HD void finish_column(const float* z, const SweepFrame& f, const DirectionTerms& terms,
                            const QuantityBuffers& q, const NearField& near, Index ap,
                            const ColumnStep& ct, Index k0, typename L::M owner, const Hull& hull,
@@ -46,6 +46,11 @@ HFAO_HD void finish_column(const float* z, const SweepFrame& f, const DirectionT
     M texels = L::mask_and(owner, minor_range<L>(b, f.out_b_lo, f.out_b_hi));
     const F zt = L::load(z + f.offset(ap, b), f.stride_minor, texels, 0.0f);
     texels = L::mask_and(texels, L::is_valid(zt));
+    // On a sphere the hulls hold heights less their fall (SweepFrame::drop).
+    auto lowered = [&](F zq) {
+        if constexpr (on_sphere(kSurface)) zq = zq - L::splat(f.drop(ap));
+        return zq;
+    };
     // In this column every texel lies `above` texels above its lower line. Line k0+l
     // is the upper line of lane l's texel and the lower line of the texel above it,
     // whose tangent moves up a lane.
@@ -54,11 +59,11 @@ HFAO_HD void finish_column(const float* z, const SweepFrame& f, const DirectionT
         const F zn = L::load(z + f.offset(ap, b + 1), f.stride_minor, next, 0.0f);
         next = L::mask_and(next, L::is_valid(zn));
         const F zq = query_height<L>(z, f, ap, b + 1, zn, next, -ct.above);
-        return from_lane_below(hull.horizon_slope(pa, zq, next));
+        return from_lane_below(hull.horizon_slope(pa, lowered(zq), next));
     };
     auto upper_far = [&]() {
         const F zq = query_height<L>(z, f, ap, b, zt, texels, 1.0f - ct.above);
-        return hull.horizon_slope(pa, zq, texels);
+        return hull.horizon_slope(pa, lowered(zq), texels);
     };
     F far;
     if constexpr (kFar == FarField::kBothLines) {
@@ -76,7 +81,9 @@ HFAO_HD void finish_column(const float* z, const SweepFrame& f, const DirectionT
         far = upper_far();
     }
     if (!L::any(texels)) return;
-    const F m = texel_slope<L>(z, f, near, ap, b, zt, texels, far);
+    if constexpr (on_sphere(kSurface))
+        far = far + L::splat(f.tilt(ap));  // the sphere's (SweepFrame::drop); none stays none
+    const F m = texel_slope<L, kSurface>(z, f, near, ap, b, zt, texels, far);
     const F slope = m * L::splat(per_step_to_slope);
     if constexpr (kFar == FarField::kBothLines) {  // a sun strip: no sky sums, no normal
         accumulate<L>(q.without_sky(), terms, f.offset(ap, b), f.stride_minor, texels, slope,

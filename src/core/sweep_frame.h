@@ -12,6 +12,14 @@
 
 HFAO_CORE_BEGIN
 
+// Whether a sweep's code is for a flat field or a sphere's (SweepFrame::curvature),
+// chosen per direction by the backends: the sphere's operations cost a flat sweep
+// 8-10 % on the CPU under a radius, and spills on the GPU (0 -> 4 bytes unlimited,
+// 4 -> 56 windowed), had it taken them with a curvature of 0.
+enum class Surface { kFlat, kSphere };
+
+constexpr bool on_sphere(Surface s) { return s == Surface::kSphere; }
+
 struct SweepFrame {
     Index n_major = 0;         // number of texels along a
     Index n_minor = 0;         // number of texels along b
@@ -30,6 +38,15 @@ struct SweepFrame {
     // and line k is line k + floor(s * anchor). 0 for a field swept on its own.
     Index anchor = 0;
     Index anchor_lines = 0;  // floor(s * anchor)
+    // The Earth's curvature (bend_frame): a sample d major steps along a ray lies
+    // curvature * d^2 lower. The hulls hold each sample of column a less drop(a),
+    // the fall from canonical column bend_centre (the larger grid's middle, so that
+    // every tile of it holds the same values, and the smallest); a texel of column
+    // P queries them from drop(P) lower and adds tilt(P) to the slope it finds:
+    // exact, as the fall from P, c (p - P)^2, is c (p - m)^2 less c (P - m)^2 and
+    // less 2 c (P - m) (p - P).
+    float curvature = 0.0f;  // height units per major step squared; 0: flat
+    float bend_centre = 0.0f;
     // The canonical texels whose outputs are wanted: a in [out_a_lo, out_a_hi], b in
     // [out_b_lo, out_b_hi]; all of them (make_sweep_frame) or a window of them
     // (restrict_outputs).
@@ -55,6 +72,14 @@ struct SweepFrame {
         return slope * static_cast<double>(anchor) - static_cast<double>(anchor_lines);
     }
 
+    HFAO_HD float drop(Index a) const {
+        const float m = static_cast<float>(a + anchor) - bend_centre;
+        return curvature * m * m;
+    }
+    HFAO_HD float tilt(Index a) const {
+        return 2.0f * curvature * (static_cast<float>(a + anchor) - bend_centre);
+    }
+
     HFAO_HD Index offset(Index a, Index b) const {
         return origin + a * stride_major + b * stride_minor;
     }
@@ -76,6 +101,12 @@ HFAO_HD void place_frame(SweepFrame* f, Index row_offset, Index col_offset, Inde
     // The larger grid's canonical a runs from its own far corner when flipped.
     f->anchor = f->flip_major ? total - f->n_major - offset : offset;
     f->anchor_lines = static_cast<Index>(floor(f->slope * static_cast<double>(f->anchor)));
+    f->bend_centre = 0.5f * static_cast<float>(total - 1);
+}
+
+// Bends frame f over a sphere of radius `earth_radius` (map units; infinity: flat).
+HFAO_HD void bend_frame(SweepFrame* f, double earth_radius) {
+    f->curvature = static_cast<float>(f->step_length * f->step_length / (2.0 * earth_radius));
 }
 
 // Restricts frame f's outputs to rows row .. row+rows-1, columns col .. col+cols-1

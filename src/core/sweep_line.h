@@ -91,12 +91,14 @@ HFAO_HD typename L::F column_heights(const float* z, const SweepFrame& f, Index 
     return v;
 }
 
-// The samples of lines k0 + l in column a, pushed onto their hulls.
-template <class L, class Hull>
+// The samples of lines k0 + l in column a, pushed onto their hulls (less their
+// fall on a sphere: SweepFrame::drop).
+template <class L, Surface kSurface, class Hull>
 HFAO_HD void push_samples(const float* z, const SweepFrame& f, Index k0, Index a,
                           const ColumnStep& c, Hull& hull) {
     typename L::M valid;
-    const typename L::F v = column_heights<L>(z, f, a, k0 + c.floor_sa, c.frac_sa, &valid);
+    typename L::F v = column_heights<L>(z, f, a, k0 + c.floor_sa, c.frac_sa, &valid);
+    if constexpr (on_sphere(kSurface)) v = v - L::splat(f.drop(a));
     hull.push(static_cast<float>(a), v, valid);
 }
 
@@ -115,12 +117,14 @@ struct alignas(16) NearRead {
     float inv_distance = 0.0f;  // 1 / major steps from the texel centre to the sample
 };
 
-// A planned sample: where it lies, and how far it reaches from the texel (the
-// bounds, folded into two integers that the loop's bounds are taken from).
+// A planned sample: where it lies, how far it reaches from the texel (the
+// bounds, folded into two integers that the loop's bounds are taken from), and how
+// much the Earth's curvature lowers its rise.
 struct NearSample {
     NearRead read;
     int32_t last_major = 0;  // columns from the texel to the farthest texel read
     int32_t top_minor = 0;   // minor texels from the texel to the highest texel read
+    float bend = 0.0f;       // curvature * distance: the fall over the distance
 };
 
 // The stretch of the ray from the crossing before the radius to the radius, where
@@ -212,6 +216,7 @@ HFAO_HD NearField make_near_field(const SweepFrame& f, int steps, double max_dis
             c.read.inv_distance = 1.0f / static_cast<float>(j);
             ++j;
         }
+        c.bend = static_cast<float>(f.curvature * t);
         if (t > reach) {  // beyond the radius: the point at it, where it falls short
             // Where the crossing after it lies in the near field (before the far
             // field's first column, the point adds nothing that longer radii see).
@@ -258,8 +263,8 @@ HFAO_HD Index far_window(const SweepFrame& f, const NearField& near, double max_
 // centre (where the slope tends to the derivative of the cell the ray enters, exact
 // along that first cell, where the slope is linear), then at every planned crossing.
 // This is the part of the horizon that the hulls of the neighbouring lines would
-// get wrong.
-template <class L>
+// get wrong. On a sphere, each sample's rise less its fall (NearSample::bend).
+template <class L, Surface kSurface>
 HFAO_HD typename L::F near_field_slope(const float* z, const SweepFrame& f, Index a, Index b0,
                                        typename L::F zt, typename L::M texels,
                                        const NearField& near) {
@@ -294,12 +299,14 @@ HFAO_HD typename L::F near_field_slope(const float* z, const SweepFrame& f, Inde
     const Index columns_left = f.n_major - a;
     const Index room = f.n_minor - 1 - b0;  // minor texels above lane 0's texel
     const Index at = f.offset(a, b0);       // the centre (Index arithmetic: 32-bit on a GPU)
-    // The rise to the sample read at d in the lanes `ok`, and the lanes where it counts.
-    auto rise_to = [&](const NearRead& d, M ok, M* counts) {
+    // The rise to sample r in the lanes `ok`, and the lanes where it counts.
+    auto rise_to = [&](const NearSample& r, M ok, M* counts) {
+        const NearRead& d = r.read;
         const Index first = at + d.first;
         const F v0 = L::load(z + first, f.stride_minor, ok, 0.0f);
         const F v1 = L::load(z + (first + d.second), f.stride_minor, ok, 0.0f);
-        const F rise = (v0 + L::splat(d.weight) * (v1 - v0) - zt) * L::splat(d.inv_distance);
+        F rise = (v0 + L::splat(d.weight) * (v1 - v0) - zt) * L::splat(d.inv_distance);
+        if constexpr (on_sphere(kSurface)) rise = rise - L::splat(r.bend);
         *counts = L::mask_and(ok, L::is_valid(rise));
         return rise;
     };
@@ -310,17 +317,17 @@ HFAO_HD typename L::F near_field_slope(const float* z, const SweepFrame& f, Inde
     while (usable > 0 && near.samples[usable - 1].last_major >= columns_left) --usable;
     int whole = usable;
     while (whole > 0 && near.samples[whole - 1].top_minor > room - (L::kWidth - 1)) --whole;
-    auto count = [&](const NearRead& d, M ok) {
+    auto count = [&](const NearSample& r, M ok) {
         M counts;
-        const F rise = rise_to(d, ok, &counts);
+        const F rise = rise_to(r, ok, &counts);
         best = L::select(counts, L::max(best, rise), best);
     };
-    for (int i = 0; i < whole; ++i) count(near.samples[i].read, texels);
-    for (int i = whole; i < usable; ++i) count(near.samples[i].read, below_top(near.samples[i]));
+    for (int i = 0; i < whole; ++i) count(near.samples[i], texels);
+    for (int i = whole; i < usable; ++i) count(near.samples[i], below_top(near.samples[i]));
     const RadiusEnd& e = near.end;
     if (e.present && e.last_major < columns_left && e.after.last_major < columns_left) {
         M counts;
-        const F after = rise_to(e.after.read, below_top(e.after), &counts);
+        const F after = rise_to(e.after, below_top(e.after), &counts);
         const M ok = L::mask_and(counts, L::lane_range(0, room - e.top_minor));
         const float* p = centre + e.first;
         // Heights relative to the texel's: no cancellation at short radii.
@@ -328,11 +335,12 @@ HFAO_HD typename L::F near_field_slope(const float* z, const SweepFrame& f, Inde
         const F d01 = L::load(p + e.across, f.stride_minor, ok, 0.0f) - zt;
         const F d10 = L::load(p + e.along, f.stride_minor, ok, 0.0f) - zt;
         const F d11 = L::load(p + e.along + e.across, f.stride_minor, ok, 0.0f) - zt;
-        // z - z0 = A + B t + C t^2 along the ray (u = t - major, v = s t - minor).
+        // z - z0 = A + B t + C t^2 along the ray (u = t - major, v = s t - minor),
+        // less the curvature's fall.
         const F du = d10 - d00, dv = d01 - d00, twist = d00 - d10 - d01 + d11;
         const F M0 = L::splat(e.major), m0 = L::splat(e.minor);
         const F sl = L::splat(static_cast<float>(s));
-        const F C = twist * sl;
+        const F C = on_sphere(kSurface) ? twist * sl - L::splat(f.curvature) : twist * sl;
         const F B = du + dv * sl - twist * (sl * M0 + m0);
         const F A = d00 - du * M0 - dv * m0 + twist * M0 * m0;
         const F to = L::splat(e.to);
@@ -414,7 +422,7 @@ HFAO_HD typename L::F tangent_slope(const float* z, const SweepFrame& f, Index a
 // the exact near field and `far`, the hull tangent of the nearer of the two lines
 // between which each texel lies (at most half a texel off its own ray), queried
 // from query_height.
-template <class L>
+template <class L, Surface kSurface>
 HFAO_HD typename L::F texel_slope(const float* z, const SweepFrame& f, const NearField& near,
                                   Index a, Index b0, typename L::F zt, typename L::M texels,
                                   typename L::F far) {
@@ -427,7 +435,7 @@ HFAO_HD typename L::F texel_slope(const float* z, const SweepFrame& f, const Nea
                                      ? minor_range<L>(b0, 0, f.n_minor - 1 - reach)
                                      : L::lane_range(1, 0);
     far = L::select(inside, far, L::splat(kNoHorizon));
-    return L::max(far, near_field_slope<L>(z, f, a, b0, zt, texels, near));
+    return L::max(far, near_field_slope<L, kSurface>(z, f, a, b0, zt, texels, near));
 }
 
 HFAO_CORE_END

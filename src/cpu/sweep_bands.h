@@ -86,8 +86,9 @@ void place_hull(WindowedHull<L>* h, const BandStorage& s, int64_t g, Index windo
 // finishes the texels of the gaps between them. Line k is the lower line of gap k
 // and the upper line of gap k-1; lane l of group g is line line_begin + g*W + l.
 // Hull is HullStack<L> (every sample ahead) or WindowedHull<L> (`window` columns);
-// kFar says which lines' tangents the texels take (sweep_column.h).
-template <class L, class Hull, FarField kFar>
+// kFar says which lines' tangents the texels take (sweep_column.h), kSurface
+// whether the field is flat or a sphere's (sweep_frame.h).
+template <class L, class Hull, FarField kFar, Surface kSurface>
 void sweep_band(const float* z, const SweepFrame& f, const DirectionTerms& terms,
                 const QuantityBuffers& q, const NearField& near_field, Index window,
                 int64_t line_begin, const BandStorage& storage) {
@@ -122,7 +123,7 @@ void sweep_band(const float* z, const SweepFrame& f, const DirectionTerms& terms
         if (a <= f.n_major - 1) {
             const ColumnStep cs = column_step(f, a);
             for (int64_t g = 0; g < kGroups; ++g)
-                push_samples<L>(z, f, line_begin + g * W, a, cs, hulls[g]);
+                push_samples<L, kSurface>(z, f, line_begin + g * W, a, cs, hulls[g]);
         }
         const int64_t ap = a - start;  // the column whose far field is now complete
         if (ap > last) continue;
@@ -136,8 +137,8 @@ void sweep_band(const float* z, const SweepFrame& f, const DirectionTerms& terms
         for (int64_t g = 0; g < kGroups; ++g) {
             // The band's first line has no gap of its own below it.
             const M owner = g == 0 ? L::lane_range(1, W - 1) : L::lane_range(0, W - 1);
-            finish_column<L, kFar>(z, f, terms, q, near_field, ap, ct, line_begin + g * W, owner,
-                                   hulls[g], per_step_to_slope, from_lane_below);
+            finish_column<L, kFar, kSurface>(z, f, terms, q, near_field, ap, ct, line_begin + g * W,
+                                             owner, hulls[g], per_step_to_slope, from_lane_below);
         }
     }
 }
@@ -149,14 +150,26 @@ int64_t band_count(int64_t n_gaps) {
     return (n_gaps + step - 1) / step;
 }
 
+template <class L, FarField kFar, Surface kSurface>
+void sweep_band_on(const float* z, const SweepFrame& f, const DirectionTerms& terms,
+                   const QuantityBuffers& q, const NearField& near, Index window,
+                   int64_t line_begin, const BandStorage& storage) {
+    if (window == kUnlimited)
+        sweep_band<L, HullStack<L>, kFar, kSurface>(z, f, terms, q, near, window, line_begin,
+                                                    storage);
+    else
+        sweep_band<L, WindowedHull<L>, kFar, kSurface>(z, f, terms, q, near, window, line_begin,
+                                                       storage);
+}
+
 template <class L, FarField kFar>
 void sweep_band_with(const float* z, const SweepFrame& f, const DirectionTerms& terms,
                      const QuantityBuffers& q, const NearField& near, Index window,
                      int64_t line_begin, const BandStorage& storage) {
-    if (window == kUnlimited)
-        sweep_band<L, HullStack<L>, kFar>(z, f, terms, q, near, window, line_begin, storage);
+    if (f.curvature != 0.0f)
+        sweep_band_on<L, kFar, Surface::kSphere>(z, f, terms, q, near, window, line_begin, storage);
     else
-        sweep_band<L, WindowedHull<L>, kFar>(z, f, terms, q, near, window, line_begin, storage);
+        sweep_band_on<L, kFar, Surface::kFlat>(z, f, terms, q, near, window, line_begin, storage);
 }
 
 // Band `band` of one direction, whose gaps start at first_gap. compute_cpu.cpp

@@ -9,6 +9,7 @@
 #include <mutex>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "../core/hull_window.h"
@@ -65,8 +66,14 @@ __device__ void place_hull(WindowedHull<L>* h, float2* slab, Index window) {
 
 // Eight blocks an SM: at most 64 registers, for latency hiding (measured 1.2-1.3x).
 // A kernel of its own for each kind of far field, launched on the directions of
-// its kind: the sun's, from both lines, needs registers the sky's must not spill for.
-template <class Hull, FarField kFar>
+// its kind: the sun's, from both lines, needs registers the sky's must not spill for;
+// and for a flat field or a sphere (Surface), for the same reason.
+template <class T>
+struct TypeTag {
+    using type = T;
+};
+
+template <class Hull, FarField kFar, Surface kSurface>
 __global__ void __launch_bounds__(kWarp* kWarpsPerBlock, 8)
     sweep_kernel(const DirectionLaunch* __restrict__ launches, float* __restrict__ hull_pool,
                  int64_t capacity, int64_t warp_begin, int64_t warps_per_launch) {
@@ -114,11 +121,11 @@ __global__ void __launch_bounds__(kWarp* kWarpsPerBlock, 8)
     // A line has samples only in columns where it also has gap texels (<= last), so
     // the sweep starts where the last visited column's far field begins.
     for (Index a = last + start; a >= seg_first + start; --a) {
-        if (a <= f.n_major - 1) push_samples<L>(z, f, k, a, column_step(f, a), hull);
+        if (a <= f.n_major - 1) push_samples<L, kSurface>(z, f, k, a, column_step(f, a), hull);
         const Index ap = a - start;
         if (ap > seg_last) continue;
-        finish_column<L, kFar>(z, f, dl.terms, q, dl.near, ap, column_step(f, ap), k, owner, hull,
-                               per_step_to_slope, from_lane_below);
+        finish_column<L, kFar, kSurface>(z, f, dl.terms, q, dl.near, ap, column_step(f, ap), k,
+                                         owner, hull, per_step_to_slope, from_lane_below);
     }
 }
 
@@ -306,6 +313,7 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
     // Under a radius every direction takes the windowed kernel; a window longer
     // than the line is then simply never exceeded.
     const bool windowed = options.max_distance < INFINITY;
+    const bool sphere = options.earth_radius < INFINITY;  // every direction's frame curved
     int64_t capacity = std::max(rows, cols) + 1;
     if (windowed) {
         capacity = 1;
@@ -395,13 +403,22 @@ void compute_cuda(const HeightField& field, const Direction* directions, int n_d
             }
         };
         constexpr FarField kSky = FarField::kNearerLine, kSun = FarField::kBothLines;
-        if (windowed) {
-            sweep(sweep_kernel<WindowedHull<L>, kSky>, 0, n_sky);
-            sweep(sweep_kernel<WindowedHull<L>, kSun>, n_sky, n - n_sky);
-        } else {
-            sweep(sweep_kernel<HullStack<L>, kSky>, 0, n_sky);
-            sweep(sweep_kernel<HullStack<L>, kSun>, n_sky, n - n_sky);
-        }
+        auto sweep_both = [&](auto hull, auto surface) {
+            using Hull = typename decltype(hull)::type;
+            constexpr Surface kSurface = decltype(surface)::value;
+            sweep(sweep_kernel<Hull, kSky, kSurface>, 0, n_sky);
+            sweep(sweep_kernel<Hull, kSun, kSurface>, n_sky, n - n_sky);
+        };
+        auto sweep_on = [&](auto hull) {
+            if (sphere)
+                sweep_both(hull, std::integral_constant<Surface, Surface::kSphere>{});
+            else
+                sweep_both(hull, std::integral_constant<Surface, Surface::kFlat>{});
+        };
+        if (windowed)
+            sweep_on(TypeTag<WindowedHull<L>>{});
+        else
+            sweep_on(TypeTag<HullStack<L>>{});
         if (out.horizon)
             for (int i = 0; i < n; ++i)
                 if (chunk[i].layout == 1)

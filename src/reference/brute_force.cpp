@@ -50,7 +50,7 @@ double on_line(double offset) {
 
 void horizon_reference(const HeightField& field, const double* azimuths, int n_directions,
                        int substeps, int threads, double max_distance, double min_distance,
-                       double* horizon) {
+                       double earth_radius, double* horizon) {
     const int64_t rows = field.rows, cols = field.cols, plane = rows * cols;
     const double nan = std::numeric_limits<double>::quiet_NaN();
     for (int d = 0; d < n_directions; ++d) {
@@ -101,8 +101,9 @@ void horizon_reference(const HeightField& field, const double* azimuths, int n_d
                 double v;
                 const double r = row + on_line(drow * dist), c = col + on_line(dcol * dist);
                 if (r < -1e-9 || c < -1e-9 || r > rows - 1 + 1e-9 || c > cols - 1 + 1e-9) break;
+                // On a sphere the sample lies dist^2 / 2R below the tangent plane.
                 if (bilinear(field.z, rows, cols, r, c, &v))
-                    best = std::fmax(best, (v - z0) / dist);
+                    best = std::fmax(best, (v - dist * dist / (2.0 * earth_radius) - z0) / dist);
                 if (leaves) break;
             }
             out[t] = std::atan(best);  // -pi/2 when nothing blocks

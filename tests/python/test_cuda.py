@@ -67,6 +67,13 @@ def test_cuda_equals_cpu_under_a_radius(name, cells):
     assert_backends_agree(z, cell, 24, max_distance=cells * min(cell))
 
 
+@pytest.mark.parametrize("max_distance", [None, 4000.0])
+def test_cuda_equals_cpu_on_a_sphere(max_distance):
+    # A small planet (20 km) under the Rainier crop: the sphere's own kernels.
+    z, cell = load_crop("srtm_rainier_voids")
+    assert_backends_agree(z, cell, 24, earth_radius=20e3, max_distance=max_distance)
+
+
 @pytest.mark.parametrize("boundary", ["wrap", "reflect"])
 @pytest.mark.parametrize("max_distance", [None, 9.0])
 def test_cuda_equals_cpu_with_wrap_and_reflect(boundary, max_distance):
