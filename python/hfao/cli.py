@@ -548,6 +548,14 @@ def _cell_summary(geographic, dx, dy) -> dict:
     return summary
 
 
+def _diagonal_metres(geographic, units: str, dx, dy, shape: tuple):
+    """The field's diagonal in metres, where its cells are in metres; else None."""
+    if not (geographic or units == "metre"):
+        return None
+    width = float(_np.mean(dx)) * shape[1]
+    return math.hypot(width, float(_np.sum(dy)))
+
+
 def _cell_text(geographic, dx, dy, units: str) -> str:
     if not geographic:
         return f"{dx[0]:g} x {dy[0]:g} {units}"
@@ -1568,6 +1576,11 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, va
           and units not in ("metre", "map units (no CRS)")):  # fmt: skip
         click.echo(f"note:      heights are taken in {units} too, as the cells; for heights in "
                    "metres give --z-scale (e.g. 3.2808 over feet)")  # fmt: skip
+    span = _diagonal_metres(geographic, units, dx, dy, z.shape)
+    if span is not None and span**2 / (2 * api.EARTH_RADIUS) >= 0.1:
+        click.echo(f"curvature: over the field's diagonal ({span / 1000:.3g} km) the Earth falls "
+                   f"{span**2 / (2 * api.EARTH_RADIUS):.3g} m below the tangent plane: "
+                   "--earth-radius earth takes it in")  # fmt: skip
     click.echo(
         f"memory:    about {memory / 2**20:.0f} MiB for {', '.join(names)} at "
         f"{_directions(directions)}"

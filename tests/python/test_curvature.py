@@ -191,3 +191,15 @@ def test_the_cli_takes_the_earth_in_the_grids_units_and_records_it(run, tmp_path
     assert bad.exit_code == 2 and "neither a radius nor 'earth'" in bad.output
     bad = run("compute", path, "-o", "x.tif", "--earth-radius", "-1")
     assert bad.exit_code == 2 and "not a positive radius" in bad.output
+
+
+def test_info_says_how_far_the_earth_falls_across_a_large_field(run):
+    pytest.importorskip("rasterio")
+    from conftest import DATA
+
+    srtm = run("info", DATA / "srtm_rainier_4326.tif")
+    assert srtm.exit_code == 0, srtm.output
+    # 240 x 340 cells of ~63.6 x 92.6 m: a 35 km diagonal, 96 m below the tangent.
+    assert "curvature: over the field's diagonal (35 km) the Earth falls 96.1 m" in srtm.output
+    lidar = run("info", DATA / "minnesota_lidar_26915.tif")  # 400 m: 1.3 cm
+    assert lidar.exit_code == 0 and "curvature" not in lidar.output

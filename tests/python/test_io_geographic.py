@@ -54,8 +54,11 @@ def test_each_strip_is_its_own_whole_field_computation():
         np.testing.assert_array_equal(out["horizon"][:, a:b], whole["horizon"][:, a:b])
 
 
+@pytest.mark.parametrize("earth_radius", [None, 2e5])  # flat; a small planet
 @pytest.mark.parametrize("radius", [150.0, 1000.0])
-def test_strips_under_a_radius_sweep_only_the_rows_it_reaches_with_the_same_values(radius):
+def test_strips_under_a_radius_sweep_only_the_rows_it_reaches_with_the_same_values(
+    radius, earth_radius
+):
     # Each strip swept the whole field: a tall geographic grid (hundreds of strips)
     # took 100-250x one sweep even with a small radius.
     z = np.random.default_rng(5).normal(size=(90, 50)).cumsum(0).astype(np.float32) * 20
@@ -63,7 +66,7 @@ def test_strips_under_a_radius_sweep_only_the_rows_it_reaches_with_the_same_valu
     dy = np.full(90, 40.0)
     names = ("svf", "horizon", "bent_normals", "shadow")
     kw = dict(directions=8, max_distance=radius, sun_azimuth=2.5, sun_elevation=0.2,
-              sun_radius=0.01)  # fmt: skip
+              sun_radius=0.01, earth_radius=earth_radius)  # fmt: skip
     out = _geo.compute_in_strips(hfao.compute, z, names, dx, dy, **kw)
     plan = _geo.strips(dx)
     assert len(plan) >= 6
@@ -79,7 +82,8 @@ def test_strips_under_a_radius_sweep_only_the_rows_it_reaches_with_the_same_valu
             np.testing.assert_array_equal(within[name], whole[name][rows], err_msg=name)
 
 
-def test_strips_of_a_dask_field_under_a_radius_equal_the_in_memory_ones():
+@pytest.mark.parametrize("earth_radius", [None, 2e5])
+def test_strips_of_a_dask_field_under_a_radius_equal_the_in_memory_ones(earth_radius):
     # Streamed, each strip computed its tiles whole (5.4 s against 0.85 s in memory
     # for 216 strips); now each reads its window of rows, the same values.
     da = pytest.importorskip("dask.array")
@@ -87,7 +91,7 @@ def test_strips_of_a_dask_field_under_a_radius_equal_the_in_memory_ones():
     z[10:14, 5:40] = np.nan  # a strip's window may be nodata in part
     dx, dy = np.linspace(50.0, 51.5, 90), np.full(90, 40.0)
     names = ("svf", "horizon", "bent_normals")
-    kw = dict(directions=8, max_distance=300.0)
+    kw = dict(directions=8, max_distance=300.0, earth_radius=earth_radius)
     want = _geo.compute_in_strips(hfao.compute, z, names, dx, dy, **kw)
     lazy = da.from_array(z, chunks=(32, 25))
     got = _geo.compute_in_strips(hfao.compute, lazy, names, dx, dy, **kw)
