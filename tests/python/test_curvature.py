@@ -203,3 +203,21 @@ def test_info_says_how_far_the_earth_falls_across_a_large_field(run):
     assert "curvature: over the field's diagonal (35 km) the Earth falls 96.1 m" in srtm.output
     lidar = run("info", DATA / "minnesota_lidar_26915.tif")  # 400 m: 1.3 cm
     assert lidar.exit_code == 0 and "curvature" not in lidar.output
+
+
+def test_dask_without_a_radius_takes_the_sphere_near_and_far():
+    # The near/far tiling (exact near each tile, a coarsened copy beyond), both
+    # parts on the sphere: within the tiling's bound of the in-memory answer, which
+    # the flat field's misses (measured: 1e-8 against 0.0066 mean for openness).
+    da = pytest.importorskip("dask.array")
+    from test_dask import MEAN_BOUND, P99_BOUND, fbm
+
+    z = fbm(600, seed=2)
+    kw = dict(directions=8, earth_radius=5000.0)
+    want = hfao.compute(z, ("svf", "openness"), **kw)
+    got = hfao.compute(da.from_array(z, chunks=200), ("svf", "openness"), **kw)
+    flat = hfao.compute(z, ("openness",), directions=8)["openness"]
+    for q in want:
+        diff = np.abs(got[q].compute() - want[q])
+        assert diff.mean() <= MEAN_BOUND and np.percentile(diff, 99) <= P99_BOUND, q
+    assert np.abs(flat - want["openness"]).mean() > 2 * MEAN_BOUND
