@@ -94,6 +94,7 @@ def read(path: Path) -> tuple[np.ndarray, dict]:
             band = _read_band(ds, meta["alpha"])
         except RasterioError as err:
             raise ValueError(f"{path}: truncated or corrupt ({_reason(err)})") from None
+    band = _north_up(band, meta["flipped"])
     values, mask = _heights(band, meta["nodata"], meta["scale"], meta["offset"])
     meta["nodata_count"] = int(mask.sum())
     return values, meta
@@ -107,6 +108,13 @@ def _read_band(ds, alpha: bool, window=None):
     if alpha:
         band.mask = np.ma.getmaskarray(band) | (ds.read(2, window=window) == 0)
     return band
+
+
+def _north_up(band, flipped: tuple):
+    """A band stored south-up or east-to-west (`flipped`: rows, columns) as hfao
+    takes it, row 0 north and column 0 west."""
+    rows, cols = flipped
+    return band[:: -1 if rows else 1, :: -1 if cols else 1] if rows or cols else band
 
 
 def _heights(band, nodata, scale: float = 1.0, offset: float = 0.0):
@@ -146,6 +154,7 @@ class WindowReader:
         self.source = os.path.abspath(path)
         self.scale, self.offset, self.alpha = meta["scale"], meta["offset"], meta["alpha"]
         self.shape, self.dtype, self.ndim = tuple(meta["shape"]), meta["dtype"], 2
+        self.flipped = meta["flipped"]  # the file's rows, columns the other way round
 
     def __getitem__(self, key):
         import rasterio
@@ -155,7 +164,10 @@ class WindowReader:
         rows, cols = (range(n)[k] for k, n in zip(key, self.shape))
         if rows.step != 1 or cols.step != 1:
             raise IndexError("WindowReader reads contiguous windows only")
-        window = Window(cols.start, rows.start, len(cols), len(rows))
+        # The window in the file's own order (flipped: counted from its other end).
+        row0 = self.shape[0] - rows.stop if self.flipped[0] else rows.start
+        col0 = self.shape[1] - cols.stop if self.flipped[1] else cols.start
+        window = Window(col0, row0, len(cols), len(rows))
         with _env(), warnings.catch_warnings():
             warnings.simplefilter("ignore", NotGeoreferencedWarning)
             failure = None
@@ -169,11 +181,13 @@ class WindowReader:
             # the handler: a cluster's workers pickle the chain of GDAL errors with it,
             # which then cannot be unpickled, and the client got a bare Exception.
             raise ValueError(f"{self.path}: truncated or corrupt ({failure})")
+        band = _north_up(band, self.flipped)
         values = _heights(band, self.nodata, self.scale, self.offset)[0]
         return values.astype(self.dtype, copy=False)
 
 
 def _describe(path: Path, ds) -> dict:
+    import rasterio
     from rasterio.enums import ColorInterp
 
     # Heights and their alpha band (gdalwarp -dstalpha): one band, masked by the other.
@@ -196,15 +210,20 @@ def _describe(path: Path, ds) -> dict:
     georeferenced = ds.crs is not None or not tr.is_identity
     if georeferenced and (tr.b != 0 or tr.d != 0):
         raise ValueError(f"{path}: the grid is rotated or sheared; warp it north-up first")
-    if georeferenced and tr.e > 0:
-        raise ValueError(f"{path}: row 0 is south (positive y pixel size); warp it north-up first")
-    if georeferenced and tr.a < 0:
-        raise ValueError(f"{path}: column 0 is east (negative x pixel size); warp it first")
+    # Stored south-up (as xarray writes ascending latitudes) or east-to-west: read
+    # the other way round, with the transform of the same grid north-up, west first,
+    # which outputs then take (the same georeference, stored north-up).
+    flipped = (georeferenced and tr.e > 0, georeferenced and tr.a < 0)
+    if flipped[0]:
+        tr = rasterio.Affine(tr.a, 0.0, tr.c, 0.0, -tr.e, tr.f + tr.e * ds.height)
+    if flipped[1]:
+        tr = rasterio.Affine(-tr.a, 0.0, tr.c + tr.a * ds.width, 0.0, tr.e, tr.f)
     return {
         "format": "GTiff" if ds.driver in ("GTiff", "COG") else ds.driver,
         "cell_size": (abs(tr.a), abs(tr.e)) if georeferenced else None,
         "crs": ds.crs,
         "transform": tr if georeferenced else None,
+        "flipped": flipped,  # (rows, columns) stored the other way round
         "nodata": ds.nodata,
         "source_dtype": ds.dtypes[0],
         "scale": scale,  # heights = scale * stored + offset

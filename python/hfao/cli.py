@@ -1541,6 +1541,11 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, va
     if transform is not None:
         click.echo(f"transform: origin ({transform.c:.10g}, {transform.f:.10g}), pixel size "
                    f"({transform.a:.10g}, {transform.e:.10g})")  # fmt: skip
+    stored = [what for what, flip in zip(("south-up", "east-to-west"), meta.get("flipped", ()))
+              if flip]  # fmt: skip
+    if stored:
+        click.echo(f"stored:    {' and '.join(stored)}: read north-up (the transform above), and "
+                   "outputs written so, with the same georeference")  # fmt: skip
     click.echo(f"cell size: {_cell_text(geographic, dx, dy, units)}")
     declared, given = meta.get("nodata"), meta.get("nodata_given")
     share = f" ({100 * nan_cells / z.size:.2f} %)" if nan_cells else ""

@@ -32,18 +32,43 @@ def _one_line_error(result, *words):
         assert word in lines[0], lines[0]
 
 
-def test_a_geotiff_whose_columns_run_east_to_west_is_refused(run, tmp_path):
-    # A negative x pixel size puts column 0 east: read as it is stored, east and west
-    # swap (mirrored shadows and bent normals), so it is refused as south-up files are.
-    path = _geotiff(tmp_path / "westward.tif", _field(),
-                    rasterio.Affine(-10, 0, 500000, 0, -10, 5000000))  # fmt: skip
-    with pytest.raises(ValueError, match="column 0 is east"):
-        io.read_height_field(path)
-    _one_line_error(run("info", path), "column 0 is east")
-    pytest.importorskip("dask")  # streamed
-    streamed = run("compute", path, "-o", "o.npy", "--chunks", "256", "-q")
-    _one_line_error(streamed, "column 0 is east")
-    assert not (tmp_path / "o.npy").exists()
+@pytest.mark.parametrize("flip", ["rows", "columns", "both"])
+def test_a_geotiff_stored_south_up_or_east_to_west_is_read_north_up(run, tmp_path, flip):
+    # A positive y pixel size (xarray's ascending latitudes) puts row 0 south, a
+    # negative x one column 0 east: both were refused. Read as stored, north and
+    # south (or east and west) swap: mirrored shadows and bent normals. They are
+    # read the other way round and written north-up, with the same georeference.
+    z = _field(60, 70)
+    north_up = rasterio.Affine(10, 0, 500000, 0, -10, 5000000)
+    _geotiff(tmp_path / "north.tif", z, north_up)
+    stored, transform = z, north_up
+    if flip in ("rows", "both"):
+        stored = stored[::-1]
+        transform = rasterio.Affine(transform.a, 0, transform.c, 0, 10, 5000000 - 600)
+    if flip in ("columns", "both"):
+        stored = stored[:, ::-1]
+        transform = rasterio.Affine(-10, 0, 500000 + 700, 0, transform.e, transform.f)
+    _geotiff(tmp_path / "odd.tif", np.ascontiguousarray(stored), transform)
+    got, meta = io.read_height_field(tmp_path / "odd.tif")
+    np.testing.assert_array_equal(got, z)
+    assert meta["transform"] == north_up
+    args = ("--quantity", "shadow", "--sun-azimuth-deg", "120", "--sun-elevation-deg", "10")
+    for name in ("north", "odd"):
+        result = run("compute", f"{name}.tif", "-o", f"{name}_s.tif", *args, "-q")
+        assert result.exit_code == 0, result.output
+    pytest.importorskip("dask")  # streamed: windows read from the file's other end
+    result = run("compute", "odd.tif", "-o", "odd_streamed.tif", *args, "--chunks", "64",
+                 "--max-distance", "150", "-q")  # fmt: skip
+    assert result.exit_code == 0, result.output
+    result = run("compute", "north.tif", "-o", "north_r.tif", *args, "--max-distance", "150",
+                 "-q")  # fmt: skip
+    assert result.exit_code == 0, result.output
+    for a, b in (("north_s", "odd_s"), ("north_r", "odd_streamed")):
+        with rasterio.open(tmp_path / f"{a}.tif") as x, rasterio.open(tmp_path / f"{b}.tif") as y:
+            assert y.transform == north_up and y.crs == x.crs
+            np.testing.assert_array_equal(y.read(1), x.read(1))
+    info = run("info", "odd.tif")
+    assert info.exit_code == 0 and "read north-up" in info.output
 
 
 def _npy_header(shape, descr="<f4") -> bytes:
