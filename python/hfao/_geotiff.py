@@ -25,7 +25,10 @@ _BLOCK = 512
 #: Raster extensions read through GDAL like GeoTIFFs (one band; a window at a time
 #: when streamed): mosaics (.vrt), ASCII and binary grids, SRTM and DTED tiles, SAGA, ...
 GDAL_EXTENSIONS = (".tif", ".tiff", ".vrt", ".asc", ".img", ".bil", ".hgt", ".dem", ".sdat",
-                   ".flt", ".grd", ".rst", ".ers", ".jp2", ".dt0", ".dt1", ".dt2")  # fmt: skip
+                   ".flt", ".grd", ".rst", ".ers", ".jp2", ".dt0", ".dt1", ".dt2",
+                   ".nc")  # fmt: skip
+#: Of those, the formats whose files hold named variables (GDAL's subdatasets).
+VARIABLE_EXTENSIONS = (".nc",)
 #: Bytes of one tile of all bands together (what GDAL holds per tile of a
 #: pixel-interleaved file: horizon maps have a band per direction).
 _TILE_BYTES = 64 * 2**20
@@ -68,27 +71,42 @@ def _reason(err: Exception) -> str:
     return text
 
 
+def dataset_name(path, variable: str | None = None) -> str:
+    """What GDAL opens: the file, or its `variable` (a NetCDF file's subdataset)."""
+    if variable is None:
+        return str(path)
+    return f'NETCDF:"{os.path.abspath(path)}":{variable}'
+
+
 @contextlib.contextmanager
-def _opened(path: Path):
-    """The dataset at `path`, or a ValueError that says why it cannot be read."""
+def _opened(path: Path, variable: str | None = None):
+    """The dataset at `path` (its `variable`), or a ValueError that says why it
+    cannot be read."""
     import rasterio
     from rasterio.errors import NotGeoreferencedWarning, RasterioError
 
     with _env(), warnings.catch_warnings():
         warnings.simplefilter("ignore", NotGeoreferencedWarning)
         try:
-            ds = rasterio.open(path)
+            ds = rasterio.open(dataset_name(path, variable))
         except RasterioError as err:
+            if variable is not None and path.is_file():
+                raise ValueError(f"{path}: no variable {variable!r} that GDAL reads as a "
+                                 f"raster ({_reason(err)})") from None  # fmt: skip
             what = "GeoTIFF" if path.suffix.lower() in (".tif", ".tiff") else "raster"
             raise ValueError(f"{path}: not a readable {what} ({_reason(err)})") from None
         with ds:
+            if ds.count == 0 and ds.subdatasets:  # a NetCDF file of several variables
+                names = ", ".join(name.rsplit(":", 1)[-1] for name in ds.subdatasets)
+                raise ValueError(f"{path}: holds several variables ({names}); pick the heights "
+                                 "with --variable NAME (variable= in Python)")  # fmt: skip
             yield ds
 
 
-def read(path: Path) -> tuple[np.ndarray, dict]:
+def read(path: Path, variable: str | None = None) -> tuple[np.ndarray, dict]:
     from rasterio.errors import RasterioError
 
-    with _opened(path) as ds:
+    with _opened(path, variable) as ds:
         meta = _describe(path, ds)
         try:
             band = _read_band(ds, meta["alpha"])
@@ -133,11 +151,12 @@ def _heights(band, nodata, scale: float = 1.0, offset: float = 0.0):
     return values, mask
 
 
-def describe(path: Path) -> dict:
+def describe(path: Path, variable: str | None = None) -> dict:
     """The meta of `read` plus ``shape`` and ``dtype``, without reading the cells."""
-    with _opened(path) as ds:
+    with _opened(path, variable) as ds:
         meta = _describe(path, ds)
         meta["shape"] = (ds.height, ds.width)
+        meta["variable"] = variable
     meta["dtype"] = np.dtype("float64" if meta["source_dtype"] == "float64" else "float32")
     meta["nodata_count"] = None  # unknown until every window is read
     return meta
@@ -151,7 +170,7 @@ class WindowReader:
 
     def __init__(self, path, meta: dict):
         self.path, self.nodata = str(path), meta["nodata"]
-        self.source = os.path.abspath(path)
+        self.source = dataset_name(os.path.abspath(path), meta.get("variable"))
         self.scale, self.offset, self.alpha = meta["scale"], meta["offset"], meta["alpha"]
         self.shape, self.dtype, self.ndim = tuple(meta["shape"]), meta["dtype"], 2
         self.flipped = meta["flipped"]  # the file's rows, columns the other way round

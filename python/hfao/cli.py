@@ -646,13 +646,15 @@ _input_option = click.option(
     "with one band (.vrt, .asc, .img, .bil, .hgt, .sdat, ...), 8/16-bit grayscale "
     ".png, raw 16-bit .r16/.raw, .npy"
     + (", .exr" if ".exr" in io.READERS else "")
-    + ", a Zarr store (.zarr: a 2-D array or an xarray Dataset's variable).",
+    + ", NetCDF (.nc, through GDAL), a Zarr store (.zarr: a 2-D array or an xarray "
+    "Dataset's variable).",
 )
 _variable_option = click.option(
     "--variable",
     metavar="NAME",
     default=None,
-    help="The variable of a Zarr input that holds the heights [default: its only data variable].",
+    help="The variable of a Zarr or NetCDF input that holds the heights [default: its only "
+    "data variable].",
 )
 _cell_size_option = click.option(
     "--cell-size",

@@ -214,8 +214,13 @@ def read_height_field(path, *, variable: str | None = None) -> tuple[np.ndarray,
     """
     path = Path(path)
     reader = _checked_reader(path, variable)
-    arr, meta = reader(path, variable) if is_store(path) else reader(path)
+    arr, meta = reader(path, variable) if _has_variables(path) else reader(path)
     return _checked(path, arr, meta)
+
+
+def _has_variables(path: Path) -> bool:
+    """Whether `path` holds named variables: a store, a NetCDF file."""
+    return is_store(path) or path.suffix.lower() in _geotiff.VARIABLE_EXTENSIONS
 
 
 def _checked_reader(path: Path, variable):
@@ -224,10 +229,10 @@ def _checked_reader(path: Path, variable):
     reader = _lookup(READERS, path, "read")
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such file")
-    if is_store(path):
+    if _has_variables(path):
         return reader
     if variable is not None:
-        raise ValueError(f"{path}: a variable name applies only to Zarr stores")
+        raise ValueError(f"{path}: a variable name applies only to Zarr stores and NetCDF files")
     return reader
 
 
@@ -692,7 +697,7 @@ def raster_shape(path, *, variable: str | None = None) -> tuple | None:
             shape = open_chunked(path, _zarr.CHUNK, variable=variable)[0].shape
             return tuple(shape)
         if path.suffix.lower() in _geotiff.GDAL_EXTENSIONS:
-            return tuple(_geotiff.describe(path)["shape"])
+            return tuple(_geotiff.describe(path, variable)["shape"])
         if path.suffix.lower() == ".npy":
             shape = _npy_shape(path)
             return shape if len(shape) == 2 else None
@@ -719,7 +724,7 @@ def open_chunked(path, chunks: int, *, variable: str | None = None):
         return _checked(path, *reader(path, variable, chunks))
     if ext in _geotiff.GDAL_EXTENSIONS:
         _checked_reader(path, variable)
-        meta = _geotiff.describe(path)
+        meta = _geotiff.describe(path, variable)
         reader = _geotiff.WindowReader(path, meta)
         meta.setdefault("path", str(path))
         array = da.from_array(reader, chunks=chunks, lock=False, asarray=True,
