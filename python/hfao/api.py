@@ -516,7 +516,8 @@ def ambient_occlusion(z, **kwargs) -> np.ndarray:
     ``(1/2pi) sum_phi dphi [(n_h.u)(pi/2 - a - sin(2a)/2) + n_z cos^2 a]`` with
     ``a = max(g, tangent-plane elevation)``, n the normal from central differences.
     1 on any unobstructed plane, ``cos(beta)`` on the floor of a V-valley of side
-    slope beta.
+    slope beta. Term for term Dozier and Frew's (1990) sky-view factor of an inclined
+    surface, V_d (with the horizon's zenith angle pi/2 - a).
     Keywords as for `compute`.
     """
     return _one("ao", z, kwargs)
