@@ -305,10 +305,11 @@ def _require_xarray():
     return xarray
 
 
-def open_dataarray(path):
+def open_dataarray(path, *, variable: str | None = None):
     """Read a height field as an `xarray.DataArray` with dims ("y", "x").
 
-    Any format `hfao.io.read_height_field` reads. Georeferenced files get cell-centre
+    Any format `hfao.io.read_height_field` reads; `variable` picks a Zarr store's or
+    a NetCDF file's. Georeferenced files get cell-centre
     coordinates ``x``, ``y`` from their transform and, with rioxarray installed, their
     CRS and transform on ``.rio`` (without it, the CRS as WKT in ``attrs["crs"]``).
     Nodata is NaN; the declared value is kept in ``attrs["source_nodata"]``.
@@ -324,7 +325,7 @@ def open_dataarray(path):
     _require_xarray()
     from . import io
 
-    z, meta = io.read_height_field(path)
+    z, meta = io.read_height_field(path, variable=variable)
     attrs = {"source": str(path), "source_format": meta["format"]}
     if meta.get("nodata") is not None:
         attrs["source_nodata"] = meta["nodata"]

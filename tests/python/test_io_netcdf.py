@@ -73,6 +73,11 @@ def test_a_netcdf_file_of_several_variables_needs_one_named(run, tmp_path, srtm_
     assert result.exit_code == 2 and "--variable NAME" in result.output, result.output
     z, _ = io.read_height_field(path, variable="elevation")
     np.testing.assert_array_equal(z, io.read_height_field(srtm_nc)[0])
+    import hfao
+
+    opened = hfao.open(path, variable="elevation")  # as a DataArray, on its grid
+    np.testing.assert_array_equal(opened.values, z)
+    assert opened.rio.crs == io.read_height_field(srtm_nc)[1]["crs"]
     result = run("compute", path, "-o", "e.tif", *ARGS, "--variable", "elevation")
     assert result.exit_code == 0, result.output
     result = run("compute", path, "-o", "n.tif", *ARGS, "--variable", "height")
