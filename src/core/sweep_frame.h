@@ -13,9 +13,10 @@
 HFAO_CORE_BEGIN
 
 // Whether a sweep's code is for a flat field or a sphere's (SweepFrame::curvature),
-// chosen per direction by the backends: the sphere's operations cost a flat sweep
-// 8-10 % on the CPU under a radius, and spills on the GPU (0 -> 4 bytes unlimited,
-// 4 -> 56 windowed), had it taken them with a curvature of 0.
+// chosen per direction on the CPU and per call on the GPU: the sphere's operations
+// with a curvature of 0 (the flat answer, bit for bit) cost a flat sweep 8-10 % on
+// the CPU under a radius, and spills on the GPU (0 -> 4 bytes unlimited, 4 -> 56
+// windowed).
 enum class Surface { kFlat, kSphere };
 
 constexpr bool on_sphere(Surface s) { return s == Surface::kSphere; }
