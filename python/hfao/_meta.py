@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +18,25 @@ def empty_meta(fmt: str) -> dict:
         "nodata": None,
         "nodata_count": 0,
     }
+
+
+def run_parameters(given: Mapping) -> dict:
+    """How a result was computed, as outputs record it (GeoTIFF tags HFAO_<NAME>,
+    Zarr and DataArray attributes hfao_<name>): hfao's version and `given`, names as
+    words, values numbers or strings (non-finite numbers as their names), unset ones
+    (None) left out."""
+    from . import __version__
+
+    out = {"version": __version__}
+    for name, value in given.items():
+        if value is None:
+            continue
+        if not isinstance(value, (bool, int, float, str, np.integer, np.floating)):
+            raise TypeError(f"parameter {name!r} must be a number or a string, got {value!r}")
+        if isinstance(value, (float, np.floating)) and not np.isfinite(value):
+            value = str(float(value))
+        out[str(name)] = value.item() if isinstance(value, np.generic) else value
+    return out
 
 
 def no_creation_options(path: Path, meta: dict) -> None:

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _geo, _validate
+from ._meta import run_parameters
 
 _LAT_NAMES = {"lat", "latitude"}
 _LON_NAMES = {"lon", "long", "longitude"}
@@ -183,8 +184,9 @@ def _result_dims(dims, name: str) -> tuple:
     return tuple(dims)
 
 
-def wrap(value, da, name: str):
-    """`value` (a result of `da`'s heights) as a DataArray named `name`, on `da`'s grid."""
+def wrap(value, da, name: str, record: dict | None = None):
+    """`value` (a result of `da`'s heights) as a DataArray named `name`, on `da`'s grid,
+    with the attributes in `record` (how it was computed)."""
     import xarray as xr
 
     from .api import QUANTITIES
@@ -193,6 +195,7 @@ def wrap(value, da, name: str):
     if name in QUANTITIES:  # a quantity's units; other arrays (heights) keep none
         attrs["long_name"] = QUANTITIES[name]
         attrs["units"] = _UNITS.get(name, "1")
+    attrs.update(record or {})
     coords = {k: c for k, c in da.coords.items()}
     dims = _result_dims(da.dims, name)
     if name == "horizon":
@@ -265,7 +268,22 @@ def compute_dataarray(compute, da, *args, **kwargs) -> dict:
     )
     if where.south_up:
         out = _rows_reversed(out)
-    return {name: wrap(value, da, name) for name, value in out.items()}
+    given = _recorded(compute, kwargs, "shadow" in out)
+    record = {f"hfao_{k}": v for k, v in run_parameters(given).items()}
+    return {name: wrap(value, da, name, record) for name, value in out.items()}
+
+
+#: The keywords a DataArray's results record (as the CLI's outputs do), and the
+#: sun's where there is a shadow.
+_RECORDED = ("directions", "max_distance", "boundary", "earth_radius", "z_scale", "near_field")
+_RECORDED_SUN = ("sun_azimuth", "sun_elevation", "sun_radius")
+
+
+def _recorded(compute, kwargs, shadow: bool) -> dict:
+    """The recorded keywords of a `compute` call: as given, else its defaults."""
+    defaults = inspect.signature(compute).parameters
+    names = _RECORDED + (_RECORDED_SUN if shadow else ())
+    return {k: kwargs.get(k, defaults[k].default) for k in names}
 
 
 def _given_outputs(compute, da, quantities, out, kwargs) -> dict:

@@ -26,7 +26,7 @@ from typing import BinaryIO, NamedTuple
 import numpy as np
 
 from . import _geotiff, _heightmap, _stream, _validate, _xarray, _zarr
-from ._meta import empty_meta, no_creation_options
+from ._meta import empty_meta, no_creation_options, run_parameters
 
 #: The demo terrain shipped inside the package (see data/README.md).
 DEMO_PATH = Path(__file__).parent / "data" / "slovenia_ptuj_1m.npz"
@@ -486,25 +486,8 @@ def write_meta(
         "creation_options": {str(k).upper(): str(v) for k, v in (creation_options or {}).items()},
         "value_range": value_range,
         "directions": like.get("directions"),
-        "parameters": _parameters(parameters or {}),
+        "parameters": run_parameters(parameters or {}),
     }
-
-
-def _parameters(given: Mapping) -> dict:
-    """`given` as the writers record it: names as words, values numbers or strings
-    (non-finite numbers as their names), unset ones (None) left out."""
-    from . import __version__
-
-    out = {"version": __version__}
-    for name, value in given.items():
-        if value is None:
-            continue
-        if not isinstance(value, (bool, int, float, str, np.integer, np.floating)):
-            raise TypeError(f"parameter {name!r} must be a number or a string, got {value!r}")
-        if isinstance(value, (float, np.floating)) and not np.isfinite(value):
-            value = str(float(value))
-        out[str(name)] = value.item() if isinstance(value, np.generic) else value
-    return out
 
 
 def check_output(path, shape: tuple, meta: dict | None = None) -> None:

@@ -42,6 +42,24 @@ def test_dataarray_in_gives_named_dataarrays_with_the_same_grid():
     assert isinstance(hfao.ambient_occlusion(da, directions=8), xr.DataArray)
 
 
+def test_dataarray_results_record_how_they_were_computed():
+    # As the CLI's outputs do (GeoTIFF tags HFAO_*, Zarr attributes hfao_*): two
+    # results of different radii or spheres could not be told apart.
+    da = xr.DataArray(_terrain().astype(np.float32), dims=("y", "x"),
+                      coords={"y": -3.0 * np.arange(40), "x": 2.0 * np.arange(50)})  # fmt: skip
+    sun = dict(sun_azimuth=1.0, sun_elevation=0.2)
+    out = hfao.compute(da, ("svf", "shadow"), directions=8, max_distance=30.0,
+                       earth_radius=hfao.EARTH_RADIUS, **sun)  # fmt: skip
+    for q in out:
+        attrs = out[q].attrs
+        assert attrs["hfao_version"] == hfao.__version__ and attrs["hfao_directions"] == 8, q
+        assert attrs["hfao_max_distance"] == 30.0 and attrs["hfao_boundary"] == "open", q
+        assert attrs["hfao_earth_radius"] == hfao.EARTH_RADIUS and attrs["hfao_sun_azimuth"] == 1.0
+    flat = hfao.sky_view_factor(da, directions=4).attrs
+    assert flat["hfao_directions"] == 4 and "hfao_earth_radius" not in flat
+    assert "hfao_max_distance" not in flat and "hfao_sun_azimuth" not in flat
+
+
 def test_numpy_in_gives_numpy_out():
     out = hfao.compute(_terrain(), ("svf",), directions=8)
     assert type(out["svf"]) is np.ndarray
