@@ -411,8 +411,17 @@ def save(array, path, *, like=None, quantity=None, overwrite=False, creation_opt
     values, georef, quantity = plain(array, quantity, like)
     if hasattr(values, "dask"):
         values = values.compute()
+    # How a result was computed (its hfao_* attributes) goes into the file's tags.
+    recorded = {}
+    if is_dataarray(array):
+        recorded = {k[5:]: v for k, v in array.attrs.items()
+                    if k.startswith("hfao_") and k != "hfao_version"}  # fmt: skip
     meta = io.write_meta(
-        georef, quantity=quantity, creation_options=creation_options, value_range=value_range
+        georef,
+        quantity=quantity,
+        creation_options=creation_options,
+        value_range=value_range,
+        parameters=recorded,
     )
     if is_dataarray(array) and array.name is not None:
         meta["name"] = str(array.name)  # a store's variable, where no quantity names it

@@ -42,7 +42,7 @@ def test_dataarray_in_gives_named_dataarrays_with_the_same_grid():
     assert isinstance(hfao.ambient_occlusion(da, directions=8), xr.DataArray)
 
 
-def test_dataarray_results_record_how_they_were_computed():
+def test_dataarray_results_record_how_they_were_computed(tmp_path):
     # As the CLI's outputs do (GeoTIFF tags HFAO_*, Zarr attributes hfao_*): two
     # results of different radii or spheres could not be told apart.
     da = xr.DataArray(_terrain().astype(np.float32), dims=("y", "x"),
@@ -55,6 +55,12 @@ def test_dataarray_results_record_how_they_were_computed():
         assert attrs["hfao_version"] == hfao.__version__ and attrs["hfao_directions"] == 8, q
         assert attrs["hfao_max_distance"] == 30.0 and attrs["hfao_boundary"] == "open", q
         assert attrs["hfao_earth_radius"] == hfao.EARTH_RADIUS and attrs["hfao_sun_azimuth"] == 1.0
+    # hfao.save takes them into the file's tags (HFAO_*).
+    rasterio = pytest.importorskip("rasterio")
+    hfao.save(out["svf"], tmp_path / "svf.tif")
+    with rasterio.open(tmp_path / "svf.tif") as ds:
+        tags = ds.tags()
+    assert tags["HFAO_DIRECTIONS"] == "8" and float(tags["HFAO_EARTH_RADIUS"]) == hfao.EARTH_RADIUS
     flat = hfao.sky_view_factor(da, directions=4).attrs
     assert flat["hfao_directions"] == 4 and "hfao_earth_radius" not in flat
     assert "hfao_max_distance" not in flat and "hfao_sun_azimuth" not in flat
@@ -138,9 +144,16 @@ def test_save_then_open_round_trips_values_and_georeference(tmp_path):
     back = hfao.open(tmp_path / "svf.tif")
     np.testing.assert_array_equal(back.values, svf.values)
     assert back.rio.crs == da.rio.crs and back.rio.transform() == da.rio.transform()
-    # numpy with like=: the same file.
+    # numpy with like=: the same raster, without the DataArray's record of its run.
     hfao.save(svf.values, tmp_path / "svf2.tif", like=SLOVENIA, quantity="svf")
-    assert (tmp_path / "svf2.tif").read_bytes() == (tmp_path / "svf.tif").read_bytes()
+    import rasterio
+
+    with rasterio.open(tmp_path / "svf.tif") as a, rasterio.open(tmp_path / "svf2.tif") as b:
+        np.testing.assert_array_equal(a.read(), b.read())
+        same = ("crs", "transform", "dtype", "blockxsize", "compress", "width", "height")
+        assert all(a.profile[k] == b.profile[k] for k in same) and a.descriptions == b.descriptions
+        assert a.tags()["HFAO_DIRECTIONS"] == "8" and "HFAO_DIRECTIONS" not in b.tags()
+        assert {k: v for k, v in a.tags().items() if k in b.tags()} == b.tags()
 
 
 def test_a_multiband_dataarray_asks_for_one_band():
