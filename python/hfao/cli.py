@@ -708,6 +708,9 @@ class _EarthRadius(click.ParamType):
 
     name = "R|earth"
 
+    def get_metavar(self, param, ctx=None):  # click 8.2 passes ctx, 8.1 does not
+        return "R|earth"
+
     def convert(self, value, param, ctx):
         if isinstance(value, float) or value == "earth":
             return value
