@@ -64,15 +64,16 @@ __device__ void place_hull(WindowedHull<L>* h, float2* slab, Index window) {
     h->clear();
 }
 
-// Eight blocks an SM: at most 64 registers, for latency hiding (measured 1.2-1.3x).
-// A kernel of its own for each kind of far field, launched on the directions of
-// its kind: the sun's, from both lines, needs registers the sky's must not spill for;
-// and for a flat field or a sphere (Surface), for the same reason.
+// A type as a value, for the launch's generic lambdas to pick a kernel by.
 template <class T>
 struct TypeTag {
     using type = T;
 };
 
+// Eight blocks an SM: at most 64 registers, for latency hiding (measured 1.2-1.3x).
+// A kernel of its own for each kind of far field, launched on the directions of
+// its kind: the sun's, from both lines, needs registers the sky's must not spill for;
+// and for a flat field or a sphere (Surface), for the same reason.
 template <class Hull, FarField kFar, Surface kSurface>
 __global__ void __launch_bounds__(kWarp* kWarpsPerBlock, 8)
     sweep_kernel(const DirectionLaunch* __restrict__ launches, float* __restrict__ hull_pool,
