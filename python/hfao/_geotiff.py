@@ -205,6 +205,16 @@ class WindowReader:
         return values.astype(self.dtype, copy=False)
 
 
+def _cf_lat_lon(tags: dict) -> bool:
+    """Whether a NetCDF file's coordinates are CF latitude and longitude (GDAL's
+    tags ``<variable>#units`` and ``#standard_name``)."""
+    values = {str(v).strip().lower() for k, v in tags.items()
+              if k.endswith(("#units", "#standard_name"))}  # fmt: skip
+    return bool(values & {"degrees_north", "degree_north", "latitude"}) and bool(
+        values & {"degrees_east", "degree_east", "longitude"}
+    )
+
+
 def _describe(path: Path, ds) -> dict:
     import rasterio
     from rasterio.enums import ColorInterp
@@ -226,7 +236,13 @@ def _describe(path: Path, ds) -> dict:
     if not (math.isfinite(scale) and scale != 0.0 and math.isfinite(offset)):
         raise ValueError(f"{path}: the band's scale {scale:g} and offset {offset:g} are unusable")
     tr = ds.transform
-    georeferenced = ds.crs is not None or not tr.is_identity
+    crs, assumed = ds.crs, None
+    if crs is None and ds.driver == "netCDF" and not tr.is_identity and _cf_lat_lon(ds.tags()):
+        # CF's latitude/longitude coordinates without a grid mapping (as GEBCO's and
+        # many models' files): GDAL gives no CRS, and the cells' size in metres is
+        # then unknown. CF takes them on WGS 84 unless a grid mapping says otherwise.
+        crs, assumed = rasterio.crs.CRS.from_epsg(4326), "CF latitude/longitude coordinates"
+    georeferenced = crs is not None or not tr.is_identity
     if georeferenced and (tr.b != 0 or tr.d != 0):
         raise ValueError(f"{path}: the grid is rotated or sheared; warp it north-up first")
     # Stored south-up (as xarray writes ascending latitudes) or east-to-west: read
@@ -240,7 +256,8 @@ def _describe(path: Path, ds) -> dict:
     return {
         "format": "GTiff" if ds.driver in ("GTiff", "COG") else ds.driver,
         "cell_size": (abs(tr.a), abs(tr.e)) if georeferenced else None,
-        "crs": ds.crs,
+        "crs": crs,
+        "crs_assumed": assumed,  # why a CRS the file does not declare was taken
         "transform": tr if georeferenced else None,
         "flipped": flipped,  # (rows, columns) stored the other way round
         "nodata": ds.nodata,

@@ -1542,6 +1542,8 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, va
     click.echo(f"file:      {source} ({meta['format']}, {meta.get('source_dtype', z.dtype)})")
     click.echo(f"size:      {z.shape[1]} x {z.shape[0]} cells (columns x rows)")
     kind = ", geographic" if geographic else ""
+    if meta.get("crs_assumed"):
+        kind += f" (assumed from the file's {meta['crs_assumed']})"
     click.echo(f"CRS:       {_crs_label(crs)}{kind}")
     if transform is not None:
         click.echo(f"transform: origin ({transform.c:.10g}, {transform.f:.10g}), pixel size "

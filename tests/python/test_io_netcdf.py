@@ -87,3 +87,41 @@ def test_a_netcdf_file_of_several_variables_needs_one_named(run, tmp_path, srtm_
 def test_a_variable_name_for_a_geotiff_is_refused(run):
     result = run("compute", SRTM, "-o", "x.tif", *ARGS, "--variable", "elevation")
     assert result.exit_code == 2 and "Zarr stores and NetCDF files" in result.output
+
+
+def test_cf_latitude_longitude_without_a_grid_mapping_is_taken_on_wgs84(run, tmp_path):
+    # GEBCO's and many models' files: lat/lon coordinates in degrees, no grid mapping.
+    # GDAL gives no CRS, so the cells' size in metres was unknown ("give --cell-size").
+    pytest.importorskip("scipy")
+    xr = pytest.importorskip("xarray")
+    z, meta = io.read_height_field(SRTM)
+    t, (rows, cols) = meta["transform"], z.shape
+    lat = t.f + t.e * (np.arange(rows) + 0.5)
+    lon = t.c + t.a * (np.arange(cols) + 0.5)
+
+    def cf(name, units):
+        ds = xr.Dataset(
+            {"elevation": (("lat", "lon"), z)},
+            coords={
+                "lat": ("lat", lat, {"units": units[0]}),
+                "lon": ("lon", lon, {"units": units[1]}),
+            },  # fmt: skip
+        )
+        ds.to_netcdf(tmp_path / name, engine="scipy")
+        return tmp_path / name
+
+    path = cf("cf.nc", ("degrees_north", "degrees_east"))
+    got, got_meta = io.read_height_field(path)
+    np.testing.assert_array_equal(got, z)
+    assert got_meta["crs"].to_epsg() == 4326 and got_meta["crs_assumed"]
+    assert got_meta["transform"].almost_equals(t, precision=1e-9)
+    info = run("info", path)
+    assert "EPSG:4326, geographic (assumed from the file's CF latitude/longitude" in info.output
+    for source, out in ((SRTM, "tif.tif"), (path, "nc.tif")):
+        result = run("compute", source, "-o", out, *ARGS)
+        assert result.exit_code == 0, result.output
+    np.testing.assert_allclose(_read(tmp_path / "nc.tif")[0], _read(tmp_path / "tif.tif")[0],
+                               atol=1e-6)  # fmt: skip
+    # Coordinates in other units (metres of some projection): no CRS is assumed.
+    _, plain_meta = io.read_height_field(cf("plain.nc", ("m", "m")))
+    assert plain_meta["crs"] is None
