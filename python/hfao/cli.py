@@ -1521,6 +1521,7 @@ def info(input_path, input_option, cell_size, quantities, directions, nodata, va
                     "rows": z.shape[0],
                     "cols": z.shape[1],
                     "crs": None if crs is None else _crs_label(crs),
+                    "crs_assumed": meta.get("crs_assumed"),
                     "geographic": geographic,
                     "transform": None if transform is None else list(transform)[:6],
                     "bounds": bounds,

@@ -117,6 +117,10 @@ def test_cf_latitude_longitude_without_a_grid_mapping_is_taken_on_wgs84(run, tmp
     assert got_meta["transform"].almost_equals(t, precision=1e-9)
     info = run("info", path)
     assert "EPSG:4326, geographic (assumed from the file's CF latitude/longitude" in info.output
+    import json
+
+    summary = json.loads(run("info", path, "--json").output)
+    assert summary["crs_assumed"] == "CF latitude/longitude coordinates" and summary["geographic"]
     for source, out in ((SRTM, "tif.tif"), (path, "nc.tif")):
         result = run("compute", source, "-o", out, *ARGS)
         assert result.exit_code == 0, result.output
