@@ -74,11 +74,13 @@ struct SweepFrame {
     }
 
     HFAO_HD float drop(Index a) const {
-        const float m = static_cast<float>(a + anchor) - bend_centre;
+        const float m = from_bend_centre(a);
         return curvature * m * m;
     }
-    HFAO_HD float tilt(Index a) const {
-        return 2.0f * curvature * (static_cast<float>(a + anchor) - bend_centre);
+    HFAO_HD float tilt(Index a) const { return 2.0f * curvature * from_bend_centre(a); }
+    // Columns from bend_centre to column a, canonical (the same in every tile).
+    HFAO_HD float from_bend_centre(Index a) const {
+        return static_cast<float>(a + anchor) - bend_centre;
     }
 
     HFAO_HD Index offset(Index a, Index b) const {

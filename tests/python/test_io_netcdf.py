@@ -9,7 +9,7 @@ import pytest
 
 rasterio = pytest.importorskip("rasterio")
 
-from conftest import DATA  # noqa: E402
+from io_files import SRTM  # noqa: E402
 from rasterio.drivers import raster_driver_extensions  # noqa: E402
 from rasterio.shutil import copy  # noqa: E402
 
@@ -18,7 +18,6 @@ from hfao import io  # noqa: E402
 pytestmark = pytest.mark.skipif(
     "netCDF" not in set(raster_driver_extensions().values()), reason="GDAL without netCDF"
 )
-SRTM = DATA / "srtm_rainier_4326.tif"
 ARGS = ("--quantity", "svf", "--directions", "8", "-q")
 
 
